@@ -1,5 +1,6 @@
 // `nlcs loop scene.toml -o loop.h5`: the closed AO loop on a simulated system
 // (control/loop.h), its telemetry to HDF5 (control/telemetry.h).
+#include <algorithm>
 #include <boost/program_options.hpp>
 #include <cmath>
 #include <cstdio>
@@ -52,7 +53,10 @@ int RunLoop(const std::vector<std::string>& args) {
        "retrieval evaluations per warm-started frame")
       ("noise-seed", po::value(&noise_seed)->default_value(noise_seed), "detector noise seed")
       ("noiseless", "detector expectation instead of noisy frames")
-      ("png", po::value(&png_dir), "also write DIR/mean_residual.png (the mean residual phase of the second half)")
+      ("png", po::value(&png_dir),
+       "also write DIR/residual.png (residual, open-loop and DM fitting-floor RMS in nm against "
+       "time, log scale), DIR/strehl.png (Strehl against time) and DIR/mean_residual.png (the "
+       "mean residual phase of the second half)")
       ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)");
   po::variables_map vm;
   if (!ParseArguments(args, options, 1, &inputs, &vm)) return kExitOk;
@@ -88,18 +92,68 @@ int RunLoop(const std::vector<std::string>& args) {
                              {"noise_seed", static_cast<std::int64_t>(noise_seed)}};
   WriteLoopTelemetry(output_path, record);
   const LoopResult& run = record.result;
-  if (!png_dir.empty() && run.mean_residual.size() > 0) {
+  if (!png_dir.empty()) {
     std::filesystem::create_directories(png_dir);
-    const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
-    PictureOptions picture;
-    picture.title = Concat("mean residual phase, frames ", run.mean_from, "..", run.frames.size() - 1,
-                           " (gain ", loop.gain, ")");
-    picture.units = "rad";
-    picture.colormap = Colormap::kRedBlue;
-    picture.mask = &inside;
-    const std::string png = (std::filesystem::path(png_dir) / "mean_residual.png").string();
-    WritePicture(png, run.mean_residual, picture);
-    std::printf("wrote %s\n", png.c_str());
+    const auto png_path = [&](const char* name) {
+      return (std::filesystem::path(png_dir) / name).string();
+    };
+    if (run.mean_residual.size() > 0) {
+      const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
+      PictureOptions picture;
+      picture.title = Concat("mean residual phase, frames ", run.mean_from, "..",
+                             run.frames.size() - 1, " (gain ", loop.gain, ")");
+      picture.units = "rad";
+      picture.colormap = Colormap::kRedBlue;
+      picture.mask = &inside;
+      const std::string png = png_path("mean_residual.png");
+      WritePicture(png, run.mean_residual, picture);
+      std::printf("wrote %s\n", png.c_str());
+    }
+    if (!run.frames.empty()) {
+      // Frame k is at time k / frame_rate (control/loop.h).
+      const double nm_per_rad = run.wavelength / (2.0 * M_PI) * 1e9;
+      const std::string this_run =
+          open_loop ? std::string("open loop") : Concat("closed loop, gain ", loop.gain);
+      LineSeries residual{this_run, {}, {}}, open{"open loop, same turbulence", {}, {}},
+          fitting{"DM fitting floor", {}, {}}, strehl{this_run, {}, {}},
+          open_strehl{"open loop, same turbulence", {}, {}};
+      std::vector<double> time_ms;
+      for (size_t k = 0; k < run.frames.size(); ++k) {
+        const LoopFrame& f = run.frames[k];
+        time_ms.push_back(1e3 * static_cast<double>(k) / record.frame_rate);
+        residual.y.push_back(f.residual_rms * nm_per_rad);
+        open.y.push_back(f.open_loop_rms * nm_per_rad);
+        // -1 = not computed: NaN leaves it out of the plot.
+        fitting.y.push_back(f.fitting_rms >= 0.0 ? f.fitting_rms * nm_per_rad : std::nan(""));
+        strehl.y.push_back(f.strehl);
+        // The Marechal estimate of LoopFrame::strehl, of the open-loop residual.
+        open_strehl.y.push_back(std::exp(-f.open_loop_rms * f.open_loop_rms));
+      }
+      for (LineSeries* s : {&residual, &open, &fitting, &strehl, &open_strehl}) s->x = time_ms;
+      const std::string when = Concat(run.frames.size(), " frames at ", record.frame_rate, " Hz");
+      LinePlotOptions plot;
+      plot.title = Concat("residual wavefront RMS, ", when);
+      plot.x_label = "time (ms)";
+      plot.y_label = "RMS (nm)";
+      plot.log_y = true;
+      std::vector<LineSeries> curves = {residual};
+      if (!open_loop) curves.push_back(open);  // an open-loop run's residual is that curve
+      const bool any_fitting = std::any_of(fitting.y.begin(), fitting.y.end(),
+                                           [](double v) { return std::isfinite(v) && v > 0.0; });
+      if (any_fitting) curves.push_back(fitting);
+      std::string png = png_path("residual.png");
+      WriteLinePlot(png, curves, plot);
+      std::printf("wrote %s\n", png.c_str());
+
+      plot.title = Concat("Strehl exp(-sigma^2), ", when);
+      plot.y_label = "Strehl";
+      plot.log_y = false;
+      curves = {strehl};
+      if (!open_loop) curves.push_back(open_strehl);
+      png = png_path("strehl.png");
+      WriteLinePlot(png, curves, plot);
+      std::printf("wrote %s\n", png.c_str());
+    }
   }
 
   const LoopResult& r = record.result;

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # CLI end-to-end for `nlcs loop` (issue 7): a short closed loop and an open
 # loop from the same seeds on the small loop scene -> loop.h5 (schema
-# nlcs.loop, checked with h5py); a gain above the stable limit stops the loop
-# with one clear line and exit code 1, the telemetry still written; usage
-# errors exit 2.
+# nlcs.loop, checked with h5py) and, with --png, the mean residual phase and
+# the residual and Strehl plots against time; a gain above the stable limit
+# stops the loop with one clear line and exit code 1, the telemetry still
+# written; usage errors exit 2.
 set -euo pipefail
 NLCS=$1 SRC=$2 WORK=$3
 PY=/usr/bin/python3
@@ -17,8 +18,12 @@ fail() { echo "FAIL: $*"; exit 1; }
 # 10 frames: the loop settles in about 5 (tests/physics/loop_test.cc).
 "$NLCS" loop "$SCENE" -o closed.h5 --frames 10 --gain 0.5 --png pictures > closed.log
 grep -q "wrote closed.h5" closed.log
-[ -s pictures/mean_residual.png ] || fail "no pictures/mean_residual.png"
-head -c 8 pictures/mean_residual.png | od -An -tx1 | grep -q "89 50 4e 47" || fail "mean_residual.png is not a PNG"
+for png in mean_residual residual strehl; do
+  grep -q "wrote pictures/$png.png" closed.log || fail "no 'wrote pictures/$png.png'"
+  [ -s pictures/$png.png ] || fail "no pictures/$png.png"
+  head -c 8 pictures/$png.png | od -An -tx1 | grep -q "89 50 4e 47" || fail "$png.png is not a PNG"
+done
+[ -z "$(find pictures -name '*.tmp.*')" ] || fail "temporary PNG left behind"
 "$NLCS" loop "$SCENE" -o open.h5 --frames 10 --open-loop > open.log
 [ ! -e closed.h5.partial ] && [ ! -e open.h5.partial ] || fail "temporary file left behind"
 
@@ -55,6 +60,13 @@ assert r[5:].mean() * 2 < o["residual_rms_rad"][5:].mean(), (r, o["residual_rms_
 # The open loop never moves the DM.
 d = oe["dm_command"][:]
 assert np.all(d == d[0])
+# The plots: 8-bit RGB, larger than their 640 x 360 px data area (axes, labels, legend).
+import struct
+for name in ("residual", "strehl"):
+    head = open(f"pictures/{name}.png", "rb").read(26)
+    assert head[12:16] == b"IHDR", name
+    width, height, depth, colour = struct.unpack(">IIBB", head[16:26])
+    assert width > 640 and height > 360 and depth == 8 and colour == 2, (name, width, height)
 PY
 
 # Above the stable gain: stopped, reported in one line, exit code 1, file written.
