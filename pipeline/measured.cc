@@ -47,6 +47,21 @@ std::vector<MeasuredChannel> MeasuredChannels(const Scene& scene, const SensorLa
   return channels;
 }
 
+std::vector<RealtimeChannel> RealtimeChannels(const Scene& scene, const SensorLayout& layout) {
+  std::vector<RealtimeChannel> out;
+  for (size_t c = 0; c < layout.channels.size(); ++c) {
+    const ChannelLayout& ch = layout.channels[c];
+    if (!ch.optics.z_eff || !ch.optics.scale) {
+      throw InvalidArgument(Concat("channel ", ch.name, ": at focus; the real-time path takes Fresnel planes only"));
+    }
+    MeasuredChannel m;
+    m.pixel_pitch = scene.detector.pixel_pitch;
+    ApplyCalibration(scene.calibration, c, &m);
+    out.push_back({ch.name, ch.roi.size, m.pixel_pitch, *ch.optics.z_eff, *ch.optics.scale, m.axis_x, m.axis_y});
+  }
+  return out;
+}
+
 void ApplyCalibration(const CalibrationConfig& calibration, size_t c, MeasuredChannel* channel) {
   channel->pixel_pitch /= CalibrationConfig::At(calibration.pixel_scale, c, 1.0);
   channel->axis_x = CalibrationConfig::At(calibration.shift_x, c, 0.0);

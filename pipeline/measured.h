@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "optics/grid.h"
+#include "retrieval/realtime.h"
 #include "retrieval/stretch.h"
 #include "scene/layout.h"
 #include "scene/scene.h"
@@ -35,5 +36,10 @@ Grid RetrievalGrid(const Scene& scene);
 // channel for a wrong count, a wrong size or a non-finite pixel.
 std::vector<MeasuredChannel> MeasuredChannels(const Scene& scene, const SensorLayout& layout,
                                               const std::vector<RealArray<double>>& electrons);
+
+// The same channels as the real-time path reads them (retrieval/realtime.h):
+// ROI size, pixel pitch and optical axis as ApplyCalibration gives them, z_eff
+// and S. Throws InvalidArgument naming a channel at focus.
+std::vector<RealtimeChannel> RealtimeChannels(const Scene& scene, const SensorLayout& layout);
 
 }  // namespace nlcs

@@ -1,7 +1,8 @@
 # retrieval: stretch by S onto one grid, multi-plane GS and L-BFGS, metrics. Depends on optics.
-add_library(nlcs_retrieval metrics.cc solver.cc stretch.cc internal/gs_kernels.cc)
+add_library(nlcs_retrieval metrics.cc realtime.cc solver.cc stretch.cc internal/gs_kernels.cc)
 add_library(nlcs::retrieval ALIAS nlcs_retrieval)
-target_link_libraries(nlcs_retrieval PUBLIC nlcs::optics PRIVATE NLopt::nlopt)
+find_package(Threads REQUIRED)
+target_link_libraries(nlcs_retrieval PUBLIC nlcs::optics Threads::Threads PRIVATE NLopt::nlopt)
 # The GS kernels are `omp simd` loops with a sqrt: GCC vectorises them only with
 # -fopenmp-simd (no OpenMP runtime), without errno from sqrt and with selects
 # allowed to compare without trapping (no nlcs code uses FP traps).

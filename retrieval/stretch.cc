@@ -6,11 +6,7 @@
 #include "optics/error.h"
 
 namespace nlcs {
-namespace {
 
-// w(k, j): the fraction of input pixel j that falls in output cell k, where
-// output cell k covers [x_k - d/2, x_k + d/2] / scale in input coordinates.
-// The optical axis sits at input pixel n_in/2 + axis_shift.
 Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
                                double axis_shift) {
   Eigen::MatrixXd w = Eigen::MatrixXd::Zero(n_out, n_in);
@@ -30,8 +26,6 @@ Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pit
   }
   return w;
 }
-
-}  // namespace
 
 RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitch,
                                const Grid& output, double scale, double axis_x, double axis_y) {

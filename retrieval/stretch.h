@@ -47,6 +47,13 @@ RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitc
                                const Grid& output, double scale, double axis_x = 0.0,
                                double axis_y = 0.0);
 
+// The weights behind ResampleFlux along one axis: w(k, j) is the fraction of
+// input pixel j (pitch pitch_in, the optical axis at pixel n_in/2 +
+// axis_shift) that falls in output cell k, which covers
+// [x_k - pitch_out/2, x_k + pitch_out/2] / scale, x_k = (k - n_out/2) pitch_out.
+Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
+                               double axis_shift);
+
 // Throws InvalidArgument naming the channel for an empty, all-zero or
 // non-finite image, or a non-positive pitch.
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,

@@ -36,6 +36,9 @@ nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_tes
 
 # Closed loop (issue 7, item 1).
 nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim)
+# The real-time reconstructor (issue 7): its own program, because it counts
+# every allocation (a replaced global operator new).
+nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::pipeline nlcs::sim)
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
 nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw)

@@ -1,0 +1,352 @@
+#include "retrieval/realtime.h"
+
+#include <cmath>
+#include <complex>
+#include <numbers>
+#include <stdexcept>
+
+#include "optics/error.h"
+#include "optics/fft.h"
+#include "optics/unwrap.h"
+#include "retrieval/internal/gs_kernels.h"
+#include "retrieval/stretch.h"
+
+namespace nlcs {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// One axis of the stretch as a sparse matrix: output cell k sums
+// weight[offset[k] + i] x input[first[k] + i], i < count[k].
+struct AxisWeights {
+  std::vector<int> first, count, offset;
+  std::vector<float> weight;
+};
+
+AxisWeights Sparse(const Eigen::MatrixXd& dense) {
+  AxisWeights s;
+  for (Eigen::Index k = 0; k < dense.rows(); ++k) {
+    Eigen::Index lo = 0, hi = -1;
+    for (Eigen::Index j = 0; j < dense.cols(); ++j) {
+      if (dense(k, j) == 0.0) continue;
+      if (hi < 0) lo = j;
+      hi = j;
+    }
+    s.first.push_back(static_cast<int>(lo));
+    s.count.push_back(static_cast<int>(hi - lo + 1));
+    s.offset.push_back(static_cast<int>(s.weight.size()));
+    for (Eigen::Index j = lo; j <= hi; ++j) s.weight.push_back(static_cast<float>(dense(k, j)));
+  }
+  return s;
+}
+
+}  // namespace
+
+void RealtimeOptions::Validate() const {
+  if (iterations < 1) throw InvalidArgument(Concat("realtime.iterations = ", iterations, ": must be >= 1"));
+  if (cold_iterations < 1) {
+    throw InvalidArgument(Concat("realtime.cold_iterations = ", cold_iterations, ": must be >= 1"));
+  }
+}
+
+struct RealtimeRetrieval::Prepared {
+  Fft2<float> fft;
+  struct Channel {
+    int n_in = 0;
+    AxisWeights wx, wy;   // output columns from input columns; output rows from input rows
+    RealArray<float> coverage;  // the plane's weight: the fraction of each cell the ROI covers
+  };
+  std::vector<Channel> channels;     // in order of z_eff (the GS order)
+  std::vector<int> order;            // channels[s] is the caller's channel order[s]
+  std::vector<std::vector<std::complex<float>>> hop_y, hop_x;  // pupil -> plane 0 -> ... -> pupil
+  RealArray<float> pupil;            // known amplitude, unit power
+  std::vector<int> samples;          // pupil samples (row-major indices)
+  RealArray<double> mask;            // the same as a 0/1 array (cold unwrapping)
+  int max_roi = 0;
+  explicit Prepared(const Grid& g) : fft(g.ny, g.nx, FftRigor::kMeasure) {}
+};
+
+RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const std::vector<RealtimeChannel>& channels,
+                                     const RealArray<double>& pupil_amplitude, RealtimeOptions options)
+    : grid_(grid), options_(options) {
+  grid.Validate("real-time retrieval grid");
+  RequirePositive(wavelength, "wavelength (m)");
+  options_.Validate();
+  if (channels.empty()) throw InvalidArgument("real-time retrieval needs at least one channel");
+  if (pupil_amplitude.rows() != grid.ny || pupil_amplitude.cols() != grid.nx) {
+    throw InvalidArgument("real-time retrieval pupil amplitude: shape differs from the grid");
+  }
+  prepared_ = std::make_unique<Prepared>(grid);
+  Prepared& p = *prepared_;
+  for (size_t c = 0; c < channels.size(); ++c) p.order.push_back(static_cast<int>(c));
+  std::sort(p.order.begin(), p.order.end(),
+            [&](int a, int b) { return channels[a].z_eff < channels[b].z_eff; });
+  for (int c : p.order) {
+    const RealtimeChannel& ch = channels[c];
+    const std::string who = "real-time channel " + ch.name;
+    if (ch.roi_size < 1) throw InvalidArgument(Concat(who, ": ROI size ", ch.roi_size, " must be >= 1"));
+    RequirePositive(ch.pixel_pitch, who + " pixel pitch (m)");
+    if (!std::isfinite(ch.z_eff) || ch.z_eff == 0.0 || !std::isfinite(ch.scale) || ch.scale == 0.0) {
+      throw InvalidArgument(Concat(who, ": at focus or z_eff / S not finite; the real-time path "
+                                   "propagates Fresnel planes only"));
+    }
+    RequireFinite(ch.axis_x, who + " axis shift x (pixels)");
+    RequireFinite(ch.axis_y, who + " axis shift y (pixels)");
+    Prepared::Channel out;
+    out.n_in = ch.roi_size;
+    const Eigen::MatrixXd wx = OverlapWeights(grid.nx, grid.dx, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_x);
+    const Eigen::MatrixXd wy = OverlapWeights(grid.ny, grid.dy, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_y);
+    out.wx = Sparse(wx);
+    out.wy = Sparse(wy);
+    // As StretchToCommonGrid does for an image without unusable pixels.
+    const Eigen::VectorXd cy = wy.rowwise().sum(), cx = wx.rowwise().sum();
+    const double cell = grid.CellArea() / std::pow(ch.pixel_pitch / std::abs(ch.scale), 2);
+    RealArray<double> cover = (cy * cx.transpose()).array() * cell;
+    cover = cover.min(1.0).max(0.0);
+    cover = (cover > 0.999).select(RealArray<double>::Ones(grid.ny, grid.nx), cover);
+    out.coverage = cover.cast<float>();
+    p.max_roi = std::max(p.max_roi, ch.roi_size);
+    p.channels.push_back(std::move(out));
+  }
+  auto frequency = [](int k, int n, double d) { return FftFrequency(k, n) / (n * d); };
+  // exp(-i pi lambda dz (fx^2 + fy^2)) / N as its y and x factors (solver.cc).
+  auto hop = [&](double dz) {
+    std::vector<std::complex<float>> hy(grid.ny), hx(grid.nx);
+    const double n = double(grid.nx) * grid.ny;
+    for (int i = 0; i < grid.ny; ++i) {
+      const double f = frequency(i, grid.ny, grid.dy);
+      hy[i] = std::complex<float>(std::polar(1.0 / n, -kPi * wavelength * dz * f * f));
+    }
+    for (int j = 0; j < grid.nx; ++j) {
+      const double f = frequency(j, grid.nx, grid.dx);
+      hx[j] = std::complex<float>(std::polar(1.0, -kPi * wavelength * dz * f * f));
+    }
+    p.hop_y.push_back(std::move(hy));
+    p.hop_x.push_back(std::move(hx));
+  };
+  double previous = 0.0;
+  for (int c : p.order) {
+    hop(channels[c].z_eff - previous);
+    previous = channels[c].z_eff;
+  }
+  hop(-previous);
+  const double power = pupil_amplitude.square().sum();
+  if (!(power > 0.0) || !pupil_amplitude.allFinite()) {
+    throw InvalidArgument("real-time retrieval pupil amplitude: all zero or not finite");
+  }
+  p.pupil = (pupil_amplitude / std::sqrt(power)).cast<float>();
+  p.mask = (pupil_amplitude > 0.999).cast<double>();
+  for (Eigen::Index k = 0; k < p.mask.size(); ++k) {
+    if (p.mask.data()[k] > 0.0) p.samples.push_back(static_cast<int>(k));
+  }
+  if (p.samples.empty()) throw InvalidArgument("real-time retrieval: no pupil sample has amplitude > 0.999");
+}
+
+RealtimeRetrieval::~RealtimeRetrieval() = default;
+
+int RealtimeRetrieval::num_channels() const { return static_cast<int>(prepared_->channels.size()); }
+
+int RealtimeRetrieval::roi_size(int channel) const {
+  const Prepared& p = *prepared_;
+  for (size_t s = 0; s < p.order.size(); ++s) {
+    if (p.order[s] == channel) return p.channels[s].n_in;
+  }
+  throw InvalidArgument(Concat("real-time retrieval: no channel ", channel));
+}
+
+const std::vector<int>& RealtimeRetrieval::pupil_samples() const { return prepared_->samples; }
+
+std::unique_ptr<RealtimeRetrieval::Workspace> RealtimeRetrieval::NewWorkspace() const {
+  const Prepared& p = *prepared_;
+  auto w = std::make_unique<Workspace>();
+  w->field.resize(grid_.ny, grid_.nx);
+  for (size_t s = 0; s < p.channels.size(); ++s) w->amplitude.emplace_back(grid_.ny, grid_.nx);
+  w->pass.resize(p.max_roi, grid_.nx);
+  w->unwrapped.resize(static_cast<Eigen::Index>(p.samples.size()));
+  w->previous.resize(p.samples.size());
+  Reset(*w);
+  return w;
+}
+
+std::unique_ptr<RealtimeRetrieval::Workspace> RealtimeRetrieval::CopyWorkspace(const Workspace& w) const {
+  return std::make_unique<Workspace>(w);
+}
+
+void RealtimeRetrieval::Reset(Workspace& w) const {
+  const Prepared& p = *prepared_;
+  w.field = p.pupil.cast<std::complex<float>>();  // flat
+  w.cold = true;
+  w.last_iterations = 0;
+}
+
+int RealtimeRetrieval::LastIterations(const Workspace& w) { return w.last_iterations; }
+
+bool RealtimeRetrieval::Reconstruct(Workspace& w, const float* const* images, Eigen::VectorXf& phase) const {
+  const Prepared& p = *prepared_;
+  const int ny = grid_.ny, nx = grid_.nx;
+  const Eigen::Index count = static_cast<Eigen::Index>(ny) * nx;
+
+  // 1. The stretch: rows of the ROI onto the grid's columns, then columns onto its rows.
+  for (size_t s = 0; s < p.channels.size(); ++s) {
+    const Prepared::Channel& ch = p.channels[s];
+    const float* image = images[p.order[s]];
+    const int n = ch.n_in;
+    for (int i = 0; i < n; ++i) {
+      const float* row = image + static_cast<std::ptrdiff_t>(i) * n;
+      float* out = w.pass.data() + static_cast<std::ptrdiff_t>(i) * nx;
+      for (int k = 0; k < nx; ++k) {
+        const float* wt = ch.wx.weight.data() + ch.wx.offset[k];
+        const float* in = row + ch.wx.first[k];
+        float sum = 0.0f;
+        for (int j = 0; j < ch.wx.count[k]; ++j) sum += wt[j] * std::max(in[j], 0.0f);
+        out[k] = sum;
+      }
+    }
+    RealArray<float>& a = w.amplitude[s];
+    double total = 0.0;
+    for (int k = 0; k < ny; ++k) {
+      float* out = a.data() + static_cast<std::ptrdiff_t>(k) * nx;
+      std::fill(out, out + nx, 0.0f);
+      const float* wt = ch.wy.weight.data() + ch.wy.offset[k];
+      for (int j = 0; j < ch.wy.count[k]; ++j) {
+        const float* in = w.pass.data() + static_cast<std::ptrdiff_t>(ch.wy.first[k] + j) * nx;
+        const float c = wt[j];
+        for (int x = 0; x < nx; ++x) out[x] += c * in[x];
+      }
+      for (int x = 0; x < nx; ++x) total += out[x];
+    }
+    if (!(total > 0.0) || !std::isfinite(total)) {
+      Reset(w);
+      return false;
+    }
+    const float inv = static_cast<float>(1.0 / total);
+    float* v = a.data();
+    for (Eigen::Index k = 0; k < count; ++k) v[k] = std::sqrt(v[k] * inv);
+  }
+
+  // 2. GS from the workspace's field.
+  std::complex<float>* u = w.field.data();
+  const int iterations = w.cold ? options_.cold_iterations : options_.iterations;
+  for (int it = 0; it < iterations; ++it) {
+    for (size_t s = 0; s < p.channels.size(); ++s) {
+      p.fft.Forward(u);
+      internal::MultiplySeparable(u, p.hop_y[s].data(), p.hop_x[s].data(), ny, nx);
+      p.fft.InverseUnscaled(u);
+      internal::ReplaceAmplitude(u, w.amplitude[s].data(), p.channels[s].coverage.data(), count);
+    }
+    p.fft.Forward(u);
+    internal::MultiplySeparable(u, p.hop_y.back().data(), p.hop_x.back().data(), ny, nx);
+    p.fft.InverseUnscaled(u);
+    internal::ReplacePupilAmplitude(u, p.pupil.data(), count);
+  }
+  w.last_iterations = iterations;
+
+  // 3. The phase at the pupil samples, unwrapped against the previous frame.
+  const size_t m = p.samples.size();
+  if (w.cold) {
+    // Once per workspace (before the loop proper): Herraez on the grid, which allocates.
+    RealArray<double> wrapped(ny, nx);
+    for (Eigen::Index k = 0; k < count; ++k) wrapped.data()[k] = std::arg(u[k]);
+    const RealArray<double> unwrapped = UnwrapReliability(wrapped, p.mask);
+    for (size_t i = 0; i < m; ++i) w.unwrapped[static_cast<Eigen::Index>(i)] = static_cast<float>(unwrapped.data()[p.samples[i]]);
+  } else {
+    for (size_t i = 0; i < m; ++i) {
+      const std::complex<float> z = u[p.samples[i]] * std::conj(w.previous[i]);
+      w.unwrapped[static_cast<Eigen::Index>(i)] += std::atan2(z.imag(), z.real());
+    }
+  }
+  for (size_t i = 0; i < m; ++i) w.previous[i] = u[p.samples[i]];
+  if (!w.unwrapped.allFinite()) {
+    Reset(w);
+    return false;
+  }
+  w.cold = false;
+  if (phase.size() != static_cast<Eigen::Index>(m)) phase.resize(static_cast<Eigen::Index>(m));
+  phase = w.unwrapped.array() - w.unwrapped.mean();
+  return true;
+}
+
+// ---------------------------------------------------------------- pipeline
+
+struct RealtimePipeline::Worker {
+  std::unique_ptr<RealtimeRetrieval::Workspace> workspace;
+  std::vector<std::vector<float>> images;  // this worker's copy of its frame
+  std::vector<const float*> pointers;
+  Eigen::VectorXf phase;
+  bool ok = false;
+  bool busy = false;   // a frame is in or its result not yet collected
+  bool ready = false;  // the result is there
+  bool stop = false;
+  std::mutex mutex;
+  std::condition_variable wake;
+  std::thread thread;
+};
+
+RealtimePipeline::RealtimePipeline(const RealtimeRetrieval& retrieval, int workers) : retrieval_(retrieval) {
+  if (workers < 1 || workers > 64) throw InvalidArgument(Concat("realtime.threads = ", workers, ": must be in 1..64"));
+  for (int i = 0; i < workers; ++i) {
+    auto w = std::make_unique<Worker>();
+    w->workspace = retrieval.NewWorkspace();
+    for (int c = 0; c < retrieval.num_channels(); ++c) {
+      const int n = retrieval.roi_size(c);
+      w->images.emplace_back(static_cast<size_t>(n) * n);
+      w->pointers.push_back(w->images.back().data());
+    }
+    w->phase.resize(static_cast<Eigen::Index>(retrieval.pupil_samples().size()));
+    workers_.push_back(std::move(w));
+  }
+  for (auto& w : workers_) w->thread = std::thread([this, raw = w.get()] { Run(*raw); });
+}
+
+RealtimePipeline::~RealtimePipeline() {
+  for (auto& w : workers_) {
+    {
+      std::lock_guard<std::mutex> lock(w->mutex);
+      w->stop = true;
+    }
+    w->wake.notify_all();
+  }
+  for (auto& w : workers_) w->thread.join();
+}
+
+void RealtimePipeline::Run(Worker& w) {
+  std::unique_lock<std::mutex> lock(w.mutex);
+  for (;;) {
+    w.wake.wait(lock, [&] { return w.stop || (w.busy && !w.ready); });
+    if (w.stop) return;
+    lock.unlock();
+    const bool ok = retrieval_.Reconstruct(*w.workspace, w.pointers.data(), w.phase);
+    lock.lock();
+    w.ok = ok;
+    w.ready = true;
+    w.wake.notify_all();
+  }
+}
+
+void RealtimePipeline::Submit(const float* const* images) {
+  Worker& w = *workers_[static_cast<size_t>(submitted_ % workers())];
+  std::unique_lock<std::mutex> lock(w.mutex);
+  if (w.busy) throw std::logic_error("RealtimePipeline::Submit: collect frame k - workers first");
+  for (size_t c = 0; c < w.images.size(); ++c) std::copy(images[c], images[c] + w.images[c].size(), w.images[c].begin());
+  w.busy = true;
+  w.ready = false;
+  ++submitted_;
+  lock.unlock();
+  w.wake.notify_all();
+}
+
+bool RealtimePipeline::Collect(Eigen::VectorXf& phase) {
+  if (collected_ >= submitted_) throw std::logic_error("RealtimePipeline::Collect: no frame outstanding");
+  Worker& w = *workers_[static_cast<size_t>(collected_ % workers())];
+  std::unique_lock<std::mutex> lock(w.mutex);
+  w.wake.wait(lock, [&] { return w.ready; });
+  if (phase.size() != w.phase.size()) phase.resize(w.phase.size());
+  phase = w.phase;
+  const bool ok = w.ok;
+  w.busy = false;
+  w.ready = false;
+  ++collected_;
+  return ok;
+}
+
+}  // namespace nlcs
