@@ -433,7 +433,7 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
 
   // (2) Global: f and the z offsets on the flat.
   {
-    Stage st{&problem, &values, {}, 1, "global"};
+    Stage st{&problem, &values, {}, 1, "global", std::numeric_limits<double>::infinity(), {}};
     for (size_t i = 0; i < specs.size(); ++i) {
       const std::string& n = specs[i].p.name;
       if (specs[i].p.fitted && (n == "focal_length" || n.rfind("z_offset", 0) == 0)) st.free.push_back(static_cast<int>(i));
@@ -444,7 +444,7 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
   }
   // (3) Local: everything fitted, flat and pokes.
   {
-    Stage st{&problem, &values, {}, all_pokes, "local"};
+    Stage st{&problem, &values, {}, all_pokes, "local", std::numeric_limits<double>::infinity(), {}};
     for (size_t i = 0; i < specs.size(); ++i) {
       if (specs[i].p.fitted) st.free.push_back(static_cast<int>(i));
     }

@@ -6,6 +6,8 @@
 
 #include "optics/error.h"
 #include "optics/resample.h"
+#include "pipeline/measured.h"
+#include "sim/pupil.h"
 
 namespace nlcs {
 
@@ -25,6 +27,7 @@ void LoopOptions::Validate() const {
   if (divergence_frames < 1) {
     throw InvalidArgument(Concat("loop.divergence_frames = ", divergence_frames, ": must be >= 1"));
   }
+  if (stall_frames < 0) throw InvalidArgument(Concat("loop.stall_frames = ", stall_frames, ": must be >= 0"));
   if (!(saturation_fraction > 0.0 && saturation_fraction <= 1.0)) {
     throw InvalidArgument(Concat("loop.saturation_fraction = ", saturation_fraction, ": must be in (0, 1]"));
   }
@@ -52,29 +55,6 @@ double Seconds(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Noisy detector frame -> each channel's ROI in electrons above bias.
-std::vector<RealArray<double>> NoisyChannels(const SystemSimulator& sim,
-                                             const std::vector<RealArray<double>>& expected,
-                                             std::mt19937_64& rng) {
-  const Detector& det = sim.detector();
-  const std::vector<std::uint16_t> adu = det.Expose(sim.DetectorElectrons(expected), rng);
-  std::vector<RealArray<double>> out;
-  for (const ChannelLayout& ch : sim.layout().channels) {
-    const Roi& r = ch.roi;
-    RealArray<double> roi = RealArray<double>::Zero(r.size, r.size);
-    for (int i = 0; i < r.size; ++i) {
-      const int y = r.y + i;
-      if (y < 0 || y >= det.ny()) continue;
-      for (int j = 0; j < r.size; ++j) {
-        const int x = r.x + j;
-        if (x >= 0 && x < det.nx()) roi(i, j) = det.AduToElectrons(adu[static_cast<size_t>(y) * det.nx() + x]);
-      }
-    }
-    out.push_back(std::move(roi));
-  }
-  return out;
-}
-
 }  // namespace
 
 ImatRecord SimulatedPushPullImat(const SystemSimulator& sim, double amplitude, ImatOptions options) {
@@ -96,7 +76,203 @@ ImatRecord SimulatedPushPullImat(const SystemSimulator& sim, double amplitude, I
   return MeasureInteractionMatrices(s, sim.scene(), options);
 }
 
+namespace {
+
+class RetrievalSensor : public LoopSensor {
+ public:
+  RetrievalSensor(const Scene& scene, const ImatRecord& imat, const LoopOptions& options)
+      : imat_(imat), sensor_(scene, Cold(scene), Warm(scene, options)) {
+    if (!imat.phase) {
+      throw InvalidArgument("loop: the interaction matrix has no phase-space matrix (imat --space phase)");
+    }
+    if (sensor_.grid().nx != imat.grid.nx || sensor_.grid().ny != imat.grid.ny) {
+      throw InvalidArgument(Concat("loop: the interaction matrix's grid is ", imat.grid.nx, "x", imat.grid.ny,
+                                   ", the scene's retrieval grid ", sensor_.grid().nx, "x", sensor_.grid().ny));
+    }
+  }
+  const ImatRecord& imat() const override { return imat_; }
+  bool Measure(const std::vector<RealArray<double>>& electrons, Eigen::VectorXd* y, LoopFrame* t) override {
+    RetrievalSummary summary;
+    RealArray<double> full;
+    const RealArray<double> phase = sensor_.Phase(sensor_.Stretch(electrons), start_, &summary, &full);
+    t->iterations = summary.iterations;
+    t->seconds = summary.seconds;
+    if (!phase.allFinite() || !full.allFinite()) return false;
+    start_ = std::move(full);
+    *y = PhaseMeasurement(imat_, phase) - imat_.phase->reference;
+    return true;
+  }
+
+ private:
+  static RetrievalOptions Cold(const Scene& scene) {
+    RetrievalOptions o;
+    o.algorithm = scene.retrieval.algorithm;
+    o.iterations = scene.retrieval.iterations;
+    return o;
+  }
+  static RetrievalOptions Warm(const Scene& scene, const LoopOptions& options) {
+    RetrievalOptions o = Cold(scene);
+    o.iterations = options.warm_iterations;
+    o.stages = options.warm_stages;
+    return o;
+  }
+  const ImatRecord& imat_;
+  PhaseSensor sensor_;
+  RealArray<double> start_;  // the previous frame's solution (warm start)
+};
+
+// Channel images (double electrons above bias) -> the real-time path's floats above dark.
+class RealtimeInput {
+ public:
+  RealtimeInput(const Scene& scene, const RealtimeRetrieval& retrieval)
+      : dark_(static_cast<float>(scene.detector.dark_current * scene.detector.exposure)) {
+    for (int c = 0; c < retrieval.num_channels(); ++c) {
+      const int n = retrieval.roi_size(c);
+      images_.emplace_back(static_cast<size_t>(n) * n);
+      pointers_.push_back(images_.back().data());
+    }
+  }
+  const float* const* Convert(const std::vector<RealArray<double>>& electrons) {
+    NLCS_CHECK(electrons.size() == images_.size(), "real-time input: channel count");
+    for (size_t c = 0; c < images_.size(); ++c) {
+      NLCS_CHECK(static_cast<size_t>(electrons[c].size()) == images_[c].size(), "real-time input: ROI size");
+      for (Eigen::Index k = 0; k < electrons[c].size(); ++k) {
+        images_[c][static_cast<size_t>(k)] = static_cast<float>(electrons[c].data()[k]) - dark_;
+      }
+    }
+    return pointers_.data();
+  }
+
+ private:
+  float dark_;
+  std::vector<std::vector<float>> images_;
+  std::vector<const float*> pointers_;
+};
+
+ImatRecord RealtimeImatRecord(const SystemSimulator& sim, const RealtimeRetrieval& retrieval) {
+  ImatRecord r;
+  const Scene& scene = sim.scene();
+  r.scene_name = scene.name;
+  r.grid = retrieval.grid();
+  r.wavelength = scene.source.wavelength;
+  r.pupil_mask = RealArray<double>::Zero(r.grid.ny, r.grid.nx);
+  for (int k : retrieval.pupil_samples()) r.pupil_mask.data()[k] = 1.0;
+  r.num_actuators = sim.dm()->num_actuators();
+  for (const ChannelLayout& ch : sim.layout().channels) {
+    r.plane_names.push_back(ch.name);
+    r.plane_z_eff.push_back(ch.optics.z_eff.value_or(0.0));
+  }
+  r.retrieval_algorithm = "realtime-gs";
+  return r;
+}
+
+class RealtimeSensor : public LoopSensor {
+ public:
+  RealtimeSensor(const SystemSimulator& sim, const RealtimeOptions& realtime, double amplitude,
+                 const ImatOptions& imat)
+      : retrieval_(RetrievalGrid(sim.scene()), sim.scene().source.wavelength,
+                   RealtimeChannels(sim.scene(), sim.layout()),
+                   TelescopePupil(sim.scene().telescope, sim.scene().relay.beam_diameter, RetrievalGrid(sim.scene())),
+                   realtime),
+        imat_(RealtimePushPullImat(sim, retrieval_, amplitude, imat)),
+        input_(sim.scene(), retrieval_),
+        workspace_(retrieval_.NewWorkspace()) {}
+  const ImatRecord& imat() const override { return imat_; }
+  bool Measure(const std::vector<RealArray<double>>& electrons, Eigen::VectorXd* y, LoopFrame* t) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool ok = retrieval_.Reconstruct(*workspace_, input_.Convert(electrons), phase_);
+    t->seconds = Seconds(t0);
+    t->iterations = RealtimeRetrieval::LastIterations(*workspace_);
+    if (!ok) return false;
+    *y = phase_.cast<double>() - imat_.phase->reference;
+    return true;
+  }
+
+ private:
+  RealtimeRetrieval retrieval_;
+  ImatRecord imat_;
+  RealtimeInput input_;
+  std::unique_ptr<RealtimeRetrieval::Workspace> workspace_;
+  Eigen::VectorXf phase_;
+};
+
+}  // namespace
+
+std::unique_ptr<LoopSensor> RetrievalLoopSensor(const Scene& scene, const ImatRecord& imat,
+                                                const LoopOptions& options) {
+  return std::make_unique<RetrievalSensor>(scene, imat, options);
+}
+
+std::unique_ptr<LoopSensor> RealtimeLoopSensor(const SystemSimulator& sim, const RealtimeOptions& realtime,
+                                               double poke_amplitude, const ImatOptions& imat) {
+  if (!sim.dm()) throw InvalidArgument("loop: the scene has no [dm]: a closed loop needs one");
+  return std::make_unique<RealtimeSensor>(sim, realtime, poke_amplitude, imat);
+}
+
+ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrieval& retrieval, double amplitude,
+                                const ImatOptions& options) {
+  if (!sim.dm()) throw InvalidArgument("loop: the scene has no [dm]: a closed loop needs one");
+  RequirePositive(amplitude, "poke amplitude (m)");
+  options.regularization.Validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const int k = sim.dm()->num_actuators();
+  const Eigen::VectorXd base = sim.BaseCommand();
+  Eigen::MatrixXd patterns = Eigen::MatrixXd::Zero(2 * k + 1, k);
+  for (int a = 0; a < k; ++a) {
+    patterns(1 + 2 * a, a) = 1.0;
+    patterns(2 + 2 * a, a) = -1.0;
+  }
+  RealtimeInput input(sim.scene(), retrieval);
+  const int m = static_cast<int>(retrieval.pupil_samples().size());
+  Eigen::MatrixXd measurements(patterns.rows(), m);
+  std::unique_ptr<RealtimeRetrieval::Workspace> flat = retrieval.NewWorkspace();
+  Eigen::VectorXf phase;
+  const int poke_iterations = options.poke_iterations > 0 ? options.poke_iterations : retrieval.options().cold_iterations;
+  for (Eigen::Index p = 0; p < patterns.rows(); ++p) {
+    const Eigen::VectorXd command = base + amplitude * patterns.row(p).transpose();
+    const float* const* images = input.Convert(sim.ChannelElectrons(sim.DmPhaseOf(command)));
+    bool ok = false;
+    if (p == 0) {
+      ok = retrieval.Reconstruct(*flat, images, phase);  // cold
+    } else {
+      // From the flat's solution, poke_iterations in steps of `iterations`
+      // (each step unwraps against the previous one).
+      std::unique_ptr<RealtimeRetrieval::Workspace> w = retrieval.CopyWorkspace(*flat);
+      int done = 0;
+      do {
+        ok = retrieval.Reconstruct(*w, images, phase);
+        done += retrieval.options().iterations;
+      } while (ok && done < poke_iterations);
+    }
+    if (!ok) throw Error(Concat("real-time imat: poke ", p, " gave no finite phase"));
+    measurements.row(p) = phase.cast<double>().transpose();
+    if (options.progress) options.progress(static_cast<int>(p) + 1, static_cast<int>(patterns.rows()));
+  }
+  ImatRecord r = RealtimeImatRecord(sim, retrieval);
+  r.pattern = "pushpull";
+  r.amplitude = amplitude;
+  r.num_pokes = static_cast<int>(patterns.rows());
+  r.flat_iterations = retrieval.options().cold_iterations;
+  r.poke_iterations = poke_iterations;
+  InteractionMatrix im;
+  im.space = "phase";
+  im.measurement_units = "rad";
+  im.matrix = DecodePatterns(measurements, patterns, amplitude, options.rank_tolerance, &im.reference,
+                             &im.fit_residual_rms);
+  InvertInteraction(&im, options.regularization);
+  r.phase = std::move(im);
+  r.seconds = Seconds(t0);
+  return r;
+}
+
 LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const LoopOptions& options) {
+  options.Validate();
+  if (!sim.dm()) throw InvalidArgument("loop: the scene has no [dm]: a closed loop needs one");
+  const std::unique_ptr<LoopSensor> sensor = RetrievalLoopSensor(sim.scene(), imat, options);
+  return RunLoop(sim, *sensor, options);
+}
+
+LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOptions& options) {
   options.Validate();
   const auto t0 = std::chrono::steady_clock::now();
   const Scene& scene = sim.scene();
@@ -105,23 +281,10 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
     throw InvalidArgument(Concat("loop.frames = ", options.num_frames, ": the simulator was prepared for ",
                                  sim.num_frames(), " frames"));
   }
-  if (!imat.phase) throw InvalidArgument("loop: the interaction matrix has no phase-space matrix (imat --space phase)");
-  const InteractionMatrix& m = *imat.phase;
+  const InteractionMatrix& m = *sensor.imat().phase;
   const int k = sim.dm()->num_actuators();
   if (m.control.rows() != k) {
     throw InvalidArgument(Concat("loop: the control matrix drives ", m.control.rows(), " actuators, the scene's DM has ", k));
-  }
-
-  RetrievalOptions cold;
-  cold.algorithm = scene.retrieval.algorithm;
-  cold.iterations = scene.retrieval.iterations;
-  RetrievalOptions warm = cold;
-  warm.iterations = options.warm_iterations;
-  warm.stages = options.warm_stages;
-  PhaseSensor sensor(scene, cold, warm);
-  if (sensor.grid().nx != imat.grid.nx || sensor.grid().ny != imat.grid.ny) {
-    throw InvalidArgument(Concat("loop: the interaction matrix's grid is ", imat.grid.nx, "x", imat.grid.ny,
-                                 ", the scene's retrieval grid ", sensor.grid().nx, "x", sensor.grid().ny));
   }
 
   const Eigen::VectorXd base = sim.BaseCommand();
@@ -131,12 +294,12 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
   std::deque<Eigen::VectorXd> queued(static_cast<size_t>(options.delay), base);
   Eigen::VectorXd integrator = Eigen::VectorXd::Zero(k);  // u, m of surface relative to base
   std::mt19937_64 rng(options.noise_seed);
-  RealArray<double> start;  // the previous frame's solution (warm start)
+  Eigen::VectorXd y;
 
   LoopResult result;
   result.wavelength = scene.source.wavelength;
   result.commands.resize(options.num_frames, k);
-  int over_rms = 0, over_stroke = 0, averaged = 0;
+  int over_rms = 0, over_stroke = 0, stalled = 0, averaged = 0;
   result.mean_from = options.num_frames / 2;
   for (int f = 0; f < options.num_frames; ++f) {
     // The command of this frame, clipped at the stroke and counted.
@@ -164,25 +327,21 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
       ++averaged;
     }
     if (options.fitting_floor) {
+      // Piston first: no sensor sees it, and a DM asked for it bends its edge.
+      const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
+      const double piston = (turbulence * inside).sum() / inside.sum();
       const DeformableMirror::Fit fit =
-          sim.dm()->FitWavefront(turbulence * (-scene.source.wavelength / (2.0 * M_PI)));
+          sim.dm()->FitWavefront((turbulence - piston) * (-scene.source.wavelength / (2.0 * M_PI)));
       t.fitting_rms = PupilRms(sim, turbulence + sim.DmPhaseOf(fit.command));
     }
 
     const std::vector<RealArray<double>> expected = sim.ChannelElectrons(residual);
     const std::vector<RealArray<double>> electrons =
-        options.noiseless ? expected : NoisyChannels(sim, expected, rng);
-    RetrievalSummary summary;
-    RealArray<double> full;
-    const RealArray<double> phase = sensor.Phase(sensor.Stretch(electrons), start, &summary, &full);
-    t.iterations = summary.iterations;
-    t.seconds = summary.seconds;
+        options.noiseless ? expected : sim.ExposeChannels(expected, rng);
     std::string reason;
-    if (!phase.allFinite() || !full.allFinite()) {
-      reason = "the retrieval returned a non-finite phase";
+    if (!sensor.Measure(electrons, &y, &t)) {
+      reason = "the reconstruction returned a non-finite phase";
     } else {
-      start = full;
-      const Eigen::VectorXd y = PhaseMeasurement(imat, phase) - m.reference;
       t.measured_rms = std::sqrt(y.squaredNorm() / static_cast<double>(y.size()));
       integrator = (1.0 - options.leak) * integrator - options.gain * (m.control * y);
       queued.push_back(base + integrator);
@@ -191,6 +350,7 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
 
     over_rms = t.residual_rms > options.divergence_factor * t.open_loop_rms ? over_rms + 1 : 0;
     over_stroke = t.saturated > options.saturation_fraction * k ? over_stroke + 1 : 0;
+    stalled = t.residual_rms >= t.open_loop_rms && options.gain > 0.0 ? stalled + 1 : 0;
     if (reason.empty() && over_rms >= options.divergence_frames) {
       reason = Concat("residual ", t.residual_rms, " rad RMS > ", options.divergence_factor, " x the open-loop ",
                       t.open_loop_rms, " rad RMS for ", over_rms, " frames");
@@ -198,6 +358,10 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
     if (reason.empty() && over_stroke >= options.divergence_frames) {
       reason = Concat(t.saturated, " of ", k, " actuators at the stroke (", stroke * 1e6, " um) for ", over_stroke,
                       " frames");
+    }
+    if (reason.empty() && options.stall_frames > 0 && stalled >= options.stall_frames) {
+      reason = Concat("residual ", t.residual_rms, " rad RMS >= the open-loop ", t.open_loop_rms,
+                      " rad RMS for ", stalled, " frames: the loop no longer corrects");
     }
     if (options.progress) options.progress(f + 1, options.num_frames);
     if (!reason.empty()) {

@@ -27,17 +27,21 @@
 // exceeds divergence_factor times that frame's open-loop RMS for
 // divergence_frames frames in a row, when more than saturation_fraction of
 // the actuators sit at their stroke for divergence_frames frames in a row,
-// or when the retrieval returns a non-finite phase. Saturation is never
+// when the residual is no smaller than the open loop's for stall_frames
+// frames in a row (the loop no longer corrects), or when the retrieval
+// returns a non-finite phase. Saturation is never
 // silent: each frame counts its clipped actuators.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "calib/imat.h"
+#include "retrieval/realtime.h"
 #include "sim/system.h"
 
 namespace nlcs {
@@ -56,6 +60,10 @@ struct LoopOptions {
   double divergence_factor = 3.0;    // > 1
   int divergence_frames = 3;         // >= 1
   double saturation_fraction = 0.25; // (0, 1]
+  // A loop that stops correcting (residual >= its open loop for this many
+  // frames in a row) is stopped too: an unstable loop whose growth the
+  // sensor's range bounds ends there rather than above 3x. 0 = never.
+  int stall_frames = 10;
   bool fitting_floor = true;  // compute LoopFrame::fitting_rms (one DM fit per frame)
   // Called after each frame with (frames done, frames in all).
   std::function<void(int, int)> progress;
@@ -68,7 +76,8 @@ struct LoopFrame {
   double residual_rms = 0.0;   // rad, truth, piston removed in the pupil
   double open_loop_rms = 0.0;  // rad, this frame's turbulence + base DM
   // rad, the DM's fitting floor: turbulence + the DM's least-squares fit of
-  // its negative (DeformableMirror::FitWavefront); -1 if not computed.
+  // the negative of its piston-free part (DeformableMirror::FitWavefront);
+  // -1 if not computed.
   double fitting_rms = -1.0;
   double strehl = 0.0;         // exp(-residual_rms^2)
   double measured_rms = 0.0;   // rad, RMS of the measurement y_k
@@ -93,11 +102,44 @@ struct LoopResult {
   int mean_from = 0;
 };
 
-// Runs the loop on `sim` (which needs a [dm]) with the phase-space matrix of
-// `imat` (measured on the same scene); the sensor is the scene's retrieval
-// (cold, frame 0) and options.warm_* (every later frame).
-// Throws InvalidArgument for invalid options, a scene without a DM, an imat
-// without a phase-space matrix or with another actuator count or grid.
+// The loop's wavefront sensor: channel images (electrons above bias, one
+// per scene ROI) -> the deviation y (phase-space measurement minus the
+// flat's) the control matrix of its interaction matrix acts on.
+class LoopSensor {
+ public:
+  virtual ~LoopSensor() = default;
+  virtual const ImatRecord& imat() const = 0;  // with a phase-space matrix
+  // False (y unchanged) if the reconstruction is not finite.
+  virtual bool Measure(const std::vector<RealArray<double>>& electrons, Eigen::VectorXd* y, LoopFrame* frame) = 0;
+};
+
+// The scene's retrieval (cold, frame 0; then options.warm_* warm-started
+// from the previous frame's solution) against `imat` (measured on the same
+// scene, kept by reference). Throws InvalidArgument for an imat without a
+// phase-space matrix or on another grid.
+std::unique_ptr<LoopSensor> RetrievalLoopSensor(const Scene& scene, const ImatRecord& imat, const LoopOptions& options);
+
+// The real-time path (retrieval/realtime.h) on the scene's retrieval grid
+// with its own phase-space interaction matrix, measured as
+// RealtimePushPullImat does. Frame 0 runs realtime.cold_iterations from flat.
+std::unique_ptr<LoopSensor> RealtimeLoopSensor(const SystemSimulator& sim, const RealtimeOptions& realtime,
+                                               double poke_amplitude = 25e-9, const ImatOptions& imat = {});
+
+// The phase-space interaction and control matrices of the real-time path:
+// noiseless push-pull pokes of `amplitude` (m of surface) about
+// BaseCommand(), the flat from cold and every poke continued from the
+// flat's workspace for imat.poke_iterations GS iterations (0 = the
+// retrieval's cold_iterations): a converged response, which the loop's
+// warm-started frames approach as they accumulate iterations; inverted under
+// imat.regularization.
+ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrieval& retrieval, double amplitude,
+                                const ImatOptions& imat = {});
+
+// Runs the loop on `sim` (which needs a [dm]) with `sensor`. Throws
+// InvalidArgument for invalid options, a scene without a DM, or a sensor
+// whose control matrix drives another number of actuators.
+LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOptions& options);
+// The same with RetrievalLoopSensor(sim.scene(), imat, options).
 LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const LoopOptions& options);
 
 // The phase-space interaction and control matrices of `sim`'s own DM from

@@ -149,6 +149,27 @@ RealArray<double> SystemSimulator::DetectorElectrons(
   return frame;
 }
 
+std::vector<RealArray<double>> SystemSimulator::ExposeChannels(const std::vector<RealArray<double>>& channels,
+                                                              std::mt19937_64& rng) const {
+  const std::vector<std::uint16_t> adu = detector_.Expose(DetectorElectrons(channels), rng);
+  const int nx = scene_.detector.nx, ny = scene_.detector.ny;
+  std::vector<RealArray<double>> out;
+  for (const ChannelLayout& ch : layout_.channels) {
+    const Roi& r = ch.roi;
+    RealArray<double> roi = RealArray<double>::Zero(r.size, r.size);
+    for (int i = 0; i < r.size; ++i) {
+      const int y = r.y + i;
+      if (y < 0 || y >= ny) continue;
+      for (int j = 0; j < r.size; ++j) {
+        const int x = r.x + j;
+        if (x >= 0 && x < nx) roi(i, j) = detector_.AduToElectrons(adu[static_cast<size_t>(y) * nx + x]);
+      }
+    }
+    out.push_back(std::move(roi));
+  }
+  return out;
+}
+
 RunFrame SystemSimulator::Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const {
   RunFrame frame;
   frame.pupil_phase = PupilPhase(k);

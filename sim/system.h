@@ -53,6 +53,11 @@ class SystemSimulator {
   std::vector<RealArray<double>> ChannelElectrons(const RealArray<double>& pupil_phase) const;
   // The whole detector's expected photo-electrons (ROIs placed, zero elsewhere).
   RealArray<double> DetectorElectrons(const std::vector<RealArray<double>>& channels) const;
+  // Each channel's ROI as the camera reads it, in electrons above bias: the
+  // expected `channels` exposed with detector noise (rng drawn from),
+  // quantised to ADU and converted back (ROI pixels off the detector are 0).
+  std::vector<RealArray<double>> ExposeChannels(const std::vector<RealArray<double>>& channels,
+                                                std::mt19937_64& rng) const;
   // One frame for the dataset: noisy (rng drawn from) or noiseless.
   RunFrame Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const;
 

@@ -83,8 +83,9 @@ TEST_CASE("closed loop on the small scene settles at the DM fitting floor, and t
     open_sum += t.open_loop_rms;
     closed_sum += t.residual_rms;
     worst_to_floor = std::max(worst_to_floor, t.residual_rms / t.fitting_rms);
-    // 1.35: the measured worst is 1.22; the margin is for another noise draw.
-    CHECK_MESSAGE(t.residual_rms < 1.35 * t.fitting_rms, "frame ", k, ": residual ", t.residual_rms,
+    // 1.6: the measured worst is 1.34 against the piston-free fit; the margin
+    // is for another noise draw.
+    CHECK_MESSAGE(t.residual_rms < 1.6 * t.fitting_rms, "frame ", k, ": residual ", t.residual_rms,
                   " rad, fitting floor ", t.fitting_rms, " rad");
     CHECK(t.strehl > 0.9);  // exp(-0.3^2): the floor (<= 0.18 rad) times 1.35 plus a margin
   }
@@ -128,4 +129,70 @@ TEST_CASE("loop options are validated with the field in the message") {
   o = {};
   o.leak = 1.0;
   CHECK_THROWS_WITH_AS(o.Validate(), doctest::Contains("loop.leak = 1"), InvalidArgument);
+}
+
+// Issue 7, item 1 on the lab-like scene (tests/scenes/loop-lab.toml): the
+// 12x12 DM (140 actuators), the binned camera and the real-time path (128^2,
+// float GS). The loop runs 10 warm-started iterations per frame: at 5 the
+// retrieval lags the residual by more than a frame (a sensor with memory),
+// which lowers the stable gain to ~0.3, and at the gains that stay stable
+// the loop is too slow for the wind (measured at gain 0.2: open / closed 4.8
+// at 5 and at 10 iterations; at gain 0.35: 3.6 at 5, unsettled, and 6.5 at 10).
+TEST_CASE("lab-like closed loop with the real-time path falls 5x below the open loop, and too high a gain is caught") {
+  constexpr int kLabFrames = 60;
+  const Scene scene = LoadScene(Source("tests/scenes/loop-lab.toml"));
+  const SystemSimulator sim(scene, kLabFrames);
+  RealtimeOptions realtime;
+  realtime.iterations = 10;
+  ImatOptions imat;
+  imat.poke_iterations = 50;  // from the flat's solution: a converged response to a 25 nm poke
+  const std::unique_ptr<LoopSensor> sensor = RealtimeLoopSensor(sim, realtime, 25e-9, imat);
+  MESSAGE("real-time imat: ", sensor->imat().phase->modes_kept, " modes kept, condition ",
+          sensor->imat().phase->condition_number, ", fit residual ", sensor->imat().phase->fit_residual_rms,
+          " rad, ", sensor->imat().seconds, " s");
+  LoopOptions options;
+  options.num_frames = kLabFrames;
+  options.gain = 0.35;
+  const LoopResult closed = RunLoop(sim, *sensor, options);
+  std::string open, floor;
+  double seconds = 0.0;
+  for (size_t k = 0; k < closed.frames.size(); ++k) {
+    open += Concat(k % 10 == 0 ? "\n  " : " ", closed.frames[k].open_loop_rms);
+    floor += Concat(k % 10 == 0 ? "\n  " : " ", closed.frames[k].fitting_rms);
+    seconds += closed.frames[k].seconds;
+  }
+  MESSAGE("gain 0.35, delay 1, noisy frames, ", seconds / kLabFrames * 1e3, " ms per reconstruction: residual rad RMS:",
+          Curve(closed));
+  MESSAGE("open loop rad RMS:", open);
+  MESSAGE("DM fitting floor rad RMS:", floor);
+  REQUIRE_FALSE(closed.diverged);
+  // Settled by frame 20 (measured: within 10 frames). "Stays there": every
+  // 10-frame window from then on is 5x below the open loop, not just the mean.
+  constexpr int kSettled = 20;
+  double open_sum = 0.0, closed_sum = 0.0, floor_sum = 0.0, worst_window = 1e9;
+  for (int from = kSettled; from < kLabFrames; from += 10) {
+    double o = 0.0, c = 0.0;
+    for (int k = from; k < from + 10; ++k) {
+      o += closed.frames[k].open_loop_rms;
+      c += closed.frames[k].residual_rms;
+      floor_sum += closed.frames[k].fitting_rms;
+    }
+    open_sum += o;
+    closed_sum += c;
+    worst_window = std::min(worst_window, o / c);
+    CHECK_MESSAGE(o / c >= 5.0, "frames ", from, "..", from + 9, ": open / closed = ", o / c);
+  }
+  MESSAGE("frames ", kSettled, "..", kLabFrames - 1, ": open / closed = ", open_sum / closed_sum,
+          " (worst 10-frame window ", worst_window, "); closed / fitting floor = ", closed_sum / floor_sum);
+
+  // Gain 2.5 is above the limit of 2 even for a memoryless sensor at delay
+  // 1: stopped and reported within a few frames. (Gain 1 is marginal here:
+  // it ran away in one process and held 0.38 rad in another, the FFTW plans
+  // measured per process changing the rounding.)
+  options.gain = 2.5;
+  options.num_frames = 30;
+  const LoopResult unstable = RunLoop(sim, *sensor, options);
+  MESSAGE("gain 2.5: ", unstable.divergence_reason, Curve(unstable));
+  CHECK(unstable.diverged);
+  CHECK(unstable.divergence_reason.find("diverged") != std::string::npos);
 }
