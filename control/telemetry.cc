@@ -43,6 +43,8 @@ void WriteAll(const std::string& path, const LoopRecord& r) {
   entry.SetAttribute("diverged_at", res.diverged_at);
   entry.SetAttribute("divergence_reason", res.divergence_reason);
   entry.SetAttribute("seconds", res.seconds);
+  entry.SetAttribute("sensor", r.sensor);
+  entry.SetAttribute("sensor_iterations", r.sensor_iterations);
 
   const double nm_per_rad = res.wavelength / (2.0 * M_PI) * 1e9;
   std::vector<double> rad, waves, nm, open, open_nm, fitting, strehl, measured, seconds;

@@ -9,7 +9,8 @@
 //   /                      nlcs_schema = "nlcs.loop", nlcs_schema_version = 1
 //   /entry                 gain, leak, delay_frames, open_loop, noiseless, noise_seed,
 //                          frames_requested, frames_run, frame_rate_hz, wavelength_m,
-//                          diverged (0/1), diverged_at (-1 = no), divergence_reason, seconds
+//                          diverged (0/1), diverged_at (-1 = no), divergence_reason, seconds,
+//                          sensor ("retrieval" | "realtime"), sensor_iterations
 //   /entry/telemetry/<name>  (frames_run,) float64 or int64, attribute units:
 //     residual_rms_rad, residual_rms_waves, residual_rms_nm, open_loop_rms_rad,
 //     open_loop_rms_nm, fitting_rms_rad, strehl, measured_rms_rad,
@@ -35,6 +36,10 @@ inline constexpr int kLoopSchemaVersion = 1;
 struct LoopRecord {
   LoopOptions options;
   bool open_loop = false;
+  // "retrieval" (the scene's retrieval, RetrievalLoopSensor) or "realtime"
+  // (RealtimeLoopSensor); its per-frame iterations (warm-started frames).
+  std::string sensor = "retrieval";
+  int sensor_iterations = 0;
   double frame_rate = 0.0;  // Hz
   double pupil_pitch = 0.0; // m, the simulator's pupil grid (for mean_residual)
   std::string scene_toml;   // fully resolved

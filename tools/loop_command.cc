@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,6 +29,7 @@ int RunLoop(const std::vector<std::string>& args) {
   std::vector<std::string> inputs, overrides;
   std::string output_path, png_dir;
   LoopOptions loop;
+  RealtimeOptions realtime;
   std::uint64_t noise_seed = loop.noise_seed;
   po::options_description options(
       "usage: nlcs loop SCENE.toml -o LOOP.h5 [options]\n\n"
@@ -39,7 +42,8 @@ int RunLoop(const std::vector<std::string>& args) {
       "fitting floor of the same frame; Strehl exp(-sigma^2); DM command; retrieval\n"
       "evaluations and seconds) to LOOP.h5 (schema nlcs.loop, control/telemetry.h).\n"
       "A diverging loop (residual > 3x open loop, or a quarter of the actuators at\n"
-      "their stroke, for 3 frames) is stopped, written and reported: exit code 1.\n\noptions");
+      "their stroke, for 3 frames; or no better than the open loop for 10) is\n"
+      "stopped, written and reported: exit code 1.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&output_path), "the telemetry file to write (HDF5, required)")
@@ -50,13 +54,17 @@ int RunLoop(const std::vector<std::string>& args) {
        "frames from a measurement to the command it makes (>= 1)")
       ("open-loop", "run with gain 0 (the DM stays at the scene's command)")
       ("warm-iterations", po::value(&loop.warm_iterations)->default_value(loop.warm_iterations),
-       "retrieval evaluations per warm-started frame")
+       "retrieval evaluations (or, with --realtime, GS iterations; default 10 there) per warm-started frame")
       ("noise-seed", po::value(&noise_seed)->default_value(noise_seed), "detector noise seed")
       ("noiseless", "detector expectation instead of noisy frames")
       ("png", po::value(&png_dir),
        "also write DIR/residual.png (residual, open-loop and DM fitting-floor RMS in nm against "
        "time, log scale), DIR/strehl.png (Strehl against time) and DIR/mean_residual.png (the "
        "mean residual phase of the second half)")
+      ("realtime", "sense with the real-time path (float GS on the scene's retrieval grid, buffers and plans "
+       "made before the loop; retrieval/realtime.h) and its own push-pull interaction matrix")
+      ("cold-iterations", po::value(&realtime.cold_iterations)->default_value(realtime.cold_iterations),
+       "--realtime: GS iterations of the first frame (from flat)")
       ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)");
   po::variables_map vm;
   if (!ParseArguments(args, options, 1, &inputs, &vm)) return kExitOk;
@@ -66,7 +74,12 @@ int RunLoop(const std::vector<std::string>& args) {
   if (open_loop) loop.gain = 0.0;
   loop.noiseless = vm.count("noiseless") > 0;
   loop.noise_seed = noise_seed;
+  const bool use_realtime = vm.count("realtime") > 0;
+  // The real-time path's default: 10 GS iterations per frame (at 5 the lab-like
+  // loop holds only gain ~0.3, tests/physics/loop_test.cc).
+  if (use_realtime) realtime.iterations = vm["warm-iterations"].defaulted() ? 10 : loop.warm_iterations;
   loop.Validate();
+  realtime.Validate();
 
   const Scene scene = LoadScene(inputs[0], overrides);
   if (!scene.dm.enabled) throw InvalidArgument(Concat(inputs[0], ": the scene has no [dm]: a closed loop needs one"));
@@ -77,16 +90,26 @@ int RunLoop(const std::vector<std::string>& args) {
   std::fprintf(stderr, "interaction matrix: %d push-pull pokes ...\n", 2 * sim.dm()->num_actuators() + 1);
   ImatOptions phase_only;
   phase_only.intensity = false;  // the loop uses the phase-space matrix only
-  const ImatRecord imat = SimulatedPushPullImat(sim, 25e-9, phase_only);
+  std::unique_ptr<LoopSensor> sensor;
+  std::optional<ImatRecord> imat;
+  if (use_realtime) {
+    phase_only.poke_iterations = 50;  // from the flat's solution: converged for a 25 nm poke
+    sensor = RealtimeLoopSensor(sim, realtime, 25e-9, phase_only);
+  } else {
+    imat = SimulatedPushPullImat(sim, 25e-9, phase_only);
+    sensor = RetrievalLoopSensor(scene, *imat, loop);
+  }
   ProgressBar bar("frames", loop.num_frames);
   loop.progress = [&](int done, int) { bar.Update(done); };
   LoopRecord record;
   record.options = loop;
   record.open_loop = open_loop;
+  record.sensor = use_realtime ? "realtime" : "retrieval";
+  record.sensor_iterations = use_realtime ? realtime.iterations : loop.warm_iterations;
   record.frame_rate = scene.turbulence.frame_rate;
   record.pupil_pitch = sim.pupil_grid().dx;
   record.scene_toml = SceneToToml(scene);
-  record.result = nlcs::RunLoop(sim, imat, loop);
+  record.result = nlcs::RunLoop(sim, *sensor, loop);
   record.provenance = MakeProvenance("loop", args);
   record.provenance.seeds = {{"turbulence.seed", static_cast<std::int64_t>(scene.turbulence.seed)},
                              {"noise_seed", static_cast<std::int64_t>(noise_seed)}};

@@ -69,6 +69,20 @@ for name in ("residual", "strehl"):
     assert width > 640 and height > 360 and depth == 8 and colour == 2, (name, width, height)
 PY
 
+# The real-time path (--realtime): float GS with its own push-pull matrix, recorded as the sensor.
+"$NLCS" loop "$SCENE" -o realtime.h5 --frames 10 --gain 0.5 --realtime > realtime.log
+$PY - <<'PY'
+import h5py, numpy as np
+e = h5py.File("realtime.h5", "r")["entry"]
+assert e.attrs["sensor"] == "realtime" and e.attrs["sensor_iterations"] == 10, dict(e.attrs)
+assert h5py.File("closed.h5", "r")["entry"].attrs["sensor"] == "retrieval"
+r = e["telemetry"]["residual_rms_rad"][:]
+o = e["telemetry"]["open_loop_rms_rad"][:]
+# Measured ~3x after 5-9 frames (as the retrieval sensor); 2x is the floor here too.
+assert r[5:].mean() * 2 < o[5:].mean(), (r, o)
+assert (e["telemetry"]["iterations"][1:] == 10).all()
+PY
+
 # Above the stable gain: stopped, reported in one line, exit code 1, file written.
 set +e
 "$NLCS" loop "$SCENE" -o unstable.h5 --frames 20 --gain 2.5 > unstable.log 2> unstable.err
