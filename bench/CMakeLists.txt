@@ -18,3 +18,8 @@ target_compile_definitions(bench_imat PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_
 add_executable(bench_calibrate calibrate_bench.cc)
 target_link_libraries(bench_calibrate PRIVATE nlcs::calib nlcs::sim)
 target_compile_definitions(bench_calibrate PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The real-time path: reconstructions per second and latency percentiles (a plain timed program).
+add_executable(bench_realtime realtime_bench.cc)
+target_link_libraries(bench_realtime PRIVATE nlcs::pipeline nlcs::sim)
+target_compile_definitions(bench_realtime PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
