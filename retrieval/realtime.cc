@@ -63,7 +63,7 @@ struct RealtimeRetrieval::Prepared {
   std::vector<int> samples;          // pupil samples (row-major indices)
   RealArray<double> mask;            // the same as a 0/1 array (cold unwrapping)
   int max_roi = 0;
-  explicit Prepared(const Grid& g) : fft(g.ny, g.nx, FftRigor::kMeasure) {}
+  explicit Prepared(const Grid& g) : fft(g.ny, g.nx, FftRigor::kPatient) {}
 };
 
 RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const std::vector<RealtimeChannel>& channels,

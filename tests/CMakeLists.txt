@@ -4,15 +4,20 @@ include(${doctest_DIR}/doctest.cmake)
 add_library(nlcs_test_main OBJECT test_main.cc)
 target_link_libraries(nlcs_test_main PUBLIC nlcs::optics doctest::doctest)
 
-# nlcs_add_test(<name> LABEL <tier> SOURCES <files...> [LIBS <targets...>])
-# One executable per suite; each TEST_CASE becomes its own CTest test.
+# nlcs_add_test(<name> LABEL <tier> SOURCES <files...> [LIBS <targets...>] [COST <n>])
+# One executable per suite; each TEST_CASE becomes its own CTest test. COST
+# (CTest's scheduling weight) starts a suite of long tests first under -j, so
+# that no long test is left running alone at the end.
 function(nlcs_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;COST" "SOURCES;LIBS" ${ARGN})
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
   add_executable(${name} ${ARG_SOURCES} $<TARGET_OBJECTS:nlcs_test_main>)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE nlcs::optics doctest::doctest ${ARG_LIBS})
   target_compile_definitions(${name} PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  doctest_discover_tests(${name} TEST_PREFIX "${ARG_LABEL}:" PROPERTIES LABELS ${ARG_LABEL}
+  doctest_discover_tests(${name} TEST_PREFIX "${ARG_LABEL}:" PROPERTIES LABELS ${ARG_LABEL} COST ${ARG_COST}
                          ADD_LABELS 0)
 endfunction()
 
@@ -25,17 +30,17 @@ nlcs_add_test(physics_tests LABEL physics SOURCES
   physics/fresnel_test.cc physics/fraunhofer_test.cc physics/gaussian_test.cc
   physics/lens_equivalence_test.cc physics/slab_test.cc physics/turbulence_test.cc
   physics/simulator_test.cc physics/retrieval_test.cc
-  LIBS nlcs::sim nlcs::retrieval)
+  LIBS nlcs::sim nlcs::retrieval COST 20)
 nlcs_add_test(calibration_tests LABEL physics SOURCES physics/calibration_test.cc
-  LIBS nlcs::calib nlcs::sim nlcs::scene)
+  LIBS nlcs::calib nlcs::sim nlcs::scene COST 15)
 nlcs_add_test(badinput_tests LABEL badinput SOURCES
   badinput/library_input_test.cc badinput/scene_files_test.cc LIBS nlcs::scene)
 # Interaction and control matrices (issue 6, item 3).
-nlcs_add_test(imat_physics_tests LABEL physics SOURCES physics/imat_test.cc LIBS nlcs::calib nlcs::sim)
+nlcs_add_test(imat_physics_tests LABEL physics SOURCES physics/imat_test.cc LIBS nlcs::calib nlcs::sim COST 30)
 nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_test.cc LIBS nlcs::calib)
 
 # Closed loop (issue 7, item 1).
-nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim)
+nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim COST 40)
 # The real-time reconstructor (issue 7): its own program, because it counts
 # every allocation (a replaced global operator new).
 nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::pipeline nlcs::sim)
@@ -91,3 +96,8 @@ add_test(NAME cli:loop
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/loop.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-loop)
 set_tests_properties(cli:loop PROPERTIES LABELS cli)
+# Measured seconds (Release) as scheduling weights: the longest start first.
+set_tests_properties(cli:loop PROPERTIES COST 45)
+set_tests_properties(cli:calibrate PROPERTIES COST 35)
+set_tests_properties(cli:retrieve cli:acquire cli:simulate PROPERTIES COST 22)
+set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)

@@ -139,7 +139,13 @@ TEST_CASE("loop options are validated with the field in the message") {
 // the loop is too slow for the wind (measured at gain 0.2: open / closed 4.8
 // at 5 and at 10 iterations; at gain 0.35: 3.6 at 5, unsettled, and 6.5 at 10).
 TEST_CASE("lab-like closed loop with the real-time path falls 5x below the open loop, and too high a gain is caught") {
+  // 60 frames: four 10-frame windows after settling (two under the
+  // sanitizers, which check memory, not statistics).
+#ifdef NLCS_SANITIZED
+  constexpr int kLabFrames = 40;
+#else
   constexpr int kLabFrames = 60;
+#endif
   const Scene scene = LoadScene(Source("tests/scenes/loop-lab.toml"));
   const SystemSimulator sim(scene, kLabFrames);
   RealtimeOptions realtime;

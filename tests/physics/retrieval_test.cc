@@ -71,8 +71,13 @@ Trial RetrieveSimulated(const Scene& scene, const std::string& algorithm) {
 }  // namespace
 
 TEST_CASE("paper's simulation, noiseless: residual under 0.03 waves RMS") {
-  // Three seeds in CI; all ten, with plain GS beside, in bench/validation_sweep.sh.
+  // Three seeds in CI (one under the sanitizers, which check memory, not
+  // statistics); all ten, with plain GS beside, in bench/validation_sweep.sh.
+#ifdef NLCS_SANITIZED
+  for (int seed : {1}) {
+#else
   for (int seed : {1, 2, 3}) {
+#endif
     for (const char* algorithm : {"lbfgs"}) {
       const Scene scene = LoadScene(Source("scenes/paper-sim-f300.toml"),
                                     {"turbulence.seed=" + std::to_string(seed)});
