@@ -9,7 +9,7 @@
 // with ratios against the baselines, and how well the phase-space matrix
 // reproduces the DM model (correlation per actuator). Measures, never asserts.
 //
-//   bench_imat [POKE_ITERATIONS]     (default: the scene's retrieval.iterations)
+//   bench_imat [POKE_ITERATIONS [POKE_ALGORITHM]]   (default: the scene's retrieval.iterations and algorithm)
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -34,6 +34,7 @@ double Now() {
 
 int main(int argc, char** argv) {
   const int poke_iterations = argc > 1 ? std::atoi(argv[1]) : 0;
+  const std::string poke_algorithm = argc > 2 ? argv[2] : "";
   const Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/scenes/lab-f500.toml");
   double t = Now();
   const SystemSimulator sim(scene, 1);
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
   RetrievalOptions warm = cold;
   warm.stages = {1.0};
   if (poke_iterations > 0) warm.iterations = poke_iterations;
+  if (!poke_algorithm.empty()) warm.algorithm = poke_algorithm;
   PhaseSensor sensor(scene, cold, warm);
   RealArray<double> flat_full;
   RetrievalSummary summary;
@@ -80,6 +82,7 @@ int main(int argc, char** argv) {
 
   ImatOptions options;
   options.poke_iterations = poke_iterations;
+  options.poke_algorithm = poke_algorithm;
   options.phase = false;
   t = Now();
   const ImatRecord intensity = MeasureInteractionMatrices(pokes, scene, options);

@@ -154,6 +154,7 @@ void ImatOptions::Validate() const {
   regularization.Validate();
   RetrievalOptions r;
   r.stages = poke_stages;
+  if (!poke_algorithm.empty()) r.algorithm = poke_algorithm;
   r.Validate();
 }
 
@@ -337,6 +338,7 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
   RetrievalOptions warm = cold;
   if (options.poke_iterations > 0) warm.iterations = options.poke_iterations;
   warm.stages = options.poke_stages;
+  if (!options.poke_algorithm.empty()) warm.algorithm = options.poke_algorithm;
   PhaseSensor sensor(scene, cold, warm);
   const Grid& grid = sensor.grid();
   const DeformableMirror dm(scene.dm, grid, scene.relay.beam_diameter);
@@ -390,7 +392,8 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
     r.plane_names.push_back(ch.name);
     r.plane_z_eff.push_back(ch.optics.z_eff.value_or(ch.optics.fraunhofer_distance));
   }
-  r.retrieval_algorithm = cold.algorithm;
+  r.retrieval_algorithm = warm.algorithm == cold.algorithm ? cold.algorithm
+                                                           : Concat(cold.algorithm, " (pokes: ", warm.algorithm, ")");
 
   Eigen::MatrixXd phase_rows, intensity_rows;
   RealArray<double> flat_start;

@@ -67,6 +67,10 @@ struct ImatOptions {
   // stages (a poke is a small step from the flat, so the full band at once).
   int poke_iterations = 0;
   std::vector<double> poke_stages = {1.0};
+  // The poke retrievals' algorithm: "" = the scene's, or "gs" / "lbfgs".
+  // GS from the flat's solution takes small, deterministic steps to the
+  // nearest consistent phase, so push and pull stay in the same basin.
+  std::string poke_algorithm;
   // Intensity support: samples where the flat's intensity exceeds this
   // fraction of its plane's peak, grown by `support_growth` samples (pokes
   // move light a little beyond the flat's beam), and trusted (weight 1).

@@ -39,7 +39,7 @@ void PrintSpace(const InteractionMatrix& m) {
 
 int RunImat(const std::vector<std::string>& args) {
   std::vector<std::string> inputs, overrides;
-  std::string output_path, space = "both";
+  std::string output_path, space = "both", poke_algorithm;
   int modes = 0, poke_iterations = 0;
   double threshold = 0.0, tikhonov = 0.0;
   po::options_description options(
@@ -61,6 +61,9 @@ int RunImat(const std::vector<std::string>& args) {
       ("tikhonov", po::value(&tikhonov), "Tikhonov: alpha = A times the largest singular value")
       ("poke-iterations", po::value(&poke_iterations)->default_value(0),
        "retrieval evaluations per warm-started poke (0 = the scene's retrieval.iterations)")
+      ("poke-algorithm", po::value(&poke_algorithm),
+       "\"gs\" or \"lbfgs\" for the poke retrievals (default: the scene's retrieval.algorithm); "
+       "gs steps from the flat's solution and keeps push and pull in one basin")
       ("allow-incomplete", "use an unfinished acquisition's completed pokes")
       ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)");
   po::variables_map vm;
@@ -90,6 +93,7 @@ int RunImat(const std::vector<std::string>& args) {
     imat.regularization.tikhonov = tikhonov;
   }
   imat.poke_iterations = poke_iterations;
+  imat.poke_algorithm = poke_algorithm;
   imat.Validate();
 
   const Scene scene = LoadScene(inputs[0], overrides);

@@ -161,6 +161,11 @@ TEST_CASE("singular interaction matrices and bad regularisations are refused") {
   ImatOptions o;
   o.phase = o.intensity = false;
   CHECK_THROWS_WITH_AS(o.Validate(), doctest::Contains("neither phase nor intensity"), InvalidArgument);
+  o = {};
+  o.poke_algorithm = "newton";
+  CHECK_THROWS_WITH_AS(o.Validate(), doctest::Contains("retrieval.algorithm = \"newton\""), InvalidArgument);
+  o.poke_algorithm = "gs";
+  CHECK_NOTHROW(o.Validate());
 }
 
 TEST_CASE("imat files round-trip, and a file of another schema or without its groups is refused") {
