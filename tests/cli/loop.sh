@@ -85,7 +85,9 @@ PY
 
 # Above the stable gain: stopped, reported in one line, exit code 1, file written.
 set +e
-"$NLCS" loop "$SCENE" -o unstable.h5 --frames 20 --gain 2.5 > unstable.log 2> unstable.err
+# (The real-time sensor: its matrix takes a second, the retrieval's a minute;
+# the stopping and reporting are the loop's, whatever the sensor.)
+"$NLCS" loop "$SCENE" -o unstable.h5 --frames 20 --gain 2.5 --realtime > unstable.log 2> unstable.err
 code=$?
 set -e
 [ "$code" -eq 1 ] || { cat unstable.err; fail "gain 2.5: exit code $code, expected 1"; }
