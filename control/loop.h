@@ -6,8 +6,9 @@
 // Frame k (time k / frame_rate):
 //   residual phi_k = turbulence_k + DmPhaseOf(c_k)           (truth, rad, pupil grid)
 //   images   = Expose(ChannelElectrons(phi_k), noise rng)    (ADU -> electrons above bias)
-//   y_k      = PhaseMeasurement(PhaseSensor(images, warm start = previous frame's
-//              solution)) - phase.reference                  (rad at the imat's pupil samples)
+//   y_k      = LoopSensor::Measure(images): the pupil phase, warm-started from the
+//              previous frame, minus the flat's             (rad at the imat's pupil samples;
+//              the scene's retrieval, or the real-time path of retrieval/realtime.h)
 //   u_{k+1}  = (1 - leak) u_k - gain C y_k                  (m of surface, C = phase control matrix)
 //   c_{k+D}  = clip(base + u_{k+1}, +-stroke)                (D = delay >= 1 frames)
 // with base the scene's DM command (SystemSimulator::BaseCommand). With
