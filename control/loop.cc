@@ -290,6 +290,7 @@ LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOpt
   const Eigen::VectorXd base = sim.BaseCommand();
   const double stroke = scene.dm.stroke;
   const RealArray<double> base_phase = sim.DmPhaseOf(base);
+  const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();  // PupilRms's samples
   // commands[j] is the DM command of frame (current + j); the queue holds delay entries.
   std::deque<Eigen::VectorXd> queued(static_cast<size_t>(options.delay), base);
   Eigen::VectorXd integrator = Eigen::VectorXd::Zero(k);  // u, m of surface relative to base
@@ -320,7 +321,6 @@ LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOpt
     t.open_loop_rms = PupilRms(sim, turbulence + base_phase);
     t.strehl = std::exp(-t.residual_rms * t.residual_rms);
     if (f >= result.mean_from) {
-      const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
       const double piston = (residual * inside).sum() / inside.sum();
       if (result.mean_residual.size() == 0) result.mean_residual = RealArray<double>::Zero(residual.rows(), residual.cols());
       result.mean_residual += (residual - piston) * inside;
@@ -328,7 +328,6 @@ LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOpt
     }
     if (options.fitting_floor) {
       // Piston first: no sensor sees it, and a DM asked for it bends its edge.
-      const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
       const double piston = (turbulence * inside).sum() / inside.sum();
       const DeformableMirror::Fit fit =
           sim.dm()->FitWavefront((turbulence - piston) * (-scene.source.wavelength / (2.0 * M_PI)));

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <complex>
-#include <numbers>
 #include <stdexcept>
 
 #include "optics/error.h"
@@ -13,8 +12,6 @@
 
 namespace nlcs {
 namespace {
-
-constexpr double kPi = std::numbers::pi;
 
 // One axis of the stretch as a sparse matrix: output cell k sums
 // weight[offset[k] + i] x input[first[k] + i], i < count[k].
@@ -108,21 +105,11 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     p.max_roi = std::max(p.max_roi, ch.roi_size);
     p.channels.push_back(std::move(out));
   }
-  auto frequency = [](int k, int n, double d) { return FftFrequency(k, n) / (n * d); };
-  // exp(-i pi lambda dz (fx^2 + fy^2)) / N as its y and x factors (solver.cc).
+  // Sequential hops pupil -> plane 0 -> ... -> pupil, as their separable factors.
   auto hop = [&](double dz) {
-    std::vector<std::complex<float>> hy(grid.ny), hx(grid.nx);
-    const double n = double(grid.nx) * grid.ny;
-    for (int i = 0; i < grid.ny; ++i) {
-      const double f = frequency(i, grid.ny, grid.dy);
-      hy[i] = std::complex<float>(std::polar(1.0 / n, -kPi * wavelength * dz * f * f));
-    }
-    for (int j = 0; j < grid.nx; ++j) {
-      const double f = frequency(j, grid.nx, grid.dx);
-      hx[j] = std::complex<float>(std::polar(1.0, -kPi * wavelength * dz * f * f));
-    }
-    p.hop_y.push_back(std::move(hy));
-    p.hop_x.push_back(std::move(hx));
+    p.hop_y.emplace_back();
+    p.hop_x.emplace_back();
+    internal::SeparableFresnelHop(grid.ny, grid.nx, grid.dy, grid.dx, wavelength, dz, &p.hop_y.back(), &p.hop_x.back());
   };
   double previous = 0.0;
   for (int c : p.order) {

@@ -101,19 +101,11 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
   };
   p.h.resize(planes.size());
   for (int i : p.fresnel) p.h[i] = transfer(planes[i].z_eff);
-  // exp(-i pi lambda z (fx^2 + fy^2)) / N = [exp(-i pi lambda z fy^2) / N] exp(-i pi lambda z fx^2).
+  // Sequential hops as their separable y and x factors.
   auto separable_hop = [&](double z) {
-    std::vector<std::complex<T>> hy(grid.ny), hx(grid.nx);
-    for (int i = 0; i < grid.ny; ++i) {
-      const double fy = Frequency(i, grid.ny, grid.dy);
-      hy[i] = std::complex<T>(std::polar(1.0 / p.n, -kPi * wavelength * z * fy * fy));
-    }
-    for (int j = 0; j < grid.nx; ++j) {
-      const double fx = Frequency(j, grid.nx, grid.dx);
-      hx[j] = std::complex<T>(std::polar(1.0, -kPi * wavelength * z * fx * fx));
-    }
-    p.hop_y.push_back(std::move(hy));
-    p.hop_x.push_back(std::move(hx));
+    p.hop_y.emplace_back();
+    p.hop_x.emplace_back();
+    internal::SeparableFresnelHop(grid.ny, grid.nx, grid.dy, grid.dx, wavelength, z, &p.hop_y.back(), &p.hop_x.back());
   };
   double previous = 0.0;
   for (int i : p.fresnel) {

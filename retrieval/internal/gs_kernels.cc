@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
+
+#include "optics/fft.h"
 
 // The loops are branch-free (selects, one sqrt and one division per sample)
 // so that GCC vectorises them (`omp simd`; retrieval/CMakeLists.txt gives the
@@ -96,6 +99,26 @@ NLCS_SIMD_CLONES void MultiplySeparable(std::complex<T>* v, const std::complex<T
   }
 }
 
+template <typename T>
+void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength, double dz,
+                         std::vector<std::complex<T>>* hy, std::vector<std::complex<T>>* hx) {
+  const double phase = -std::numbers::pi * wavelength * dz;
+  hy->resize(static_cast<size_t>(ny));
+  hx->resize(static_cast<size_t>(nx));
+  for (int i = 0; i < ny; ++i) {
+    const double f = FftFrequency(i, ny) / (ny * dy);
+    (*hy)[i] = std::complex<T>(std::polar(1.0 / (double(nx) * ny), phase * f * f));
+  }
+  for (int j = 0; j < nx; ++j) {
+    const double f = FftFrequency(j, nx) / (nx * dx);
+    (*hx)[j] = std::complex<T>(std::polar(1.0, phase * f * f));
+  }
+}
+
+template void SeparableFresnelHop<float>(int, int, double, double, double, double,
+                                         std::vector<std::complex<float>>*, std::vector<std::complex<float>>*);
+template void SeparableFresnelHop<double>(int, int, double, double, double, double,
+                                          std::vector<std::complex<double>>*, std::vector<std::complex<double>>*);
 template double ReplaceAmplitude<float>(std::complex<float>*, const float*, const float*,
                                         std::ptrdiff_t);
 template double ReplaceAmplitude<double>(std::complex<double>*, const double*, const double*,

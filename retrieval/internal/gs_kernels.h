@@ -5,6 +5,7 @@
 
 #include <complex>
 #include <cstddef>
+#include <vector>
 
 namespace nlcs::internal {
 
@@ -26,5 +27,12 @@ void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count)
 template <typename T>
 void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy, const std::complex<T>* hx,
                        int ny, int nx);
+
+// The factors of the Fresnel transfer function over dz on an ny x nx FFT
+// grid of pitch dy, dx (FFT order), as MultiplySeparable applies them:
+// exp(-i pi lambda dz (fx^2 + fy^2)) / (nx ny) = hy[i] hx[j], hy carrying the 1/(nx ny).
+template <typename T>
+void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength, double dz,
+                         std::vector<std::complex<T>>* hy, std::vector<std::complex<T>>* hx);
 
 }  // namespace nlcs::internal
