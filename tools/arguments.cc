@@ -5,14 +5,18 @@
 namespace nlcs::cli {
 namespace po = boost::program_options;
 
-bool ParseArguments(const std::vector<std::string>& args, const po::options_description& options,
-                    const char* positional_name, std::string* positional, po::variables_map* vm) {
+namespace {
+
+// Parses `options` plus one hidden option `name` taking up to `count`
+// positionals; false (after printing the help) for --help.
+bool Parse(const std::vector<std::string>& args, const po::options_description& options, const char* name,
+           po::value_semantic* positional, int count, po::variables_map* vm) {
   po::options_description hidden;
-  hidden.add_options()(positional_name, po::value(positional));
+  hidden.add_options()(name, positional);
   po::options_description all;
   all.add(options).add(hidden);
   po::positional_options_description order;
-  order.add(positional_name, 1);
+  order.add(name, count);
   po::store(po::command_line_parser(args).options(all).positional(order).run(), *vm);
   if (vm->count("help")) {
     std::cout << options << "\n";
@@ -22,22 +26,17 @@ bool ParseArguments(const std::vector<std::string>& args, const po::options_desc
   return true;
 }
 
+}  // namespace
+
+bool ParseArguments(const std::vector<std::string>& args, const po::options_description& options,
+                    const char* positional_name, std::string* positional, po::variables_map* vm) {
+  return Parse(args, options, positional_name, po::value(positional), 1, vm);
+}
+
 bool ParseArguments(const std::vector<std::string>& args, const po::options_description& options,
                     int max_positionals, std::vector<std::string>* positionals,
                     po::variables_map* vm) {
-  po::options_description hidden;
-  hidden.add_options()("positionals", po::value(positionals));
-  po::options_description all;
-  all.add(options).add(hidden);
-  po::positional_options_description order;
-  order.add("positionals", max_positionals);
-  po::store(po::command_line_parser(args).options(all).positional(order).run(), *vm);
-  if (vm->count("help")) {
-    std::cout << options << "\n";
-    return false;
-  }
-  po::notify(*vm);
-  return true;
+  return Parse(args, options, "positionals", po::value(positionals), max_positionals, vm);
 }
 
 }  // namespace nlcs::cli
