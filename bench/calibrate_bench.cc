@@ -146,6 +146,13 @@ int main(int argc, char** argv) {
                 s.local_evaluations, t / reduced,
                 100 * (s.Get("focal_length").value / *truth.lens.focal_length - 1),
                 s.reduced_chi2);
+    for (size_t c = 0; c < truth.calibration.z_offset.size(); ++c) {
+      const FitParameter& z = s.Get("z_offset[" + std::to_string(c + 1) + "]");
+      std::printf("lab-f500: %s error %+.1f um, 3 sigma %.1f um\n", z.name.c_str(),
+                  1e6 * (z.value - truth.calibration.z_offset[c]), 3e6 * z.sigma);
+    }
+    std::printf("lab-f500: f 3 sigma %.4f %%; fit seconds (summary) %.1f\n",
+                300 * s.Get("focal_length").sigma / *truth.lens.focal_length, s.seconds);
   }
   return 0;
 }
