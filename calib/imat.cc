@@ -404,6 +404,7 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
     } catch (const InvalidArgument& e) {
       throw InvalidArgument(Concat("pokes: poke ", q, ": ", e.what()));
     }
+    if (q == 0) r.warnings = PlaneWarnings(planes);
     if (options.intensity) {
       if (q == 0) {
         for (const Plane& plane : planes) {

@@ -150,6 +150,7 @@ void Object::SetAttribute(const std::string& name, const std::vector<std::string
   auto attr = NewAttribute(id_->id, name, type->id, space->id, Where());
   std::vector<const char*> data;
   for (const std::string& v : values) data.push_back(v.c_str());
+  if (data.empty()) return;  // an empty list: the zero-size attribute needs no data
   CheckStatus(H5Awrite(attr->id, type->id, data.data()), Where(), "cannot write attribute " + name);
 }
 

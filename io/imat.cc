@@ -143,6 +143,7 @@ void WriteAll(const std::string& path, const ImatRecord& r) {
   entry.SetAttribute("num_pokes", r.num_pokes);
   entry.SetAttribute("num_actuators", r.num_actuators);
   entry.SetAttribute("wavelength_m", r.wavelength);
+  entry.SetAttribute("warnings", r.warnings);
   entry.SetAttribute("seconds", r.seconds);
 
   const Grid& grid = r.grid;

@@ -71,6 +71,9 @@ struct ImatRecord {
   int flat_iterations = 0, poke_iterations = 0;  // evaluations: the flat's, and per poke at most
   double flat_cost = 0.0, worst_poke_cost = 0.0;
   double seconds = 0.0;  // wall time of the whole measurement
+  // PlaneWarnings of the flat poke's planes (light leaving an ROI, unusable
+  // pixels). Written, not read back.
+  std::vector<std::string> warnings;
   Provenance provenance;
 };
 

@@ -58,7 +58,14 @@ void WriteAll(const std::string& path, const ResultRecord& r) {
   zernike.Write("coefficients", r.zernike_waves.data(), {r.zernike_waves.size()}, false)
       .SetAttribute("units", "waves");
 
+  const h5::Group planes = entry.CreateGroup("planes", "NXcollection");
+  planes.SetAttribute("names", r.plane_names);
+  planes.Write("unusable_pixels", r.unusable_pixels.data(), {r.unusable_pixels.size()}, false)
+      .SetAttribute("units", "1");
+  planes.Write("edge_light", r.edge_light.data(), {r.edge_light.size()}, false).SetAttribute("units", "1");
+
   const h5::Group summary = entry.CreateGroup("summary", "NXcollection");
+  summary.SetAttribute("warnings", r.warnings);
   summary.SetAttribute("algorithm", r.algorithm);
   summary.SetAttribute("precision", r.precision);
   summary.SetAttribute("termination", r.termination);

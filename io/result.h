@@ -4,6 +4,7 @@
 // the scene and provenance. Written under a temporary name, then renamed.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,6 +37,12 @@ struct ResultRecord {
   int iterations = 0;
   double initial_cost = 0.0, final_cost = 0.0, seconds = 0.0;
   std::vector<double> cost_history;
+  // The measured planes: per channel (scene order) the unusable pixels and
+  // the ROI-border signal (Plane::edge_light), and PlaneWarnings' lines.
+  std::vector<std::string> plane_names;
+  std::vector<std::int64_t> unusable_pixels;
+  std::vector<double> edge_light;
+  std::vector<std::string> warnings;
   // Against truth, when the input held it.
   std::optional<RealArray<double>> residual;  // rad, piston removed
   double residual_rms_waves = 0.0, residual_rms_waves_no_tilt = 0.0;

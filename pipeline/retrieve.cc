@@ -291,6 +291,12 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
   r.seconds = result.summary.seconds;
   r.cost_history = result.summary.cost_history;
   r.provenance = provenance;
+  for (const Plane& plane : planes) {
+    r.plane_names.push_back(plane.name);
+    r.unusable_pixels.push_back(plane.unusable_pixels);
+    r.edge_light.push_back(plane.edge_light);
+  }
+  r.warnings = PlaneWarnings(planes);
 
   std::optional<RealArray<double>> truth_on_grid;
   if (frames.truth) {

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "optics/error.h"
 
@@ -58,16 +60,27 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     // Unusable pixels carry no information: zero weight (and zero flux).
     RealArray<double> image = ch.electrons;
     RealArray<double> valid = RealArray<double>::Ones(image.rows(), image.cols());
-    for (Eigen::Index k = 0; k < image.size(); ++k) {
-      const double v = image.data()[k];
-      const bool saturated = ch.saturation > 0 && v >= ch.saturation;
-      if (!std::isfinite(v) || saturated) {
-        image.data()[k] = 0.0;
-        valid.data()[k] = 0.0;
-        ++plane.unusable_pixels;
-      } else if (v < 0) {
-        image.data()[k] = 0.0;  // read noise below the bias: no flux, still a measurement
+    double ring_sum = 0.0, all_sum = 0.0;
+    long long ring_count = 0, all_count = 0;
+    for (Eigen::Index c = 0; c < image.cols(); ++c) {
+      for (Eigen::Index r = 0; r < image.rows(); ++r) {
+        const double v = image(r, c);
+        const bool saturated = ch.saturation > 0 && v >= ch.saturation;
+        if (!std::isfinite(v) || saturated) {
+          image(r, c) = 0.0;
+          valid(r, c) = 0.0;
+          ++plane.unusable_pixels;
+          continue;
+        }
+        // Raw values (negative read noise included) keep the ring's noise mean at 0.
+        const bool ring = std::min({r, c, image.rows() - 1 - r, image.cols() - 1 - c}) < kEdgeRingPixels;
+        if (ring) ring_sum += v, ++ring_count;
+        all_sum += v, ++all_count;
+        if (v < 0) image(r, c) = 0.0;  // read noise below the bias: no flux, still a measurement
       }
+    }
+    if (ring_count > 0 && all_sum > 0.0) {
+      plane.edge_light = (ring_sum / ring_count) / (all_sum / all_count);
     }
     if (!(image.sum() > 0.0)) {
       throw InvalidArgument(Concat(who, ": the image holds no light (all zero, NaN or saturated); "
@@ -98,6 +111,29 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     planes.push_back(std::move(plane));
   }
   return planes;
+}
+
+std::vector<std::string> PlaneWarnings(const std::vector<Plane>& planes) {
+  std::vector<std::string> warnings;
+  auto percent = [](double fraction) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.1f", 100.0 * fraction);
+    return std::string(text);
+  };
+  for (const Plane& p : planes) {
+    if (p.unusable_pixels > 0) {
+      warnings.push_back(Concat("channel ", p.name, ": ", p.unusable_pixels,
+                                " saturated or non-finite pixel(s) given zero weight; shorten the "
+                                "exposure if they are saturated"));
+    }
+    if (p.edge_light > kEdgeLightWarning) {
+      warnings.push_back(Concat("channel ", p.name, ": the ROI's ", kEdgeRingPixels,
+                                "-pixel border averages ", percent(p.edge_light),
+                                " % of the ROI's mean signal: light leaves the ROI and biases the "
+                                "retrieval; widen detector.roi_margin or the ROI"));
+    }
+  }
+  return warnings;
 }
 
 }  // namespace nlcs

@@ -36,8 +36,21 @@ struct Plane {
   double focal_distance = 0.0;   // m, B (focal planes)
   RealArray<double> amplitude;   // sqrt of intensity, normalised to unit power over the grid
   RealArray<double> weight;      // 1 = trusted, 0 = no information (saturated, dead, off the ROI)
-  int unusable_pixels = 0;       // saturated, non-finite or negative-after-dark pixels, reported
+  int unusable_pixels = 0;       // saturated or non-finite pixels (zero weight), reported
+  // Mean signal on the ROI's outer kEdgeRingPixels-wide ring over the ROI's
+  // mean (usable pixels, dark removed): about 0 when the light stays inside
+  // the ROI, so a large value means light leaves it (PlaneWarnings).
+  double edge_light = 0.0;
 };
+
+inline constexpr int kEdgeRingPixels = 2;
+// edge_light above this draws a warning: light the ROI loses is missing from
+// the plane's normalisation and biases the whole retrieval, not only the edge.
+inline constexpr double kEdgeLightWarning = 0.05;
+
+// One line per plane with unusable pixels or with edge_light above
+// kEdgeLightWarning, naming the channel and what to do.
+std::vector<std::string> PlaneWarnings(const std::vector<Plane>& planes);
 
 // Flux-conserving resampling: the output cell around x' collects the flux of
 // the input pixels over [x' - d/2, x' + d/2] / scale (box overlap, separable),

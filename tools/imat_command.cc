@@ -105,6 +105,7 @@ int RunImat(const std::vector<std::string>& args) {
   record.input_path = inputs[1];
   record.provenance = MakeProvenance("imat", args);
   WriteImat(output_path, record);
+  for (const std::string& w : record.warnings) std::fprintf(stderr, "warning: flat poke: %s\n", w.c_str());
 
   std::printf("%d pokes (%s, %.4g nm) of %d actuators in %.1f s\n", record.num_pokes,
               record.pattern.c_str(), record.amplitude * 1e9, record.num_actuators, record.seconds);

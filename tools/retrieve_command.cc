@@ -36,8 +36,19 @@ std::string Json(const ResultRecord& r) {
   }
   o << ",\"zernike_noll\":[";
   for (size_t j = 0; j < r.zernike_waves.size(); ++j) o << (j ? "," : "") << r.zernike_waves[j];
-  o << "],\"zernike_units\":\"waves\"}\n";
+  o << "],\"zernike_units\":\"waves\",\"warnings\":[";
+  for (size_t j = 0; j < r.warnings.size(); ++j) {
+    o << (j ? "," : "") << '"';
+    for (char c : r.warnings[j]) o << (c == '"' || c == '\\' ? "\\" : "") << c;
+    o << '"';
+  }
+  o << "]}\n";
   return o.str();
+}
+
+// On stderr, so that --json output stays one JSON document.
+void PrintWarnings(const ResultRecord& r) {
+  for (const std::string& w : r.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
 }
 
 void PrintReport(const ResultRecord& r, const std::string& path) {
@@ -131,6 +142,7 @@ int RunRetrieve(const std::vector<std::string>& args) {
   const ResultRecord result =
       fits ? RetrieveFromFits(request, provenance) : RetrieveFromDataset(request, provenance);
   WriteResult(output_path, result);
+  PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);
   } else {
@@ -176,6 +188,7 @@ int RunRun(const std::vector<std::string>& args) {
   if (!algorithm.empty()) request.algorithm = algorithm;
   const ResultRecord result = RetrieveFromDataset(request, MakeProvenance("run", args));
   WriteResult(result_path, result);
+  PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);
   } else {

@@ -10,7 +10,11 @@ small=(--set simulation.pupil_samples=96 --set simulation.pixel_oversample=1
        --set retrieval.grid=128 --set retrieval.pitch="64 um")
 "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o lab.h5 "${small[@]}" > /dev/null
 
-"$NLCS" retrieve lab.h5 -o result.h5 --iterations 60 --png pictures --json > result.json
+"$NLCS" retrieve lab.h5 -o result.h5 --iterations 60 --png pictures --json > result.json 2> warnings.txt
+# The lab scene's ROIs (margin 1.4) lose the light its 2 waves of coma throw
+# outwards: every channel is reported, on stderr and in the result.
+[ "$(grep -c "^warning: channel z[0-9]*: the ROI's 2-pixel border averages .* light leaves the ROI" warnings.txt)" -eq 4 ] \
+  || { cat warnings.txt; echo "expected 4 ROI-border warnings"; exit 1; }
 $PY - <<'PYEOF'
 import json, h5py
 r = json.load(open("result.json"))
@@ -26,6 +30,10 @@ phase = f["entry/phase/unwrapped"]
 assert phase.attrs["units"] == "rad" and phase.attrs["pitch_m"] > 0 and phase.attrs["plane"] == "pupil"
 assert "rms_waves" in f["entry/residual"].attrs
 assert f["entry/summary"].attrs["iterations"] == r["iterations"]
+planes = f["entry/planes"]
+assert list(planes.attrs["names"]) == ["z200", "z250", "z300", "z350"], planes.attrs["names"]
+assert (planes["edge_light"][...] > 0.05).all() and (planes["unusable_pixels"][...] == 0).all()
+assert list(f["entry/summary"].attrs["warnings"]) == r["warnings"] and len(r["warnings"]) == 4
 print("retrieve ok: Z8", z[7], "waves, residual", r["residual_rms_waves"])
 PYEOF
 for picture in measured stretched retrieved retrieved-wrapped truth residual; do

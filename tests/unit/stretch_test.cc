@@ -1,0 +1,80 @@
+// Stretch onto the common grid: unusable pixels and the ROI-border signal
+// (light leaving the ROI) are measured and reported per plane.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "retrieval/stretch.h"
+
+using namespace nlcs;
+
+namespace {
+
+// A 64-pixel ROI of 10 um pixels holding a Gaussian spot (sigma 5 pixels) at its centre.
+MeasuredChannel Spot(const std::string& name) {
+  MeasuredChannel ch;
+  ch.name = name;
+  ch.pixel_pitch = 10e-6;
+  ch.z_eff = 0.2;
+  ch.scale = 1.5;
+  ch.electrons.resize(64, 64);
+  for (int r = 0; r < 64; ++r)
+    for (int c = 0; c < 64; ++c) ch.electrons(r, c) = 1e4 * std::exp(-(std::pow(r - 32, 2) + std::pow(c - 32, 2)) / 50.0);
+  return ch;
+}
+
+const Grid kGrid = Grid::Square(64, 20e-6);
+
+}  // namespace
+
+TEST_CASE("a spot well inside its ROI has no border signal and draws no warning") {
+  const std::vector<Plane> planes = StretchToCommonGrid({Spot("a")}, kGrid, 633e-9);
+  // The ring is >= 30 pixels (6 sigma) from the centre: exp(-18) ~ 1.5e-8 of the peak.
+  CHECK(planes[0].edge_light < 1e-6);
+  CHECK(planes[0].unusable_pixels == 0);
+  CHECK(PlaneWarnings(planes).empty());
+}
+
+TEST_CASE("zero-mean read noise does not fake a border signal") {
+  MeasuredChannel ch = Spot("noisy");
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 10.0);  // 1e-3 of the peak, negative values kept
+  for (Eigen::Index k = 0; k < ch.electrons.size(); ++k) ch.electrons.data()[k] += noise(rng);
+  const std::vector<Plane> planes = StretchToCommonGrid({ch}, kGrid, 633e-9);
+  // Ring mean: 0 +- 10 / sqrt(496) e; ROI mean ~ 1e4 * 2 pi 25 / 4096 = 38 e, so |edge_light| ~ 0.01 at most.
+  CHECK(std::abs(planes[0].edge_light) < 0.2 * kEdgeLightWarning);
+  CHECK(PlaneWarnings(planes).empty());
+}
+
+TEST_CASE("light filling the ROI to its border is reported with the channel and what to do") {
+  MeasuredChannel ch = Spot("z350");
+  ch.electrons.setConstant(500.0);  // uniform: the border is as bright as the mean
+  const std::vector<Plane> planes = StretchToCommonGrid({Spot("z200"), ch}, kGrid, 633e-9);
+  CHECK(planes[1].edge_light == doctest::Approx(1.0).epsilon(1e-12));
+  const std::vector<std::string> w = PlaneWarnings(planes);
+  REQUIRE(w.size() == 1);
+  CHECK(w[0] == "channel z350: the ROI's 2-pixel border averages 100.0 % of the ROI's mean signal: "
+                "light leaves the ROI and biases the retrieval; widen detector.roi_margin or the ROI");
+}
+
+TEST_CASE("saturated and non-finite pixels get zero weight and are counted") {
+  MeasuredChannel ch = Spot("sat");
+  ch.saturation = 9000.0;  // the spot's core (peak 1e4) is saturated
+  ch.electrons(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  int expected = 1;
+  for (Eigen::Index k = 0; k < ch.electrons.size(); ++k) expected += ch.electrons.data()[k] >= 9000.0;
+  REQUIRE(expected > 1);
+  const std::vector<Plane> planes = StretchToCommonGrid({ch}, kGrid, 633e-9);
+  CHECK(planes[0].unusable_pixels == expected);
+  CHECK(planes[0].amplitude.allFinite());
+  // The saturated core maps onto the grid's centre (the optical axis): no information there.
+  CHECK(planes[0].weight(32, 32) < 0.5);
+  CHECK(planes[0].weight(32, 12) == 1.0);  // 0.4 mm off axis: inside the ROI (0.48 mm half-width on the grid)
+  CHECK(planes[0].weight(32, 2) == 0.0);   // 0.6 mm: outside it, no measurement
+  const std::vector<std::string> w = PlaneWarnings(planes);
+  REQUIRE(w.size() == 1);
+  CHECK(w[0].find("channel sat: ") == 0);
+  CHECK(w[0].find(" saturated or non-finite pixel(s) given zero weight") != std::string::npos);
+}
