@@ -239,18 +239,24 @@ SensorLayout DeriveLayout(const Scene& scene) {
   const int count = static_cast<int>(layout.channels.size());
   double mean_fold = 0.0;
   for (const ChannelLayout& ch : layout.channels) mean_fold += ch.fold_x / count;
+  // Explicit paths: side by side with a 10 % gap, as many to a row as fit
+  // across the chip (at least one), rows stacked; all centred on the chip.
+  const double spacing = 1.1 * size;
+  const int per_row = std::clamp(static_cast<int>(det.nx / spacing), 1, std::max(count, 1));
+  const int rows = (count + per_row - 1) / per_row;
   for (int i = 0; i < count; ++i) {
     ChannelLayout& ch = layout.channels[i];
-    double cx = 0.0;
+    double cx = 0.0, cy = det.ny / 2.0;
     if (sp.layout == SplitterConfig::Layout::kCascade) {
       cx = det.nx / 2.0 + (ch.fold_x - mean_fold) / det.pixel_pitch;
     } else {
-      // Explicit paths: side by side with a 10 % gap, centred on the chip.
-      const double spacing = 1.1 * size;
-      cx = det.nx / 2.0 + (i - 0.5 * (count - 1)) * spacing;
+      const int row = i / per_row, column = i % per_row;
+      const int in_row = std::min(per_row, count - row * per_row);
+      cx = det.nx / 2.0 + (column - 0.5 * (in_row - 1)) * spacing;
+      cy = det.ny / 2.0 + (row - 0.5 * (rows - 1)) * spacing;
     }
     ch.roi = {static_cast<int>(std::lround(cx - 0.5 * size)),
-              static_cast<int>(std::lround(det.ny / 2.0 - 0.5 * size)), size};
+              static_cast<int>(std::lround(cy - 0.5 * size)), size};
   }
   std::vector<bool> overridden(count, false);
   for (size_t k = 0; k < det.rois.size(); ++k) {

@@ -6,13 +6,14 @@ NLCS=$1 SRC=$2 WORK=$3 TO_FITS=$4  # TO_FITS: tests/cli/run_to_fits.cc, a datase
 PY=/usr/bin/python3
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
 # A coarse version of the lab case keeps the test quick (the physics tests use full sampling).
+# Its ROIs are the lab scene's earlier, smaller ones (margin 1.4, 488 pixels), which lose
+# the light the coma throws outwards: the retrieval must say so.
 small=(--set simulation.pupil_samples=96 --set simulation.pixel_oversample=1
-       --set retrieval.grid=128 --set retrieval.pitch="64 um")
+       --set retrieval.grid=128 --set retrieval.pitch="64 um" --set detector.roi_margin=1.4)
 "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o lab.h5 "${small[@]}" > /dev/null
 
 "$NLCS" retrieve lab.h5 -o result.h5 --iterations 60 --png pictures --json > result.json 2> warnings.txt
-# The lab scene's ROIs (margin 1.4) lose the light its 2 waves of coma throw
-# outwards: every channel is reported, on stderr and in the result.
+# Every channel's ROI loses light here: each is reported, on stderr and in the result.
 [ "$(grep -c "^warning: channel z[0-9]*: the ROI's 2-pixel border averages .* light leaves the ROI" warnings.txt)" -eq 4 ] \
   || { cat warnings.txt; echo "expected 4 ROI-border warnings"; exit 1; }
 $PY - <<'PYEOF'

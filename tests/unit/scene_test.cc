@@ -159,3 +159,28 @@ TEST_CASE("optimiser: a poor compact layout becomes feasible and smaller, imposs
   CHECK(impossible.message.rfind("no feasible layout", 0) == 0);
   CHECK_THROWS_AS(OptimizeSplitter(LoadScene(Source("scenes/paper-sim-f300.toml"))), InvalidArgument);
 }
+
+TEST_CASE("explicit-path ROIs: one row when they fit, rows stacked when they do not") {
+  // The paper's four 542-pixel ROIs fit side by side on the 2448-pixel chip.
+  const SensorLayout paper = DeriveLayout(LoadScene(Source("scenes/paper-sim-f300.toml")));
+  for (int i = 0; i < 4; ++i) CHECK(paper.channels[i].roi.y == paper.channels[0].roi.y);
+  CHECK(paper.roi_problems.empty());
+  // The lab's 870-pixel ROIs (1.1 x 870 = 957 pixels apart) fit two to a row:
+  // 2 x 2, centred on the 2448 x 2048 chip, channel 1 at the lower left.
+  const SensorLayout lab = DeriveLayout(LoadScene(Source("scenes/lab-f500.toml")));
+  REQUIRE(lab.channels[0].roi.size == 870);
+  const int x[] = {311, 1268, 311, 1268}, y[] = {111, 111, 1068, 1068};
+  for (int i = 0; i < 4; ++i) {
+    CHECK(lab.channels[i].roi.x == x[i]);
+    CHECK(lab.channels[i].roi.y == y[i]);
+  }
+  CHECK(lab.roi_problems.empty());
+  // On a chip 1000 pixels wide only one fits across: four rows, which leave
+  // the 2048-pixel height, and design reports it.
+  const SensorLayout narrow = DeriveLayout(LoadScene(Source("scenes/lab-f500.toml"), {"detector.size=[1000, 2048]"}));
+  for (int i = 1; i < 4; ++i) {
+    CHECK(narrow.channels[i].roi.x == narrow.channels[0].roi.x);
+    CHECK(std::abs(narrow.channels[i].roi.y - narrow.channels[i - 1].roi.y - 957) <= 1);  // rounded to pixels
+  }
+  CHECK(!narrow.roi_problems.empty());
+}
