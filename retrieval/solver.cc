@@ -245,15 +245,17 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
 }
 
 template <typename T>
-RetrievalResult MultiPlaneRetrieval<T>::RunGs(RealArray<double> phase, int iterations,
+RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, int iterations,
                                               RetrievalSummary summary) const {
   const Prepared& p = *prepared_;
   const auto start = std::chrono::steady_clock::now();
   const bool known = p.pupil.size() > 0 && options_.use_pupil_amplitude;
   ComplexArray<T>& u = p.field;
+  const T flat = T(1) / std::sqrt(T(p.n));
   for (Eigen::Index k = 0; k < u.size(); ++k) {
-    const T a = p.pupil.size() > 0 ? p.pupil.data()[k] : T(1) / std::sqrt(T(p.n));
-    u.data()[k] = std::polar(a, static_cast<T>(phase.data()[k]));
+    const T a = p.pupil.size() > 0 ? p.pupil.data()[k] : flat;
+    // A flat start needs no sin/cos per sample.
+    u.data()[k] = phase.size() == 0 ? std::complex<T>(a) : std::polar(a, static_cast<T>(phase.data()[k]));
   }
   std::complex<T>* data = u.data();
   const Eigen::Index count = u.size();
@@ -293,9 +295,15 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(RealArray<double> phase, int itera
     previous = cost;
   }
   RetrievalResult result;
-  result.phase = u.arg().template cast<double>();
   result.phase_is_wrapped = true;
-  result.amplitude = u.abs2().sqrt().template cast<double>();  // not abs(): hypot is ~10x slower
+  // Phase and amplitude in one pass, without temporaries.
+  result.phase.resize(u.rows(), u.cols());
+  result.amplitude.resize(u.rows(), u.cols());
+  for (Eigen::Index k = 0; k < u.size(); ++k) {
+    const std::complex<T> v = u.data()[k];
+    result.phase.data()[k] = static_cast<double>(std::atan2(v.imag(), v.real()));
+    result.amplitude.data()[k] = static_cast<double>(std::sqrt(std::norm(v)));  // not abs(): hypot is ~10x slower
+  }
   summary.iterations += done;
   summary.final_cost = summary.cost_history.empty() ? 0.0 : summary.cost_history.back();
   summary.seconds += Seconds(start);
@@ -403,17 +411,16 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
 
 template <typename T>
 RetrievalResult MultiPlaneRetrieval<T>::Run(const RealArray<double>& start_phase) const {
-  RealArray<double> start = start_phase;
-  if (start.size() == 0) start = RealArray<double>::Zero(grid_.ny, grid_.nx);
-  if (start.rows() != grid_.ny || start.cols() != grid_.nx || !start.allFinite()) {
+  const bool flat = start_phase.size() == 0;
+  if (!flat && (start_phase.rows() != grid_.ny || start_phase.cols() != grid_.nx || !start_phase.allFinite())) {
     throw InvalidArgument("retrieval start phase: must be finite and on the retrieval grid");
   }
   if (options_.algorithm == "gs") {
     RetrievalSummary summary;
     summary.algorithm = "gs";
-    return RunGs(start, options_.iterations, summary);
+    return RunGs(start_phase, options_.iterations, summary);
   }
-  return RunLbfgs(start);
+  return RunLbfgs(flat ? RealArray<double>(RealArray<double>::Zero(grid_.ny, grid_.nx)) : start_phase);
 }
 
 template class MultiPlaneRetrieval<float>;

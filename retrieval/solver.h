@@ -78,7 +78,8 @@ class MultiPlaneRetrieval {
 
  private:
   struct Prepared;
-  RetrievalResult RunGs(RealArray<double> phase, int iterations, RetrievalSummary summary) const;
+  // `phase` empty = a flat start.
+  RetrievalResult RunGs(const RealArray<double>& phase, int iterations, RetrievalSummary summary) const;
   RetrievalResult RunLbfgs(const RealArray<double>& start) const;
   Grid grid_;
   double wavelength_;
