@@ -9,9 +9,13 @@
 // with ratios against the baselines, and how well the phase-space matrix
 // reproduces the DM model (correlation per actuator). Measures, never asserts.
 //
-//   bench_imat [POKE_ITERATIONS [POKE_ALGORITHM]]   (default: the scene's retrieval.iterations and algorithm)
+//   bench_imat [--roi-margin M] [POKE_ITERATIONS [POKE_ALGORITHM]]
+// (default: the scene's ROI margin, retrieval.iterations and algorithm).
+// --roi-margin 1.4 gives the scene's earlier ROIs, which lost 10-14 % of the
+// light its coma throws outwards (docs/calibration.md).
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -19,6 +23,7 @@
 
 #include "calib/imat.h"
 #include "optics/resample.h"
+#include "scene/layout.h"
 #include "scene/parse.h"
 #include "sim/system.h"
 
@@ -33,9 +38,20 @@ double Now() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const int poke_iterations = argc > 1 ? std::atoi(argv[1]) : 0;
-  const std::string poke_algorithm = argc > 2 ? argv[2] : "";
-  const Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/scenes/lab-f500.toml");
+  std::vector<std::string> args(argv + 1, argv + argc);
+  double roi_margin = 0.0;
+  if (args.size() >= 2 && args[0] == "--roi-margin") {
+    roi_margin = std::atof(args[1].c_str());
+    args.erase(args.begin(), args.begin() + 2);
+  }
+  const int poke_iterations = args.size() > 0 ? std::atoi(args[0].c_str()) : 0;
+  const std::string poke_algorithm = args.size() > 1 ? args[1] : "";
+  Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/scenes/lab-f500.toml");
+  if (roi_margin > 0) {
+    scene.detector.roi_margin = roi_margin;
+    std::printf("lab-f500 with --roi-margin %g: four %d-pixel ROIs\n", roi_margin,
+                DeriveLayout(scene).channels[0].roi.size);
+  }
   double t = Now();
   const SystemSimulator sim(scene, 1);
   const int k = sim.dm()->num_actuators();
@@ -107,6 +123,19 @@ int main(int argc, char** argv) {
     Eigen::VectorXd r = both.phase->matrix.col(a);
     r.array() -= r.mean();
     correlation.push_back(m.dot(r) / (m.norm() * r.norm()));
+  }
+  {
+    // Where the worst columns are: radius of the actuator in pupil radii, and the column's gain.
+    std::vector<int> order(k);
+    for (int a = 0; a < k; ++a) order[a] = a;
+    std::sort(order.begin(), order.end(), [&](int a, int b) { return correlation[a] < correlation[b]; });
+    std::printf("lowest correlations (actuator: correlation, radius / pupil radius):");
+    for (int i = 0; i < std::min(k, 12); ++i) {
+      const auto [x, y] = both.actuator_positions[order[i]];
+      std::printf(" %d: %.4f, %.2f;", order[i], correlation[order[i]],
+                  std::hypot(x, y) / (0.5 * scene.relay.beam_diameter));
+    }
+    std::printf("\n");
   }
   std::sort(correlation.begin(), correlation.end());
   const double pokes_n = static_cast<double>(pokes.patterns.rows());
