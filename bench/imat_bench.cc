@@ -1,5 +1,5 @@
 // Interaction matrix of the lab scene (scenes/lab-f500.toml: 12 x 12 DM, 140
-// active actuators, 256^2 retrieval grid) from 281 noiseless push-pull pokes
+// active actuators, 320^2 retrieval grid) from 281 noiseless push-pull pokes
 // (issue 6, item 6). A plain timed program (each step runs once: a whole
 // measurement takes minutes): it prints the time of
 //  * one cold retrieval of the flat (the scene's coarse-to-fine L-BFGS) and
