@@ -10,10 +10,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <random>
 #include <string>
 
 #include "calib/fit.h"
+#include "calib/simulated_pokes.h"
 #include "scene/parse.h"
 #include "sim/system.h"
 
@@ -29,33 +29,9 @@ double Seconds(Clock::time_point since) {
 // Noisy push-pull pokes of `actuators` (mean of 4 frames), as the tests make them.
 PokeSet Pokes(const Scene& truth, const std::vector<int>& actuators, std::vector<Roi>* rois) {
   const SystemSimulator sim(truth, 1);
-  PokeSet set;
-  set.patterns = Eigen::MatrixXd::Zero(1 + 2 * actuators.size(), sim.dm()->num_actuators());
-  for (size_t a = 0; a < actuators.size(); ++a) {
-    set.patterns(1 + 2 * a, actuators[a]) = 1.0;
-    set.patterns(2 + 2 * a, actuators[a]) = -1.0;
-  }
-  set.amplitude = 100e-9;
-  set.commands = set.patterns * set.amplitude;
-  std::mt19937_64 rng(1);
-  const DetectorConfig& dc = truth.detector;
-  for (Eigen::Index p = 0; p < set.commands.rows(); ++p) {
-    const RealArray<double> e = sim.DetectorElectrons(
-        sim.ChannelElectrons(sim.DmPhaseOf(set.commands.row(p).transpose())));
-    RealArray<double> mean = RealArray<double>::Zero(dc.ny, dc.nx);
-    for (int f = 0; f < 4; ++f) {
-      const std::vector<std::uint16_t> adu = sim.detector().Expose(e, rng);
-      for (Eigen::Index i = 0; i < mean.size(); ++i) mean.data()[i] += adu[i] / 4.0;
-    }
-    std::vector<RealArray<double>> channels;
-    for (const ChannelLayout& ch : sim.layout().channels) {
-      channels.push_back((mean.block(ch.roi.y, ch.roi.x, ch.roi.size, ch.roi.size) - dc.bias) * dc.gain);
-    }
-    set.images.push_back(std::move(channels));
-  }
   rois->clear();
   for (const ChannelLayout& ch : sim.layout().channels) rois->push_back(ch.roi);
-  return set;
+  return SimulatePokes(sim, PushPullPatterns(sim.dm()->num_actuators(), actuators), 100e-9, "pushpull", {4, 1});
 }
 
 // One model evaluation: what the fit pays per chi^2 (simulator set-up + all pokes).

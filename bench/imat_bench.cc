@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "calib/imat.h"
+#include "calib/simulated_pokes.h"
 #include "optics/resample.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
@@ -56,18 +57,7 @@ int main(int argc, char** argv) {
   const SystemSimulator sim(scene, 1);
   const int k = sim.dm()->num_actuators();
   const double amplitude = 50e-9;  // nlcs acquire's default
-  PokeSet pokes;
-  pokes.pattern = "pushpull";
-  pokes.amplitude = amplitude;
-  pokes.patterns = Eigen::MatrixXd::Zero(2 * k + 1, k);
-  for (int a = 0; a < k; ++a) {
-    pokes.patterns(1 + 2 * a, a) = 1.0;
-    pokes.patterns(2 + 2 * a, a) = -1.0;
-  }
-  pokes.commands = (amplitude * pokes.patterns).rowwise() + sim.BaseCommand().transpose();
-  for (Eigen::Index p = 0; p < pokes.patterns.rows(); ++p) {
-    pokes.images.push_back(sim.ChannelElectrons(sim.DmPhaseOf(pokes.commands.row(p).transpose())));
-  }
+  const PokeSet pokes = SimulatePokes(sim, PushPullPatterns(k), amplitude, "pushpull");
   const double simulate_s = Now() - t;
   std::printf("lab-f500: %d actuators, %lld pokes simulated (noiseless) in %.1f s\n", k,
               static_cast<long long>(pokes.patterns.rows()), simulate_s);

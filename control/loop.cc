@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 
+#include "calib/simulated_pokes.h"
 #include "optics/error.h"
 #include "optics/resample.h"
 #include "pipeline/measured.h"
@@ -59,19 +60,7 @@ double Seconds(std::chrono::steady_clock::time_point start) {
 
 ImatRecord SimulatedPushPullImat(const SystemSimulator& sim, double amplitude, ImatOptions options) {
   if (!sim.dm()) throw InvalidArgument("loop: the scene has no [dm]: a closed loop needs one");
-  const int k = sim.dm()->num_actuators();
-  PokeSet s;
-  s.pattern = "pushpull";
-  s.amplitude = amplitude;
-  s.patterns = Eigen::MatrixXd::Zero(2 * k + 1, k);
-  for (int a = 0; a < k; ++a) {
-    s.patterns(1 + 2 * a, a) = 1.0;
-    s.patterns(2 + 2 * a, a) = -1.0;
-  }
-  s.commands = (amplitude * s.patterns).rowwise() + sim.BaseCommand().transpose();
-  for (Eigen::Index p = 0; p < s.patterns.rows(); ++p) {
-    s.images.push_back(sim.ChannelElectrons(sim.DmPhaseOf(s.commands.row(p).transpose())));
-  }
+  const PokeSet s = SimulatePokes(sim, PushPullPatterns(sim.dm()->num_actuators()), amplitude, "pushpull");
   options.phase = true;
   return MeasureInteractionMatrices(s, sim.scene(), options);
 }

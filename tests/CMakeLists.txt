@@ -37,7 +37,7 @@ nlcs_add_test(badinput_tests LABEL badinput SOURCES
   badinput/library_input_test.cc badinput/scene_files_test.cc LIBS nlcs::scene)
 # Interaction and control matrices (issue 6, item 3).
 nlcs_add_test(imat_physics_tests LABEL physics SOURCES physics/imat_test.cc LIBS nlcs::calib nlcs::sim COST 30)
-nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_test.cc LIBS nlcs::calib)
+nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_test.cc LIBS nlcs::calib nlcs::sim)
 
 # Closed loop (issue 7, item 1).
 nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim COST 40)

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "calib/imat.h"
+#include "calib/simulated_pokes.h"
 #include "io/h5.h"
 #include "io/imat.h"
 #include "optics/error.h"
@@ -34,11 +35,7 @@ PokeSet Blank(int actuators = kActuators) {
   PokeSet s;
   s.pattern = "pushpull";
   s.amplitude = 25e-9;
-  s.patterns = Eigen::MatrixXd::Zero(2 * actuators + 1, actuators);
-  for (int a = 0; a < actuators; ++a) {
-    s.patterns(1 + 2 * a, a) = 1.0;
-    s.patterns(2 + 2 * a, a) = -1.0;
-  }
+  s.patterns = PushPullPatterns(actuators);
   s.commands = s.amplitude * s.patterns;
   for (Eigen::Index p = 0; p < s.patterns.rows(); ++p) {
     std::vector<RealArray<double>> images;
@@ -221,4 +218,17 @@ TEST_CASE("imat files round-trip, and a file of another schema or without its gr
     f.SetAttribute("nlcs_schema_version", std::int64_t{1});
   }
   CHECK_THROWS_WITH_AS(ReadImat((dir / "empty.h5").string()), doctest::Contains("empty.h5:/entry"), IoError);
+}
+
+TEST_CASE("push-pull patterns and simulated pokes refuse actuators the DM does not have") {
+  const Eigen::MatrixXd p = PushPullPatterns(4, {2});
+  REQUIRE(p.rows() == 3);
+  CHECK(p.row(0).cwiseAbs().sum() == 0.0);  // the flat
+  CHECK(p(1, 2) == 1.0);
+  CHECK(p(2, 2) == -1.0);
+  CHECK(p.cwiseAbs().sum() == 2.0);
+  CHECK_THROWS_WITH_AS(PushPullPatterns(4, {4}), "push-pull patterns: actuator 4 is not in [0, 4)", InvalidArgument);
+  const SystemSimulator sim(SmallScene(), 1);
+  CHECK_THROWS_WITH_AS(SimulatePokes(sim, PushPullPatterns(31), 25e-9, "pushpull"),
+                       "simulated pokes: patterns for 31 actuators, the DM has 32", InvalidArgument);
 }

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "calib/fit.h"
+#include "calib/simulated_pokes.h"
 #include "calib/scene_update.h"
 #include "pipeline/measured.h"
 #include "retrieval/stretch.h"
@@ -20,39 +21,11 @@ const std::string kScene = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/calib-s
 // Push-pull pokes of `actuators` at `amplitude` (m of surface) on a flat DM,
 // each the mean of `frames` noisy frames from the truth scene's simulator;
 // images in electrons above bias, as LoadPokeSet gives them.
-PokeSet SimulatePokes(const Scene& truth, const std::vector<int>& actuators, double amplitude,
+PokeSet NoisyPushPull(const Scene& truth, const std::vector<int>& actuators, double amplitude,
                       int frames, std::uint64_t seed, std::vector<Roi>* rois) {
   const SystemSimulator sim(truth, 1);
-  const int k = sim.dm()->num_actuators();
-  PokeSet set;
-  set.pattern = "pushpull";
-  set.amplitude = amplitude;
-  set.commands = Eigen::MatrixXd::Zero(1 + 2 * actuators.size(), k);
-  set.patterns = set.commands;
-  for (size_t a = 0; a < actuators.size(); ++a) {
-    set.patterns(1 + 2 * a, actuators[a]) = 1.0;
-    set.patterns(2 + 2 * a, actuators[a]) = -1.0;
-  }
-  set.commands = set.patterns * amplitude;
-  std::mt19937_64 rng(seed);
-  const Detector& det = sim.detector();
-  const DetectorConfig& dc = truth.detector;
-  for (Eigen::Index p = 0; p < set.commands.rows(); ++p) {
-    const RealArray<double> electrons = sim.DetectorElectrons(
-        sim.ChannelElectrons(sim.DmPhaseOf(set.commands.row(p).transpose())));
-    RealArray<double> mean = RealArray<double>::Zero(dc.ny, dc.nx);
-    for (int f = 0; f < frames; ++f) {
-      const std::vector<std::uint16_t> adu = det.Expose(electrons, rng);
-      for (Eigen::Index i = 0; i < mean.size(); ++i) mean.data()[i] += adu[i];
-    }
-    mean /= frames;
-    std::vector<RealArray<double>> channels;
-    for (const ChannelLayout& ch : sim.layout().channels) {
-      const Roi& r = ch.roi;
-      channels.push_back((mean.block(r.y, r.x, r.size, r.size) - dc.bias) * dc.gain);
-    }
-    set.images.push_back(std::move(channels));
-  }
+  const PokeSet set = SimulatePokes(sim, PushPullPatterns(sim.dm()->num_actuators(), actuators), amplitude,
+                                    "pushpull", {frames, seed});
   rois->clear();
   for (const ChannelLayout& ch : sim.layout().channels) rois->push_back(ch.roi);
   return set;
@@ -85,7 +58,7 @@ static void CheckCalibrationRecovers(std::uint64_t seed) {
     std::vector<Roi> rois;
     // Pokes at 100 nm of surface (0.3 rad of phase): well inside the linear
     // regime, yet each poke changes its pixels by many noise sigmas.
-    const PokeSet pokes = SimulatePokes(truth, {7, 10, 14, 17, 21, 24}, 100e-9, 4, seed, &rois);
+    const PokeSet pokes = NoisyPushPull(truth, {7, 10, 14, 17, 21, 24}, 100e-9, 4, seed, &rois);
 
     CalibrationFitOptions options;
     options.max_pokes = 8;

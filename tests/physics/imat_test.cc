@@ -8,6 +8,7 @@
 #include <random>
 
 #include "calib/imat.h"
+#include "calib/simulated_pokes.h"
 #include "optics/error.h"
 #include "optics/resample.h"
 #include "scene/parse.h"
@@ -25,14 +26,7 @@ std::string Source(const std::string& relative) {
 // inside the retrieval's linear range and well above its noiseless error.
 constexpr double kAmplitude = 25e-9;
 
-Eigen::MatrixXd PushPull(int k) {
-  Eigen::MatrixXd p = Eigen::MatrixXd::Zero(2 * k + 1, k);
-  for (int a = 0; a < k; ++a) {
-    p(1 + 2 * a, a) = 1.0;
-    p(2 + 2 * a, a) = -1.0;
-  }
-  return p;
-}
+Eigen::MatrixXd PushPull(int k) { return PushPullPatterns(k); }
 
 // Sylvester Hadamard rows of the smallest order n > k, its constant column
 // dropped (it would duplicate the flat), +H and -H so that even orders of the
@@ -54,15 +48,7 @@ Eigen::MatrixXd Hadamard(int k) {
 
 PokeSet Simulate(const SystemSimulator& sim, const Eigen::MatrixXd& patterns, const std::string& name,
                  double amplitude = kAmplitude) {
-  PokeSet s;
-  s.pattern = name;
-  s.amplitude = amplitude;
-  s.patterns = patterns;
-  s.commands = (amplitude * patterns).rowwise() + sim.BaseCommand().transpose();
-  for (Eigen::Index p = 0; p < patterns.rows(); ++p) {
-    s.images.push_back(sim.ChannelElectrons(sim.DmPhaseOf(s.commands.row(p).transpose())));
-  }
-  return s;
+  return SimulatePokes(sim, patterns, amplitude, name);
 }
 
 // The DM's phase for `command` on the retrieval grid.
