@@ -1,12 +1,16 @@
 #include "retrieval/internal/gs_kernels.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
 #include <numbers>
 
 #include "optics/fft.h"
 
-// The loops are branch-free (selects, one sqrt and one division per sample)
+// The loops are branch-free (selects, an inverse square root by Newton steps)
 // so that GCC vectorises them (`omp simd`; retrieval/CMakeLists.txt gives the
 // flags that allow it). nlcs is built without -march, so each kernel is also
 // compiled for AVX2+FMA (x86-64-v3) and AVX-512 (x86-64-v4) and the loader
@@ -24,6 +28,28 @@ namespace {
 // Partial sums run in T over chunks of this many samples and add up in double.
 constexpr std::ptrdiff_t kChunk = 1024;
 
+// 1/sqrt(x) for normal x > 0 without the square-root and division units,
+// whose throughput bounds these loops on some CPUs (an AVX-512 Xeon: ~20
+// cycles per 16 floats): the exponent-halving guess (relative error < 3.5e-2)
+// and Newton steps y <- y (3/2 - x y^2 / 2), each squaring the error (times
+// 3/2): 1.8e-3, 4.6e-6, 3.2e-11, 1.5e-21. 3 steps reach float round-off, 4
+// double's.
+template <typename T>
+[[gnu::always_inline]] inline T InverseSqrt(T x) {
+  using Bits = std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>;
+  constexpr Bits kMagic = sizeof(T) == 4 ? Bits(0x5f375a86u) : Bits(0x5fe6eb50c7b537a9ull);
+  T y = std::bit_cast<T>(Bits(kMagic - (std::bit_cast<Bits>(x) >> 1)));
+  const T half = T(0.5) * x;
+  constexpr int kSteps = sizeof(T) == 4 ? 3 : 4;
+  for (int s = 0; s < kSteps; ++s) y = y * (T(1.5) - half * y * y);
+  return y;
+}
+
+// Samples at or below the smallest normal number count as dark (v = 0): the
+// guess above needs a normal x, and such a sample's phase is noise anyway.
+template <typename T>
+constexpr T kDark = std::numeric_limits<T>::min();
+
 // Inlined into each clone of ReplaceAmplitude, so it is compiled for each ISA.
 template <typename T, bool kUnitWeight>
 [[gnu::always_inline]] inline double Replace(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
@@ -36,8 +62,8 @@ template <typename T, bool kUnitWeight>
     for (std::ptrdiff_t k = begin; k < end; ++k) {
       const T re = x[2 * k], im = x[2 * k + 1];
       const T m2 = re * re + im * im;
-      const bool lit = m2 > T(0);
-      const T r = T(1) / std::sqrt(lit ? m2 : T(1));
+      const bool lit = m2 > kDark<T>;
+      const T r = InverseSqrt(lit ? m2 : T(1));
       const T inv = lit ? r : T(0);  // 1/|v|, 0 where v = 0
       const T d = m2 * inv - a[k];   // |v| - a
       if constexpr (kUnitWeight) {
@@ -73,8 +99,8 @@ NLCS_SIMD_CLONES void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std:
   for (std::ptrdiff_t k = 0; k < count; ++k) {
     const T re = x[2 * k], im = x[2 * k + 1];
     const T m2 = re * re + im * im;
-    const bool lit = m2 > T(0);
-    const T r = T(1) / std::sqrt(lit ? m2 : T(1));
+    const bool lit = m2 > kDark<T>;
+    const T r = InverseSqrt(lit ? m2 : T(1));
     const T f = lit ? p[k] * r : T(0);
     x[2 * k] = lit ? re * f : p[k];
     x[2 * k + 1] = im * f;

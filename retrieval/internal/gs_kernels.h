@@ -16,7 +16,8 @@ namespace nlcs::internal {
 template <typename T>
 double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count);
 
-// v <- p v/|v|, and p where v = 0 (the known pupil amplitude p).
+// v <- p v/|v|, and p where v = 0 (the known pupil amplitude p). "v = 0" here and above
+// includes |v|^2 at or below the smallest normal number (a dark sample).
 template <typename T>
 void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count);
 

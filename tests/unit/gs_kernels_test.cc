@@ -184,3 +184,23 @@ TEST_CASE("GS loop matches the original unvectorised loop to round-off") {
   MESSAGE("largest field difference after 25 iterations: ", worst);
   CHECK(worst < 1e-5);
 }
+
+TEST_CASE("GS kernels: tiny and subnormal fields stay finite") {
+  // |v|^2 below the smallest normal number counts as dark (v/|v| = 1); just
+  // above it the inverse square root by Newton steps still holds.
+  auto check = [](auto tiny, auto small) {
+    using T = decltype(tiny);
+    std::vector<std::complex<T>> v = {{tiny, 0}, {0, small}, {small, small}};
+    const std::vector<T> a = {T(0.5), T(0.5), T(0.5)};
+    std::vector<std::complex<T>> p = v;
+    internal::ReplaceAmplitude(v.data(), a.data(), static_cast<const T*>(nullptr), 3);
+    CHECK(v[0] == std::complex<T>(T(0.5), 0));                        // dark: the measured amplitude, phase 0
+    CHECK(std::abs(v[1] - std::complex<T>(0, T(0.5))) < T(1e-6));    // phase kept
+    CHECK(std::abs(std::abs(v[2]) - T(0.5)) < T(1e-6));
+    internal::ReplacePupilAmplitude(p.data(), a.data(), 3);
+    CHECK(p[0] == std::complex<T>(T(0.5), 0));
+    CHECK(std::abs(p[1] - std::complex<T>(0, T(0.5))) < T(1e-6));
+  };
+  check(1e-20f, 1e-18f);    // |v|^2 = 1e-40 (subnormal) and 1e-36 (normal) in float
+  check(1e-160, 1e-150);    // 1e-320 (subnormal) and 1e-300 in double
+}
