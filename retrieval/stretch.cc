@@ -107,6 +107,11 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     plane.weight = plane.weight.min(1.0).max(0.0);
     plane.weight = (plane.weight > 0.999).select(RealArray<double>::Ones(grid.ny, grid.nx), plane.weight);
     const double total = plane.amplitude.sum();
+    if (!(total > 0.0)) {
+      throw InvalidArgument(Concat(who, ": none of its light falls on the retrieval grid (", grid.nx, " samples of ",
+                                   grid.dx * 1e6, " um in the free-space frame); check the ROI, or widen "
+                                   "retrieval.grid or retrieval.pitch"));
+    }
     plane.amplitude = (plane.amplitude / total).max(0.0).sqrt();
     planes.push_back(std::move(plane));
   }

@@ -68,7 +68,8 @@ Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pit
                                double axis_shift);
 
 // Throws InvalidArgument naming the channel for an empty, all-zero or
-// non-finite image, or a non-positive pitch.
+// non-finite image, a non-positive pitch, or an image whose light all falls
+// off the grid once stretched.
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,
                                        const Grid& grid, double wavelength);
 

@@ -6,6 +6,7 @@
 #include <limits>
 #include <random>
 
+#include "optics/error.h"
 #include "retrieval/stretch.h"
 
 using namespace nlcs;
@@ -78,3 +79,15 @@ TEST_CASE("saturated and non-finite pixels get zero weight and are counted") {
   CHECK(w[0].find("channel sat: ") == 0);
   CHECK(w[0].find(" saturated or non-finite pixel(s) given zero weight") != std::string::npos);
 }
+
+TEST_CASE("an image whose light all lands off the grid is refused, not turned into NaN") {
+  MeasuredChannel ch = Spot("z380");
+  ch.electrons.setZero();
+  ch.electrons(0, 0) = 1e4;  // light only in a corner pixel
+  ch.scale = 3.75;           // 31 pixels x 10 um x 3.75 = 1.2 mm off axis: beyond the 0.64 mm half-grid
+  CHECK_THROWS_WITH_AS(StretchToCommonGrid({ch}, kGrid, 633e-9),
+                       "channel z380: none of its light falls on the retrieval grid (64 samples of 20 um in the "
+                       "free-space frame); check the ROI, or widen retrieval.grid or retrieval.pitch",
+                       InvalidArgument);
+}
+
