@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
     correlation.push_back(m.dot(r) / (m.norm() * r.norm()));
   }
   {
-    // Where the worst columns are: radius of the actuator in pupil radii, and the column's gain.
+    // Where the worst columns are: each actuator's radius in pupil radii.
     std::vector<int> order(k);
     for (int a = 0; a < k; ++a) order[a] = a;
     std::sort(order.begin(), order.end(), [&](int a, int b) { return correlation[a] < correlation[b]; });

@@ -62,8 +62,8 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     RealArray<double> valid = RealArray<double>::Ones(image.rows(), image.cols());
     double ring_sum = 0.0, all_sum = 0.0;
     long long ring_count = 0, all_count = 0;
-    for (Eigen::Index c = 0; c < image.cols(); ++c) {
-      for (Eigen::Index r = 0; r < image.rows(); ++r) {
+    for (Eigen::Index r = 0; r < image.rows(); ++r) {  // row-major: rows outer
+      for (Eigen::Index c = 0; c < image.cols(); ++c) {
         const double v = image(r, c);
         const bool saturated = ch.saturation > 0 && v >= ch.saturation;
         if (!std::isfinite(v) || saturated) {
