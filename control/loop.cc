@@ -114,7 +114,7 @@ class RetrievalSensor : public LoopSensor {
 class RealtimeInput {
  public:
   RealtimeInput(const Scene& scene, const RealtimeRetrieval& retrieval)
-      : dark_(static_cast<float>(scene.detector.dark_current * scene.detector.exposure)) {
+      : dark_(static_cast<float>(scene.detector.DarkElectrons())) {
     for (int c = 0; c < retrieval.num_channels(); ++c) {
       const int n = retrieval.roi_size(c);
       images_.emplace_back(static_cast<size_t>(n) * n);

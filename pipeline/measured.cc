@@ -8,9 +8,8 @@
 namespace nlcs {
 
 double SaturationElectrons(const DetectorConfig& det) {
-  const double dark = det.dark_current * det.exposure;
-  return std::min(det.full_well, (std::ldexp(1.0, det.bit_depth) - 1.0 - det.bias) * det.gain) -
-         dark - 0.5 * det.gain;
+  return std::min(det.full_well, (det.MaxAdu() - det.bias) * det.gain) - det.DarkElectrons() -
+         0.5 * det.gain;
 }
 
 Grid RetrievalGrid(const Scene& scene) {
@@ -25,7 +24,7 @@ std::vector<MeasuredChannel> MeasuredChannels(const Scene& scene, const SensorLa
                                  layout.channels.size(), " channels"));
   }
   const DetectorConfig& det = scene.detector;
-  const double dark = det.dark_current * det.exposure;
+  const double dark = det.DarkElectrons();
   const double saturation = SaturationElectrons(det);
   std::vector<MeasuredChannel> channels;
   channels.reserve(electrons.size());

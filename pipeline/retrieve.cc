@@ -111,7 +111,7 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
   CheckChannels(layout, header, !request.scene_path.has_value(),
                 request.scene_path.value_or(stored_origin));
   // Electrons above bias -> minus the dark signal.
-  const double dark = scene.detector.dark_current * scene.detector.exposure;
+  const double dark = scene.detector.DarkElectrons();
   ChannelFrames frames;
   frames.input = request.dataset_path;
   for (size_t c = 0; c < layout.channels.size(); ++c) {
@@ -177,7 +177,7 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
     if (!request.dark_paths.empty()) {
       electrons.push_back((adu - read(request.dark_paths[k], k)) * det.gain);
     } else {
-      electrons.push_back((adu - det.bias) * det.gain - det.dark_current * det.exposure);
+      electrons.push_back((adu - det.bias) * det.gain - det.DarkElectrons());
     }
   }
   ChannelFrames frames;
@@ -216,13 +216,7 @@ namespace {
 ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
                             const SensorLayout& layout, const ChannelFrames& frames,
                             const Provenance& provenance) {
-  const DetectorConfig& det = scene.detector;
-  const double dark = det.dark_current * det.exposure;
-  // Pixels at the full well (or the top ADU) carry no shape information;
-  // noiseless frames are clipped there too.
-  const double saturation =
-      std::min(det.full_well, (std::ldexp(1.0, det.bit_depth) - 1.0 - det.bias) * det.gain) - dark -
-      0.5 * det.gain;
+  const double saturation = SaturationElectrons(scene.detector);
   std::vector<MeasuredChannel> channels;
   std::vector<RealArray<double>> measured;
   for (size_t c = 0; c < layout.channels.size(); ++c) {
@@ -236,8 +230,7 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
                         ch.optics.fraunhofer_distance, saturation});
     ApplyCalibration(scene.calibration, c, &channels.back());
   }
-  const Grid grid = Grid::Square(scene.retrieval.grid,
-                                 scene.retrieval.pitch.value_or(det.pixel_pitch));
+  const Grid grid = RetrievalGrid(scene);
   std::vector<Plane> planes;
   try {
     planes = StretchToCommonGrid(channels, grid, scene.source.wavelength);

@@ -3,6 +3,7 @@
 // Every key, its unit and default is documented in docs/scene-format.md.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -131,6 +132,11 @@ struct DetectorConfig {
   double exposure = 1e-3;     // s
   double roi_margin = 1.5;    // ROI side / largest geometric beam diameter
   std::vector<RoiOverride> rois;
+
+  // Electrons a pixel collects in the dark during one exposure.
+  double DarkElectrons() const { return dark_current * exposure; }
+  // The top ADU code.
+  double MaxAdu() const { return std::ldexp(1.0, bit_depth) - 1.0; }
 };
 
 struct RetrievalConfig {

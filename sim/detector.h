@@ -21,9 +21,8 @@ class Detector {
 
   int nx() const { return config_.nx; }
   int ny() const { return config_.ny; }
-  double MaxAdu() const { return std::ldexp(1.0, config_.bit_depth) - 1.0; }
-  // Electrons a pixel collects in the dark during one exposure.
-  double DarkElectrons() const { return config_.dark_current * config_.exposure; }
+  double MaxAdu() const { return config_.MaxAdu(); }
+  double DarkElectrons() const { return config_.DarkElectrons(); }
 
   // `signal` holds photo-electrons per pixel (ny x nx, without dark current).
   std::vector<std::uint16_t> Expose(const RealArray<double>& signal, std::mt19937_64& rng) const;
