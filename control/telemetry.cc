@@ -25,9 +25,7 @@ void Series(const h5::Group& g, const std::string& name, const std::vector<std::
 void WriteAll(const std::string& path, const LoopRecord& r) {
   const LoopResult& res = r.result;
   const h5::File f = h5::File::Create(path);
-  f.SetAttribute("nlcs_schema", kLoopSchema);
-  f.SetAttribute("nlcs_schema_version", kLoopSchemaVersion);
-  const h5::Group entry = f.CreateGroup("entry", "NXentry");
+  const h5::Group entry = CreateNlcsEntry(f, kLoopSchema, kLoopSchemaVersion, r.provenance.nlcs_version);
   const LoopOptions& o = r.options;
   entry.SetAttribute("gain", o.gain);
   entry.SetAttribute("leak", o.leak);

@@ -52,7 +52,50 @@ void WriteProvenance(const h5::Group& parent, const Provenance& provenance) {
   prov.SetAttribute("git_commit", provenance.git_commit);
   prov.SetAttribute("command_line", provenance.command_line);
   prov.SetAttribute("utc_time", provenance.utc_time);
-  for (const auto& [name, seed] : provenance.seeds) prov.SetAttribute("seed." + name, seed);
+  std::vector<std::string> names;
+  for (const auto& [name, seed] : provenance.seeds) {
+    prov.SetAttribute("seed." + name, seed);
+    names.push_back(name);
+  }
+  // HDF5 refuses an empty string array: no seeds, no list.
+  if (!names.empty()) prov.SetAttribute("seed_names", names);
+}
+
+Provenance ReadProvenance(const h5::Group& parent) {
+  const h5::Group prov = parent.OpenGroup("provenance");
+  Provenance p;
+  p.nlcs_version = prov.StringAttribute("nlcs_version");
+  p.git_commit = prov.StringAttribute("git_commit");
+  p.utc_time = prov.StringAttribute("utc_time");
+  p.command_line = prov.StringAttribute("command_line");
+  if (prov.HasAttribute("seed_names")) {
+    for (const std::string& name : prov.StringsAttribute("seed_names")) {
+      p.seeds.emplace_back(name, prov.IntAttribute("seed." + name));
+    }
+  }
+  return p;
+}
+
+h5::Group CreateNlcsEntry(const h5::File& file, const std::string& schema, std::int64_t version,
+                          const std::string& nlcs_version) {
+  file.SetAttribute("NX_class", "NXroot");
+  file.SetAttribute("default", "entry");
+  file.SetAttribute("nlcs_schema", schema);
+  file.SetAttribute("nlcs_schema_version", version);
+  file.SetAttribute("creator", "nlcs " + nlcs_version);
+  return file.CreateGroup("entry", "NXentry");
+}
+
+void CheckNlcsSchema(const h5::File& file, const std::string& path, const std::string& schema,
+                     std::int64_t version, const std::string& what, const std::string& hint) {
+  if (!file.HasAttribute("nlcs_schema") || file.StringAttribute("nlcs_schema") != schema) {
+    throw IoError(Concat(path, ":/: not an nlcs ", what, " (attribute nlcs_schema != \"", schema,
+                         "\")", hint.empty() ? "" : "; ", hint));
+  }
+  const std::int64_t found = file.IntAttribute("nlcs_schema_version");
+  if (found != version) {
+    throw IoError(Concat(path, ":/: schema version ", found, ", this nlcs reads version ", version));
+  }
 }
 
 std::vector<ChannelRecord> ChannelRecords(const SensorLayout& layout, double pixel_pitch) {
@@ -72,13 +115,7 @@ RunWriter::RunWriter(const std::string& path, const RunHeader& header)
     : path_(path), temporary_(TemporaryPathFor(path)), header_(header) {
   file_.emplace(h5::File::Create(temporary_));
   const h5::File& f = *file_;
-  f.SetAttribute("NX_class", "NXroot");
-  f.SetAttribute("default", "entry");
-  f.SetAttribute("nlcs_schema", kRunSchema);
-  f.SetAttribute("nlcs_schema_version", kRunSchemaVersion);
-  f.SetAttribute("creator", "nlcs " + header.provenance.nlcs_version);
-
-  const h5::Group entry = f.CreateGroup("entry", "NXentry");
+  const h5::Group entry = CreateNlcsEntry(f, kRunSchema, kRunSchemaVersion, header.provenance.nlcs_version);
   entry.SetAttribute("default", "frames");
   entry.SetAttribute("title", header.scene_name);
 
@@ -203,15 +240,7 @@ void RunWriter::Commit() {
 // ------------------------------------------------------------------ reader
 
 RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::OpenReadOnly(path)) {
-  if (!file_.HasAttribute("nlcs_schema") || file_.StringAttribute("nlcs_schema") != kRunSchema) {
-    throw IoError(Concat(path, ":/: not an nlcs run dataset (attribute nlcs_schema != \"", kRunSchema,
-                         "\")"));
-  }
-  const std::int64_t version = file_.IntAttribute("nlcs_schema_version");
-  if (version != kRunSchemaVersion) {
-    throw IoError(Concat(path, ":/: schema version ", version, ", this nlcs reads version ",
-                         kRunSchemaVersion));
-  }
+  CheckNlcsSchema(file_, path, kRunSchema, kRunSchemaVersion, "run dataset");
   const h5::Group entry = file_.OpenGroup("entry");
   header_.scene_name = entry.StringAttribute("title");
   num_frames_ = static_cast<int>(entry.IntAttribute("num_frames"));
@@ -279,11 +308,7 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
       has_truth_ = static_cast<int>(s[0]) == num_frames_;
     }
   }
-  const h5::Group prov = entry.OpenGroup("provenance");
-  header_.provenance.nlcs_version = prov.StringAttribute("nlcs_version");
-  header_.provenance.git_commit = prov.StringAttribute("git_commit");
-  header_.provenance.utc_time = prov.StringAttribute("utc_time");
-  header_.provenance.command_line = prov.StringAttribute("command_line");
+  header_.provenance = ReadProvenance(entry);
 }
 
 RealArray<double> RunReader::ChannelImage(int channel, int frame) const {

@@ -30,8 +30,20 @@ struct Provenance {
 // The current UTC time as ISO 8601.
 std::string UtcNow();
 
-// Writes `provenance` as the NXnote group `parent`/provenance.
+// Writes `provenance` as the NXnote group `parent`/provenance (its seeds as
+// seed.NAME attributes, listed in seed_names).
 void WriteProvenance(const h5::Group& parent, const Provenance& provenance);
+// What WriteProvenance wrote.
+Provenance ReadProvenance(const h5::Group& parent);
+
+// The root every nlcs file starts with (NX_class NXroot, default "entry",
+// nlcs_schema, nlcs_schema_version, creator); returns the new NXentry /entry.
+h5::Group CreateNlcsEntry(const h5::File& file, const std::string& schema, std::int64_t version,
+                          const std::string& nlcs_version);
+// Throws IoError naming `path` unless the file's schema is `schema` at `version`:
+// "not an nlcs <what> (...)", then "; <hint>" when one is given.
+void CheckNlcsSchema(const h5::File& file, const std::string& path, const std::string& schema,
+                     std::int64_t version, const std::string& what, const std::string& hint = "");
 
 // What a dataset says about one channel (from the scene's layout).
 struct ChannelRecord {

@@ -125,12 +125,7 @@ InteractionMatrix ReadSpace(const h5::Group& entry, const std::string& space, in
 
 void WriteAll(const std::string& path, const ImatRecord& r) {
   const h5::File f = h5::File::Create(path);
-  f.SetAttribute("NX_class", "NXroot");
-  f.SetAttribute("default", "entry");
-  f.SetAttribute("nlcs_schema", kImatSchema);
-  f.SetAttribute("nlcs_schema_version", kImatSchemaVersion);
-  f.SetAttribute("creator", "nlcs " + r.provenance.nlcs_version);
-  const h5::Group entry = f.CreateGroup("entry", "NXentry");
+  const h5::Group entry = CreateNlcsEntry(f, kImatSchema, kImatSchemaVersion, r.provenance.nlcs_version);
   std::vector<std::string> spaces;
   if (r.phase) spaces.push_back("phase");
   if (r.intensity) spaces.push_back("intensity");
@@ -212,15 +207,7 @@ void WriteImat(const std::string& path, const ImatRecord& record) {
 
 ImatRecord ReadImat(const std::string& path) {
   const h5::File f = h5::File::OpenReadOnly(path);
-  if (!f.HasAttribute("nlcs_schema") || f.StringAttribute("nlcs_schema") != kImatSchema) {
-    throw IoError(Concat(path, ":/: not an nlcs interaction-matrix file (attribute nlcs_schema != \"",
-                         kImatSchema, "\")"));
-  }
-  const std::int64_t version = f.IntAttribute("nlcs_schema_version");
-  if (version != kImatSchemaVersion) {
-    throw IoError(Concat(path, ":/: schema version ", version, ", this nlcs reads version ",
-                         kImatSchemaVersion));
-  }
+  CheckNlcsSchema(f, path, kImatSchema, kImatSchemaVersion, "interaction-matrix file");
   ImatRecord r;
   const h5::Group entry = f.OpenGroup("entry");
   r.scene_name = entry.StringAttribute("title");
@@ -280,11 +267,7 @@ ImatRecord ReadImat(const std::string& path) {
                            "': expected \"phase\" or \"intensity\""));
     }
   }
-  const h5::Group prov = entry.OpenGroup("provenance");
-  r.provenance.nlcs_version = prov.StringAttribute("nlcs_version");
-  r.provenance.git_commit = prov.StringAttribute("git_commit");
-  r.provenance.utc_time = prov.StringAttribute("utc_time");
-  r.provenance.command_line = prov.StringAttribute("command_line");
+  r.provenance = ReadProvenance(entry);
   return r;
 }
 

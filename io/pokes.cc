@@ -110,13 +110,7 @@ void WriteFile(const std::string& file, const PokeHeader& h) {
   const double nan_d = std::numeric_limits<double>::quiet_NaN();
 
   const h5::File f = h5::File::Create(file);
-  f.SetAttribute("NX_class", "NXroot");
-  f.SetAttribute("default", "entry");
-  f.SetAttribute("nlcs_schema", kPokeSchema);
-  f.SetAttribute("nlcs_schema_version", kPokeSchemaVersion);
-  f.SetAttribute("creator", "nlcs " + h.provenance.nlcs_version);
-
-  const h5::Group entry = f.CreateGroup("entry", "NXentry");
+  const h5::Group entry = CreateNlcsEntry(f, kPokeSchema, kPokeSchemaVersion, h.provenance.nlcs_version);
   entry.SetAttribute("default", "pokes");
   entry.SetAttribute("title", h.scene_name);
   entry.SetAttribute("pattern", h.pattern);
@@ -176,10 +170,6 @@ void WriteFile(const std::string& file, const PokeHeader& h) {
 
   entry.WriteString("scene", h.scene_toml).SetAttribute("format", "toml");
   WriteProvenance(entry, h.provenance);
-  std::vector<std::string> seed_names;
-  for (const auto& s : h.provenance.seeds) seed_names.push_back(s.first);
-  // HDF5 refuses an empty string array: no seeds, no attribute.
-  if (!seed_names.empty()) entry.OpenGroup("provenance").SetAttribute("seed_names", seed_names);
   f.Flush();
 }
 
@@ -207,15 +197,7 @@ h5::File OpenJournal(const std::string& path, bool write) {
 }
 
 void CheckSchema(const h5::File& f, const std::string& path) {
-  if (!f.HasAttribute("nlcs_schema") || f.StringAttribute("nlcs_schema") != kPokeSchema) {
-    throw IoError(Concat(path, ":/: not an nlcs poke file (attribute nlcs_schema != \"", kPokeSchema,
-                         "\"); make one with nlcs acquire"));
-  }
-  const std::int64_t version = f.IntAttribute("nlcs_schema_version");
-  if (version != kPokeSchemaVersion) {
-    throw IoError(Concat(path, ":/: schema version ", version, ", this nlcs reads version ",
-                         kPokeSchemaVersion));
-  }
+  CheckNlcsSchema(f, path, kPokeSchema, kPokeSchemaVersion, "poke file", "make one with nlcs acquire");
 }
 
 }  // namespace
@@ -444,16 +426,7 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   if (h.channels.empty()) throw IoError(Concat(channels.Where(), ": holds no channel"));
   entry.OpenGroup("faults").IntAttribute("num_faults");
 
-  const h5::Group prov = entry.OpenGroup("provenance");
-  h.provenance.nlcs_version = prov.StringAttribute("nlcs_version");
-  h.provenance.git_commit = prov.StringAttribute("git_commit");
-  h.provenance.utc_time = prov.StringAttribute("utc_time");
-  h.provenance.command_line = prov.StringAttribute("command_line");
-  if (prov.HasAttribute("seed_names")) {
-    for (const std::string& name : prov.StringsAttribute("seed_names")) {
-      h.provenance.seeds.emplace_back(name, prov.IntAttribute("seed." + name));
-    }
-  }
+  h.provenance = ReadProvenance(entry);
 }
 
 RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {

@@ -23,12 +23,7 @@ void WriteImage(const h5::Group& g, const std::string& name, const RealArray<dou
 
 void WriteAll(const std::string& path, const ResultRecord& r) {
   const h5::File f = h5::File::Create(path);
-  f.SetAttribute("NX_class", "NXroot");
-  f.SetAttribute("default", "entry");
-  f.SetAttribute("nlcs_schema", kResultSchema);
-  f.SetAttribute("nlcs_schema_version", kResultSchemaVersion);
-  f.SetAttribute("creator", "nlcs " + r.provenance.nlcs_version);
-  const h5::Group entry = f.CreateGroup("entry", "NXentry");
+  const h5::Group entry = CreateNlcsEntry(f, kResultSchema, kResultSchemaVersion, r.provenance.nlcs_version);
   entry.SetAttribute("default", "phase");
   entry.SetAttribute("title", r.scene_name);
   entry.SetAttribute("input", r.input_path);
