@@ -36,15 +36,6 @@ find_package(tomlplusplus 3 REQUIRED)
 find_package(NLopt 2.7 REQUIRED)
 find_package(HDF5 1.10 REQUIRED COMPONENTS C)
 
-# Version and git commit are baked into every output's provenance.
-execute_process(COMMAND git rev-parse --short=12 HEAD
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE NLCS_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET)
-if(NOT NLCS_GIT_COMMIT)
-  set(NLCS_GIT_COMMIT "unknown")
-endif()
-
 add_subdirectory(optics)
 add_subdirectory(scene)
 add_subdirectory(design)
