@@ -27,6 +27,11 @@ struct Fftw<double> {
   static PlanHandle Plan2d(int ny, int nx, Complex* buf, int sign, unsigned flags) {
     return fftw_plan_dft_2d(ny, nx, buf, buf, sign, flags);
   }
+  static PlanHandle PlanMany(int n, int howmany, int stride, int dist, Complex* buf, int sign,
+                             unsigned flags) {
+    return fftw_plan_many_dft(1, &n, howmany, buf, nullptr, stride, dist, buf, nullptr, stride, dist,
+                              sign, flags);
+  }
   static void Execute(PlanHandle p, Complex* data) { fftw_execute_dft(p, data, data); }
   static void Destroy(PlanHandle p) { fftw_destroy_plan(p); }
   static void* Malloc(size_t bytes) { return fftw_malloc(bytes); }
@@ -41,6 +46,11 @@ struct Fftw<float> {
   using PlanHandle = fftwf_plan;
   static PlanHandle Plan2d(int ny, int nx, Complex* buf, int sign, unsigned flags) {
     return fftwf_plan_dft_2d(ny, nx, buf, buf, sign, flags);
+  }
+  static PlanHandle PlanMany(int n, int howmany, int stride, int dist, Complex* buf, int sign,
+                             unsigned flags) {
+    return fftwf_plan_many_dft(1, &n, howmany, buf, nullptr, stride, dist, buf, nullptr, stride,
+                               dist, sign, flags);
   }
   static void Execute(PlanHandle p, Complex* data) { fftwf_execute_dft(p, data, data); }
   static void Destroy(PlanHandle p) { fftwf_destroy_plan(p); }
@@ -125,6 +135,36 @@ std::shared_ptr<const internal::FftPlan<T>> GetPlan(int ny, int nx, int sign,
   plan->alignment = Fftw<T>::AlignmentOf(buffer);
   Fftw<T>::Free(buffer);
   NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan a ", ny, "x", nx, " transform");
+  cache.emplace(key, plan);
+  return plan;
+}
+
+// key: n, howmany, stride, dist, sign, threads, rigor
+using LinePlanKey = std::tuple<int, int, int, int, int, int, int>;
+
+// A cached in-place plan of `howmany` 1-D transforms of n samples, sample
+// stride `stride`, transform k starting at k * dist.
+template <typename T>
+std::shared_ptr<const internal::FftPlan<T>> GetLinePlan(int n, int howmany, int stride, int dist,
+                                                        int sign, FftRigor rigor) {
+  using Plan = internal::FftPlan<T>;
+  static std::map<LinePlanKey, std::shared_ptr<const Plan>> cache;
+  std::lock_guard<std::mutex> lock(PlannerMutex());
+  Settings& s = GlobalSettings();
+  const LinePlanKey key{n, howmany, stride, dist, sign, s.num_threads, static_cast<int>(rigor)};
+  if (auto it = cache.find(key); it != cache.end()) return it->second;
+
+  InitThreadsLocked();
+  Fftw<T>::PlanWithThreads(s.num_threads);
+  const size_t extent = size_t(n - 1) * stride + size_t(howmany - 1) * dist + 1;
+  const size_t bytes = sizeof(typename Fftw<T>::Complex) * extent;
+  auto* buffer = static_cast<typename Fftw<T>::Complex*>(Fftw<T>::Malloc(bytes));
+  if (buffer == nullptr) throw Error(Concat("FFT: cannot allocate ", bytes, " bytes for a plan"));
+  auto plan = std::make_shared<Plan>();
+  plan->handle = Fftw<T>::PlanMany(n, howmany, stride, dist, buffer, sign, RigorFlag(rigor));
+  plan->alignment = Fftw<T>::AlignmentOf(buffer);
+  Fftw<T>::Free(buffer);
+  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan ", howmany, " transforms of ", n);
   cache.emplace(key, plan);
   return plan;
 }
@@ -322,6 +362,42 @@ void Fft2<T>::CentredInverseUnscaled(std::complex<T>* data) const {
 
 template class Fft2<float>;
 template class Fft2<double>;
+
+template <typename T>
+Fft2Band<T>::Fft2Band(int ny, int nx, int row_begin, int row_end, FftRigor rigor)
+    : nx_(nx), ny_(ny), row_begin_(row_begin), row_end_(row_end) {
+  if (nx < 1 || ny < 1) {
+    throw InvalidArgument(Concat("FFT shape ", ny, "x", nx, ": both sides must be >= 1"));
+  }
+  if (row_begin < 0 || row_end > ny || row_begin >= row_end) {
+    throw InvalidArgument(Concat("FFT row band [", row_begin, ", ", row_end, "): must lie in [0, ",
+                                 ny, ") and hold at least one row"));
+  }
+  const int rows = row_end - row_begin;
+  rows_forward_ = GetLinePlan<T>(nx, rows, 1, nx, FFTW_FORWARD, rigor);
+  rows_backward_ = GetLinePlan<T>(nx, rows, 1, nx, FFTW_BACKWARD, rigor);
+  columns_forward_ = GetLinePlan<T>(ny, nx, nx, 1, FFTW_FORWARD, rigor);
+  columns_backward_ = GetLinePlan<T>(ny, nx, nx, 1, FFTW_BACKWARD, rigor);
+}
+
+template <typename T>
+void Fft2Band<T>::Forward(std::complex<T>* data) const {
+  const size_t band = size_t(row_end_ - row_begin_) * nx_;
+  ExecutePlan<T>(rows_forward_->handle, rows_forward_->alignment, data + size_t(row_begin_) * nx_, band);
+  ExecutePlan<T>(columns_forward_->handle, columns_forward_->alignment, data, size_t(nx_) * ny_);
+}
+
+template <typename T>
+void Fft2Band<T>::InverseUnscaled(std::complex<T>* data) const {
+  const size_t band = size_t(row_end_ - row_begin_) * nx_;
+  ExecutePlan<T>(columns_backward_->handle, columns_backward_->alignment, data, size_t(nx_) * ny_);
+  ExecutePlan<T>(rows_backward_->handle, rows_backward_->alignment, data + size_t(row_begin_) * nx_, band);
+  std::fill(data, data + size_t(row_begin_) * nx_, std::complex<T>(0));
+  std::fill(data + size_t(row_end_) * nx_, data + size_t(ny_) * nx_, std::complex<T>(0));
+}
+
+template class Fft2Band<float>;
+template class Fft2Band<double>;
 
 Dct2::Dct2(int ny, int nx) : nx_(nx), ny_(ny) {
   if (nx < 1 || ny < 1) {

@@ -78,6 +78,34 @@ class Fft2 {
 extern template class Fft2<float>;
 extern template class Fft2<double>;
 
+// Fft2's Forward and InverseUnscaled for fields that vanish outside a band of
+// rows [row_begin, row_end): the transforms along x run on the band's rows
+// only, those along y on every column. Forward's input must be zero outside
+// the band (those rows are not read); InverseUnscaled's output is exact inside
+// the band and set to zero outside it. A pupil-plane field in a retrieval grid
+// padded for the far planes is such a field: with the band half the rows, a
+// forward and inverse pair costs about 0.8 of Fft2's (docs/performance.md).
+template <typename T>
+class Fft2Band {
+ public:
+  // Throws InvalidArgument unless 0 <= row_begin < row_end <= ny.
+  Fft2Band(int ny, int nx, int row_begin, int row_end, FftRigor rigor);
+
+  void Forward(std::complex<T>* data) const;
+  void InverseUnscaled(std::complex<T>* data) const;
+
+  int row_begin() const { return row_begin_; }
+  int row_end() const { return row_end_; }
+
+ private:
+  int nx_, ny_, row_begin_, row_end_;
+  std::shared_ptr<const internal::FftPlan<T>> rows_forward_, rows_backward_;
+  std::shared_ptr<const internal::FftPlan<T>> columns_forward_, columns_backward_;
+};
+
+extern template class Fft2Band<float>;
+extern template class Fft2Band<double>;
+
 // A 2-D real-to-real discrete cosine transform of fixed shape ny x nx, double
 // precision, on row-major samples (row = y). Cheap to copy; plans are cached
 // like Fft2's.

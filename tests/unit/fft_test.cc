@@ -4,6 +4,7 @@
 #include <numbers>
 #include <random>
 
+#include "optics/error.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 
@@ -103,4 +104,56 @@ TEST_CASE("two-thread plans agree with one-thread plans") {
   Fft2<double>(n, n).Forward(two.data());
   SetFftThreads(1);
   CHECK((one - two).abs().maxCoeff() < 1e-10);
+}
+
+TEST_CASE("row-band transforms match Fft2 on fields that vanish outside the band (double and float)") {
+  // Bands: inside, touching either edge, one row, every row; odd and even shapes,
+  // and a band start whose offset breaks the planning alignment (odd nx).
+  struct Case {
+    int ny, nx, begin, end;
+  };
+  for (const Case c : {Case{16, 16, 4, 12}, Case{12, 10, 0, 5}, Case{9, 7, 3, 9}, Case{8, 6, 5, 6},
+                       Case{6, 10, 0, 6}, Case{11, 13, 1, 10}}) {
+    CAPTURE(c.ny);
+    CAPTURE(c.nx);
+    CAPTURE(c.begin);
+    CAPTURE(c.end);
+    ComplexArray<double> a0 = RandomArray(c.ny, c.nx, 19);
+    for (int i = 0; i < c.ny; ++i) {
+      if (i < c.begin || i >= c.end) a0.row(i).setZero();
+    }
+    const Fft2<double> full(c.ny, c.nx, FftRigor::kEstimate);
+    const Fft2Band<double> band(c.ny, c.nx, c.begin, c.end, FftRigor::kEstimate);
+    ComplexArray<double> expected = a0, got = a0;
+    full.Forward(expected.data());
+    band.Forward(got.data());
+    // Both are sums of ny nx terms of unit size: round-off ~1e-15 x sqrt(N).
+    CHECK((got - expected).abs().maxCoeff() < 1e-12);
+
+    // Inverse of a spectrum that fills every row: exact in the band, zero outside.
+    const ComplexArray<double> s0 = RandomArray(c.ny, c.nx, 23);
+    expected = s0;
+    got = s0;
+    full.InverseUnscaled(expected.data());
+    band.InverseUnscaled(got.data());
+    for (int i = 0; i < c.ny; ++i) {
+      const bool in = i >= c.begin && i < c.end;
+      const double diff = in ? (got.row(i) - expected.row(i)).abs().maxCoeff() : got.row(i).abs().maxCoeff();
+      CHECK(diff < 1e-12);
+    }
+
+    ComplexArray<float> f = a0.cast<std::complex<float>>();
+    Fft2Band<float>(c.ny, c.nx, c.begin, c.end, FftRigor::kEstimate).Forward(f.data());
+    ComplexArray<double> de = a0;
+    full.Forward(de.data());
+    // float epsilon x sqrt(N) x the field's size (~sqrt(N)).
+    CHECK((f.cast<cd>() - de).abs().maxCoeff() < 1e-4);
+  }
+}
+
+TEST_CASE("row-band transforms refuse an empty or out-of-range band") {
+  CHECK_THROWS_AS(Fft2Band<double>(8, 8, 4, 4, FftRigor::kEstimate), InvalidArgument);
+  CHECK_THROWS_AS(Fft2Band<double>(8, 8, -1, 4, FftRigor::kEstimate), InvalidArgument);
+  CHECK_THROWS_AS(Fft2Band<double>(8, 8, 2, 9, FftRigor::kEstimate), InvalidArgument);
+  CHECK_THROWS_AS(Fft2Band<float>(0, 8, 0, 1, FftRigor::kEstimate), InvalidArgument);
 }
