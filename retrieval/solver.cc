@@ -5,6 +5,7 @@
 #include <cmath>
 #include <nlopt.hpp>
 #include <numbers>
+#include <optional>
 
 #include "optics/error.h"
 #include "optics/fft.h"
@@ -60,6 +61,9 @@ struct MultiPlaneRetrieval<T>::Prepared {
   std::vector<bool> unit_weight;     // plane i has weight 1 everywhere
   std::vector<RealArray<T>> amplitude, weight;
   RealArray<T> pupil;                // known pupil amplitude (unit power) or empty
+  // Transforms for a pupil-plane field, which vanishes outside the pupil's
+  // rows: set when the pupil leaves rows of the grid dark.
+  std::optional<Fft2Band<T>> pupil_band;
   double norm = 1.0;                 // sum_i sum w a^2
   // Work buffers: a 256^2 array is 1 MB and the iteration must not allocate.
   mutable ComplexArray<T> field, spectrum, back, back_focal, work;
@@ -120,6 +124,14 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
     const double power = pupil_amplitude.square().sum();
     if (!(power > 0.0)) throw InvalidArgument("retrieval pupil amplitude is all zero");
     p.pupil = (pupil_amplitude / std::sqrt(power)).template cast<T>();
+    int first = grid.ny, last = -1;  // rows holding light
+    for (int i = 0; i < grid.ny; ++i) {
+      if ((pupil_amplitude.row(i) != 0.0).any()) {
+        first = std::min(first, i);
+        last = i;
+      }
+    }
+    if (last - first + 1 < grid.ny) p.pupil_band.emplace(grid.ny, grid.nx, first, last + 1, FftRigor::kMeasure);
   }
   SetMeasurements(planes);
 }
@@ -196,7 +208,9 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
   }
   // All free-space planes share FFT(U).
   p.spectrum = pupil;
-  p.fft.Forward(p.spectrum.data());
+  // The pupil field is zero outside the pupil's rows.
+  if (p.pupil_band) p.pupil_band->Forward(p.spectrum.data());
+  else p.fft.Forward(p.spectrum.data());
   p.back.setZero();
   p.back_focal.setZero();
   const T unitary = static_cast<T>(1.0 / std::sqrt(double(p.n)));
@@ -231,7 +245,9 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
     }
   }
   if (gradient != nullptr) {
-    p.fft.InverseUnscaled(p.back.data());
+    // Only G inside the pupil enters the gradient (G times the pupil field).
+    if (p.pupil_band) p.pupil_band->InverseUnscaled(p.back.data());
+    else p.fft.InverseUnscaled(p.back.data());
     p.back += p.back_focal;  // G = dL/dU*
     gradient->resize(grid_.ny, grid_.nx);
     // dL/dphi = -2 Im(conj(G) U), normalised like the cost.
@@ -265,18 +281,29 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
   double previous = std::numeric_limits<double>::infinity();
   summary.termination = Concat("iteration limit (", iterations, ")");
   int done = 0;
+  // With the pupil constraint the field leaves and (without focal planes, which
+  // read the whole back-propagated field) re-enters the pupil plane zero
+  // outside the pupil's rows, so those two transforms skip the dark rows.
+  const Fft2Band<T>* band = known && p.pupil_band ? &*p.pupil_band : nullptr;
+  const bool band_back = band != nullptr && p.focal.empty();
+  // The pupil constraint's rows: the band's when the rest is zero already.
+  const std::ptrdiff_t pupil_offset = band_back ? std::ptrdiff_t(band->row_begin()) * nx : 0;
+  const std::ptrdiff_t pupil_count = band_back ? std::ptrdiff_t(band->row_end() - band->row_begin()) * nx : count;
   for (int it = 0; it < iterations; ++it) {
     double cost = 0.0;
     for (size_t s = 0; s < p.fresnel.size(); ++s) {
       const int i = p.fresnel[s];
-      p.fft.Forward(data);
+      if (s == 0 && band != nullptr) band->Forward(data);
+      else p.fft.Forward(data);
       internal::MultiplySeparable(data, p.hop_y[s].data(), p.hop_x[s].data(), ny, nx);
       p.fft.InverseUnscaled(data);
       cost += internal::ReplaceAmplitude(data, p.amplitude[i].data(), weight(i), count);
     }
-    p.fft.Forward(data);
+    if (p.fresnel.empty() && band != nullptr) band->Forward(data);
+    else p.fft.Forward(data);
     internal::MultiplySeparable(data, p.hop_y.back().data(), p.hop_x.back().data(), ny, nx);
-    p.fft.InverseUnscaled(data);
+    if (band_back) band->InverseUnscaled(data);
+    else p.fft.InverseUnscaled(data);
     for (int i : p.focal) {
       ComplexArray<T> f = ForwardToPlane(u, i);
       cost += internal::ReplaceAmplitude(f.data(), p.amplitude[i].data(), weight(i), f.size());
@@ -287,7 +314,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
     summary.cost_history.push_back(cost);
     ++done;
     const bool converged = std::abs(previous - cost) <= options_.tolerance * cost;
-    if (known) internal::ReplacePupilAmplitude(data, p.pupil.data(), count);
+    if (known) internal::ReplacePupilAmplitude(data + pupil_offset, p.pupil.data() + pupil_offset, pupil_count);
     if (converged) {
       summary.termination = Concat("relative cost change below ", options_.tolerance);
       break;

@@ -1,5 +1,6 @@
 // The vectorised GS kernels (retrieval/internal/gs_kernels.h) and the GS loop
 // built on them agree with the plain per-sample formulas they replaced,
+// (on an AVX-512 CPU the vrsqrt14 path, with the portable loop on the remainder),
 // including the edge cases the branch-free code handles by selects: a zero
 // field sample, zero and fractional weights.
 #include <doctest/doctest.h>
@@ -103,6 +104,9 @@ TEST_CASE("GS kernels match the per-sample formulas, zero samples and weights in
 
 TEST_CASE("GS loop matches the original unvectorised loop to round-off") {
   // Three free-space planes with a partly zero-weighted one, pupil constraint on.
+  // The pupil (radius n/4) leaves half the rows dark, so the loop runs its two
+  // pupil-plane transforms as row-band ones (optics/fft.h Fft2Band); the
+  // reference below uses whole transforms.
   const int n = 64;
   const Grid grid = Grid::Square(n, 60e-6);
   const double wavelength = 633e-9;
