@@ -14,12 +14,17 @@
 // so that GCC vectorises them (`omp simd`; retrieval/CMakeLists.txt gives the
 // flags that allow it). nlcs is built without -march, so each kernel is also
 // compiled for AVX2+FMA (x86-64-v3) and AVX-512 (x86-64-v4) and the loader
-// picks the best the CPU has (GCC function multi-versioning).
+// picks the best the CPU has (GCC function multi-versioning). On AVX-512 CPUs
+// the two replacements run hand-vectorised loops instead (below), which use
+// the hardware 1/sqrt estimate that no portable expression compiles to.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define NLCS_SIMD_CLONES \
   __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#define NLCS_AVX512_KERNELS 1
+#include <immintrin.h>
 #else
 #define NLCS_SIMD_CLONES
+#define NLCS_AVX512_KERNELS 0
 #endif
 
 namespace nlcs::internal {
@@ -84,16 +89,181 @@ template <typename T, bool kUnitWeight>
   return misfit;
 }
 
-}  // namespace
+#if NLCS_AVX512_KERNELS
+// The same two kernels written for AVX-512, where the hardware's 14-bit
+// 1/sqrt estimate (vrsqrt14) replaces the exponent-halving guess: one Newton
+// step then reaches float round-off (relative error 1.5 e^2 = 5.6e-9) and two
+// reach double's (4.7e-17), against 3 and 4 steps from the guess. On an
+// AVX-512 Xeon this makes the replacement 15-40 % cheaper per sample
+// (docs/performance.md). The arithmetic is the portable loop's, lane by lane.
+#define NLCS_AVX512 __attribute__((target("avx512f,avx512dq")))
 
+// 16 floats or 8 doubles per register, and the lane permutations that split
+// two registers of interleaved (re, im) pairs into re and im and back.
 template <typename T>
-NLCS_SIMD_CLONES double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w,
-                                         std::ptrdiff_t count) {
+struct Avx512;
+
+template <>
+struct Avx512<float> {
+  using V = __m512;
+  static constexpr int kLanes = 16;
+  static constexpr int kSteps = 1;
+  NLCS_AVX512 static V Load(const float* p) { return _mm512_loadu_ps(p); }
+  NLCS_AVX512 static void Store(float* p, V v) { _mm512_storeu_ps(p, v); }
+  NLCS_AVX512 static V Set(float x) { return _mm512_set1_ps(x); }
+  NLCS_AVX512 static V Zero() { return _mm512_setzero_ps(); }
+  NLCS_AVX512 static V Add(V a, V b) { return _mm512_add_ps(a, b); }
+  NLCS_AVX512 static V Sub(V a, V b) { return _mm512_sub_ps(a, b); }
+  NLCS_AVX512 static V Mul(V a, V b) { return _mm512_mul_ps(a, b); }
+  NLCS_AVX512 static V Fma(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
+  NLCS_AVX512 static V Fms(V a, V b, V c) { return _mm512_fmsub_ps(a, b, c); }
+  NLCS_AVX512 static V Fnma(V a, V b, V c) { return _mm512_fnmadd_ps(a, b, c); }
+  NLCS_AVX512 static __mmask16 Greater(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ); }
+  NLCS_AVX512 static V RsqrtEstimate(__mmask16 m, V x) { return _mm512_maskz_rsqrt14_ps(m, x); }
+  NLCS_AVX512 static V Blend(__mmask16 m, V if_false, V if_true) { return _mm512_mask_blend_ps(m, if_false, if_true); }
+
+  NLCS_AVX512 static void Split(const float* x, V* re, V* im) {
+    const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+    const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+    const V p = Load(x), q = Load(x + kLanes);
+    *re = _mm512_permutex2var_ps(p, even, q);
+    *im = _mm512_permutex2var_ps(p, odd, q);
+  }
+  NLCS_AVX512 static void Join(float* x, V re, V im) {
+    const __m512i lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+    const __m512i hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+    Store(x, _mm512_permutex2var_ps(re, lo, im));
+    Store(x + kLanes, _mm512_permutex2var_ps(re, hi, im));
+  }
+};
+
+template <>
+struct Avx512<double> {
+  using V = __m512d;
+  static constexpr int kLanes = 8;
+  static constexpr int kSteps = 2;
+  NLCS_AVX512 static V Load(const double* p) { return _mm512_loadu_pd(p); }
+  NLCS_AVX512 static void Store(double* p, V v) { _mm512_storeu_pd(p, v); }
+  NLCS_AVX512 static V Set(double x) { return _mm512_set1_pd(x); }
+  NLCS_AVX512 static V Zero() { return _mm512_setzero_pd(); }
+  NLCS_AVX512 static V Add(V a, V b) { return _mm512_add_pd(a, b); }
+  NLCS_AVX512 static V Sub(V a, V b) { return _mm512_sub_pd(a, b); }
+  NLCS_AVX512 static V Mul(V a, V b) { return _mm512_mul_pd(a, b); }
+  NLCS_AVX512 static V Fma(V a, V b, V c) { return _mm512_fmadd_pd(a, b, c); }
+  NLCS_AVX512 static V Fms(V a, V b, V c) { return _mm512_fmsub_pd(a, b, c); }
+  NLCS_AVX512 static V Fnma(V a, V b, V c) { return _mm512_fnmadd_pd(a, b, c); }
+  NLCS_AVX512 static __mmask8 Greater(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+  NLCS_AVX512 static V RsqrtEstimate(__mmask8 m, V x) { return _mm512_maskz_rsqrt14_pd(m, x); }
+  NLCS_AVX512 static V Blend(__mmask8 m, V if_false, V if_true) { return _mm512_mask_blend_pd(m, if_false, if_true); }
+
+  NLCS_AVX512 static void Split(const double* x, V* re, V* im) {
+    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14);
+    const __m512i odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+    const V p = Load(x), q = Load(x + kLanes);
+    *re = _mm512_permutex2var_pd(p, even, q);
+    *im = _mm512_permutex2var_pd(p, odd, q);
+  }
+  NLCS_AVX512 static void Join(double* x, V re, V im) {
+    const __m512i lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11);
+    const __m512i hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
+    Store(x, _mm512_permutex2var_pd(re, lo, im));
+    Store(x + kLanes, _mm512_permutex2var_pd(re, hi, im));
+  }
+};
+
+// The sum of the lanes (stored and added: GCC 12's _mm512_reduce_add
+// intrinsics warn of an uninitialised variable inside its own header).
+template <typename T>
+NLCS_AVX512 inline double LaneSum(typename Avx512<T>::V v) {
+  alignas(64) T lanes[Avx512<T>::kLanes];
+  Avx512<T>::Store(lanes, v);
+  T sum = 0;
+  for (T x : lanes) sum += x;
+  return sum;
+}
+
+// 1/|v| from |v|^2 = m2 in the lit lanes, 0 in the dark ones.
+template <typename T>
+NLCS_AVX512 inline typename Avx512<T>::V InverseAbs(auto lit, typename Avx512<T>::V m2) {
+  using A = Avx512<T>;
+  typename A::V y = A::RsqrtEstimate(lit, m2);
+  const typename A::V half = A::Mul(A::Set(T(0.5)), m2);
+  for (int s = 0; s < A::kSteps; ++s) y = A::Mul(y, A::Fnma(A::Mul(half, y), y, A::Set(T(1.5))));
+  return y;
+}
+
+// Replace<T, kUnitWeight> on the first count - count % kLanes samples; returns
+// how many it did and adds their misfit to *misfit.
+template <typename T, bool kUnitWeight>
+NLCS_AVX512 std::ptrdiff_t ReplaceAvx512(std::complex<T>* v, const T* a, const T* w,
+                                         std::ptrdiff_t count, double* misfit) {
+  using A = Avx512<T>;
+  T* x = reinterpret_cast<T*>(v);
+  const std::ptrdiff_t done = count - count % A::kLanes;
+  const typename A::V dark = A::Set(kDark<T>), one = A::Set(T(1));
+  for (std::ptrdiff_t begin = 0; begin < done; begin += kChunk) {
+    const std::ptrdiff_t end = std::min(done, begin + kChunk);
+    typename A::V part = A::Zero();
+    for (std::ptrdiff_t k = begin; k < end; k += A::kLanes) {
+      typename A::V re, im;
+      A::Split(x + 2 * k, &re, &im);
+      const typename A::V ak = A::Load(a + k);
+      const typename A::V m2 = A::Fma(re, re, A::Mul(im, im));
+      const auto lit = A::Greater(m2, dark);
+      const typename A::V inv = InverseAbs<T>(lit, m2);
+      const typename A::V d = A::Fms(m2, inv, ak);  // |v| - a
+      if constexpr (kUnitWeight) {
+        part = A::Fma(d, d, part);
+        const typename A::V f = A::Mul(ak, inv);
+        A::Join(x + 2 * k, A::Blend(lit, ak, A::Mul(re, f)), A::Mul(im, f));
+      } else {
+        const typename A::V wk = A::Load(w + k);
+        part = A::Fma(A::Mul(wk, d), d, part);
+        const typename A::V wa = A::Mul(wk, ak);
+        const typename A::V f = A::Add(A::Mul(wa, inv), A::Sub(one, wk));
+        A::Join(x + 2 * k, A::Blend(lit, wa, A::Mul(re, f)), A::Mul(im, f));
+      }
+    }
+    *misfit += LaneSum<T>(part);
+  }
+  return done;
+}
+
+// ReplacePupilAmplitude on the first count - count % kLanes samples; returns how many.
+template <typename T>
+NLCS_AVX512 std::ptrdiff_t PupilAvx512(std::complex<T>* v, const T* p, std::ptrdiff_t count) {
+  using A = Avx512<T>;
+  T* x = reinterpret_cast<T*>(v);
+  const std::ptrdiff_t done = count - count % A::kLanes;
+  const typename A::V dark = A::Set(kDark<T>);
+  for (std::ptrdiff_t k = 0; k < done; k += A::kLanes) {
+    typename A::V re, im;
+    A::Split(x + 2 * k, &re, &im);
+    const typename A::V pk = A::Load(p + k);
+    const typename A::V m2 = A::Fma(re, re, A::Mul(im, im));
+    const auto lit = A::Greater(m2, dark);
+    const typename A::V f = A::Mul(pk, InverseAbs<T>(lit, m2));  // 0 in dark lanes
+    A::Join(x + 2 * k, A::Blend(lit, pk, A::Mul(re, f)), A::Mul(im, f));
+  }
+  return done;
+}
+
+bool CpuHasAvx512() {
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
+  return has;
+}
+#endif  // NLCS_AVX512_KERNELS
+
+// The portable loops; ReplaceAmplitude and ReplacePupilAmplitude run them on
+// what the AVX-512 ones leave (all of it on other CPUs).
+template <typename T>
+NLCS_SIMD_CLONES double ReplacePortable(std::complex<T>* v, const T* a, const T* w,
+                                        std::ptrdiff_t count) {
   return w == nullptr ? Replace<T, true>(v, a, w, count) : Replace<T, false>(v, a, w, count);
 }
 
 template <typename T>
-NLCS_SIMD_CLONES void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count) {
+NLCS_SIMD_CLONES void PupilPortable(std::complex<T>* v, const T* p, std::ptrdiff_t count) {
   T* x = reinterpret_cast<T*>(v);
 #pragma omp simd
   for (std::ptrdiff_t k = 0; k < count; ++k) {
@@ -105,6 +275,31 @@ NLCS_SIMD_CLONES void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std:
     x[2 * k] = lit ? re * f : p[k];
     x[2 * k + 1] = im * f;
   }
+}
+
+}  // namespace
+
+template <typename T>
+double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
+  double misfit = 0.0;
+  std::ptrdiff_t done = 0;
+#if NLCS_AVX512_KERNELS
+  if (CpuHasAvx512()) {
+    done = w == nullptr ? ReplaceAvx512<T, true>(v, a, w, count, &misfit)
+                        : ReplaceAvx512<T, false>(v, a, w, count, &misfit);
+  }
+#endif
+  if (done == count) return misfit;
+  return misfit + ReplacePortable(v + done, a + done, w == nullptr ? w : w + done, count - done);
+}
+
+template <typename T>
+void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count) {
+  std::ptrdiff_t done = 0;
+#if NLCS_AVX512_KERNELS
+  if (CpuHasAvx512()) done = PupilAvx512(v, p, count);
+#endif
+  if (done < count) PupilPortable(v + done, p + done, count - done);
 }
 
 template <typename T>
