@@ -8,11 +8,16 @@
 //    multiply, 4 amplitude replacements and the pupil amplitude constraint.
 //    The whole Run() is timed (start field, result phase and amplitude
 //    included) and divided by kIterations.
-//  * fft-only: the same 10 in-place transforms per iteration (5 x Forward +
-//    InverseUnscaled) with Fft2<T>(N, N, FftRigor::kMeasure), which fetches the
-//    very FFTW plans the retrieval uses. Each block of 10 transforms starts
-//    from a fresh copy of the pupil field (untimed copy: the unscaled pairs
-//    grow the data by N^2 each), kIterations blocks per benchmark iteration.
+//  * fft-only: the same number of in-place transforms per iteration, 10 (5 x
+//    Forward + InverseUnscaled), with Fft2<T>(N, N, FftRigor::kMeasure), which
+//    fetches the very FFTW plans the retrieval uses. Each block of 10
+//    transforms starts from a fresh copy of the pupil field (untimed copy: the
+//    unscaled pairs grow the data by N^2 each), kIterations blocks per
+//    benchmark iteration. This is the floor issue 5 sets the 1.15x target on.
+//  * fft-band: the retrieval's own transforms. It runs the first forward and
+//    the last inverse of an iteration (the two at the pupil plane) as
+//    Fft2Band transforms over the pupil's rows (half the grid here), so this
+//    floor is lower; GS / fft-band is the GS's own overhead.
 //  * gs marginal: a second retrieval object with 1 iteration is timed too;
 //    (t(kIterations) - t(1)) / (kIterations - 1) is the cost of one more
 //    iteration with Run()'s set-up and result conversion taken out.
@@ -20,11 +25,12 @@
 //    kernels solver.cc calls (retrieval/internal/gs_kernels.h): the 5
 //    separable hop multiplies, the 4 amplitude replacements with their misfit
 //    sums (unit weights, as here, skip the weight array) and the pupil
-//    constraint, each timed on its own from a fresh copy of a field that is
-//    non-zero everywhere.
-// All three are timed in the same benchmark iterations, alternating, so slow
+//    constraint (over the pupil's rows, as in the solver), each timed on its
+//    own from a fresh copy of a field that is non-zero everywhere; the
+//    breakdown adds them to the fft-band floor.
+// All four are timed in the same benchmark iterations, alternating, so slow
 // drifts of a shared machine cancel in the ratios (counters x_fft and
-// x_fft_marginal = GS / FFT-only). The benchmark's Time column is GS ms per
+// x_fft_marginal = GS / FFT-only, x_fft_band = GS / fft-band). The benchmark's Time column is GS ms per
 // iteration. Retrieval objects are built, and FFTW plans measured, before any
 // timing, and each is run once untimed (first touch of its work buffers).
 // After the run a markdown table is printed (docs/performance.md).
@@ -160,6 +166,7 @@ struct Row {
   std::string precision;
   double gs_ms = 0.0;        // per GS iteration, Run() / kIterations
   double fft_ms = 0.0;       // per block of 10 transforms
+  double band_ms = 0.0;      // the same with the retrieval's two pupil-plane band transforms
   double marginal_ms = 0.0;  // per extra GS iteration
   double hop_ms = 0.0, project_ms = 0.0, pupil_ms = 0.0;  // parts
   int iterations_done = 0;   // GS iterations Run() reported (should be kIterations)
@@ -182,6 +189,7 @@ struct Prepared {
   std::unique_ptr<MultiPlaneRetrieval<T>> gs;     // kIterations
   std::unique_ptr<MultiPlaneRetrieval<T>> gs_one; // 1 iteration
   std::unique_ptr<Fft2<T>> fft;
+  std::unique_ptr<Fft2Band<T>> band;  // the pupil's rows, as the retrieval takes them
   ComplexArray<T> fft_input, fft_work;
   // Parts: the solver's arrays rebuilt here (its Prepared is private).
   std::vector<std::vector<std::complex<T>>> hop_y, hop_x;
@@ -221,6 +229,14 @@ Prepared<T>& Prepare(const std::string& name, int n) {
   options.iterations = 1;
   slot.gs_one = std::make_unique<MultiPlaneRetrieval<T>>(grid, kWavelength, planes, pupil, options);
   slot.fft = std::make_unique<Fft2<T>>(n, n, FftRigor::kMeasure);  // the retrieval's cached plans
+  int first = n, last = -1;  // rows the pupil lights, as solver.cc finds them
+  for (int i = 0; i < n; ++i) {
+    if ((pupil.row(i) != 0.0).any()) {
+      first = std::min(first, i);
+      last = i;
+    }
+  }
+  slot.band = std::make_unique<Fft2Band<T>>(n, n, first, last + 1, FftRigor::kMeasure);
   slot.start = RealArray<double>::Zero(n, n);
   slot.fft_input = (pupil / std::sqrt(pupil.square().sum())).cast<std::complex<T>>();
   slot.fft_work = slot.fft_input;
@@ -271,6 +287,27 @@ double TimeFftOnly(const Fft2<T>& fft, const ComplexArray<T>& input, ComplexArra
   return total;
 }
 
+// The same with the retrieval's transforms: the pupil-plane forward and inverse over the band.
+template <typename T>
+double TimeFftBand(const Fft2<T>& fft, const Fft2Band<T>& band, const ComplexArray<T>& input,
+                   ComplexArray<T>& work) {
+  double total = 0.0;
+  for (int it = 0; it < kIterations; ++it) {
+    work = input;  // untimed; zero outside the band, as band.Forward needs
+    const auto start = Clock::now();
+    for (int t = 0; t < kTransformsPerIteration / 2; ++t) {
+      if (t == 0) band.Forward(work.data());
+      else fft.Forward(work.data());
+      if (t == kTransformsPerIteration / 2 - 1) band.InverseUnscaled(work.data());
+      else fft.InverseUnscaled(work.data());
+    }
+    const auto stop = Clock::now();
+    benchmark::DoNotOptimize(work.data());
+    total += Seconds(start, stop);
+  }
+  return total;
+}
+
 struct PartSeconds {
   double hop = 0.0, project = 0.0, pupil = 0.0;
 };
@@ -300,7 +337,10 @@ void TimeParts(Prepared<T>& p, PartSeconds& total) {
 
     p.part_work = p.part_input;
     start = Clock::now();
-    internal::ReplacePupilAmplitude(p.part_work.data(), p.pupil.data(), p.part_work.size());
+    // Over the pupil's rows, as solver.cc does once the band inverse has zeroed the rest.
+    const std::ptrdiff_t offset = std::ptrdiff_t(p.band->row_begin()) * n;
+    internal::ReplacePupilAmplitude(p.part_work.data() + offset, p.pupil.data() + offset,
+                                    std::ptrdiff_t(p.band->row_end() - p.band->row_begin()) * n);
     total.pupil += Seconds(start, Clock::now());
     benchmark::DoNotOptimize(p.part_work.data());
   }
@@ -310,7 +350,7 @@ void TimeParts(Prepared<T>& p, PartSeconds& total) {
 template <typename T>
 void RunCase(benchmark::State& state, const std::string& name, int n) {
   Prepared<T>& p = Prepare<T>(name, n);
-  double gs_total = 0.0, one_total = 0.0, fft_total = 0.0;
+  double gs_total = 0.0, one_total = 0.0, fft_total = 0.0, band_total = 0.0;
   PartSeconds parts;
   int done = 0;
   for (auto _ : state) {
@@ -324,6 +364,7 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
     one_total += Seconds(start, Clock::now());
     benchmark::DoNotOptimize(one.phase.data());
     fft_total += TimeFftOnly(*p.fft, p.fft_input, p.fft_work);
+    band_total += TimeFftBand(*p.fft, *p.band, p.fft_input, p.fft_work);
     TimeParts(p, parts);
     gs_total += gs_seconds;
     state.SetIterationTime(gs_seconds / kIterations);  // Time column: per GS iteration
@@ -337,6 +378,7 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   row.precision = PrecisionName<T>();
   row.gs_ms = 1e3 * gs_total / (runs * kIterations);
   row.fft_ms = 1e3 * fft_total / (runs * kIterations);
+  row.band_ms = 1e3 * band_total / (runs * kIterations);
   row.marginal_ms = 1e3 * (gs_total - one_total) / (runs * (kIterations - 1));
   row.iterations_done = done;
   const double per = 1e3 / (runs * kIterations);
@@ -346,6 +388,8 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   state.counters["gs_ms"] = row.gs_ms;
   state.counters["fft_only_ms"] = row.fft_ms;
   state.counters["x_fft"] = row.gs_ms / row.fft_ms;
+  state.counters["fft_band_ms"] = row.band_ms;
+  state.counters["x_fft_band"] = row.gs_ms / row.band_ms;
   state.counters["gs_marginal_ms"] = row.marginal_ms;
   state.counters["x_fft_marginal"] = row.marginal_ms / row.fft_ms;
   state.counters["hop_ms"] = row.hop_ms;
@@ -372,27 +416,28 @@ void PrintTable(double wall_seconds) {
               "transforms per iteration.\n\n",
               kIterations, kTransformsPerIteration);
   std::printf("| N | precision | GS ms/iter (Run()/%d) | FFT-only ms/iter | ratio | "
-              "GS marginal ms/iter | marginal ratio |\n",
+              "GS marginal ms/iter | marginal ratio | fft-band ms/iter | GS / fft-band |\n",
               kIterations);
-  std::printf("|---:|---|---:|---:|---:|---:|---:|\n");
+  std::printf("|---:|---|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& name : RowOrder()) {
     if (!Rows().contains(name)) continue;
     const Row& r = Rows().at(name);
-    std::printf("| %d | %s | %.3f | %.3f | %.2f | %.3f | %.2f |%s\n", r.n, r.precision.c_str(),
-                r.gs_ms, r.fft_ms, r.gs_ms / r.fft_ms, r.marginal_ms, r.marginal_ms / r.fft_ms,
+    std::printf("| %d | %s | %.3f | %.3f | %.2f | %.3f | %.2f | %.3f | %.2f |%s\n", r.n,
+                r.precision.c_str(), r.gs_ms, r.fft_ms, r.gs_ms / r.fft_ms, r.marginal_ms,
+                r.marginal_ms / r.fft_ms, r.band_ms, r.gs_ms / r.band_ms,
                 r.iterations_done == kIterations ? "" : " (stopped early!)");
   }
   std::printf("\nWhere a GS iteration goes (ms per iteration; parts timed separately, calling "
               "solver.cc's kernels):\n\n");
-  std::printf("| N | precision | 10 FFTs | 5 hop multiplies | 4 replacements (with misfit) | "
+  std::printf("| N | precision | 10 transforms (fft-band) | 5 hop multiplies | 4 replacements (with misfit) | "
               "pupil constraint | sum | GS marginal | sum / GS |\n");
   std::printf("|---:|---|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& name : RowOrder()) {
     if (!Rows().contains(name)) continue;
     const Row& r = Rows().at(name);
-    const double sum = r.fft_ms + r.hop_ms + r.project_ms + r.pupil_ms;
+    const double sum = r.band_ms + r.hop_ms + r.project_ms + r.pupil_ms;
     std::printf("| %d | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.2f |\n", r.n,
-                r.precision.c_str(), r.fft_ms, r.hop_ms, r.project_ms, r.pupil_ms, sum,
+                r.precision.c_str(), r.band_ms, r.hop_ms, r.project_ms, r.pupil_ms, sum,
                 r.marginal_ms, sum / r.marginal_ms);
   }
   std::printf("\nTotal wall time: %.1f s\n", wall_seconds);
