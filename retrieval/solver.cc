@@ -9,6 +9,7 @@
 
 #include "optics/error.h"
 #include "optics/fft.h"
+#include "retrieval/internal/band_basis.h"
 #include "retrieval/internal/gs_kernels.h"
 
 namespace nlcs {
@@ -362,51 +363,76 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
   RealArray<double> phase = start;
   const int ny = grid_.ny, nx = grid_.nx;
   const Fft2<double> fft(ny, nx, FftRigor::kMeasure);
+  const Prepared& p = *prepared_;
   for (double band : options_.stages) {
-    // phi = P theta with P a low-pass projection (symmetric), so the stage's
-    // gradient is P g. The last stage (band 1) is the identity.
-    RealArray<double> mask(ny, nx);
-    for (int i = 0; i < ny; ++i)
-      for (int j = 0; j < nx; ++j) {
-        const double fy = std::abs(FftFrequency(i, ny)) / (ny / 2.0);
-        const double fx = std::abs(FftFrequency(j, nx)) / (nx / 2.0);
-        mask(i, j) = std::hypot(fx, fy) <= band ? 1.0 : 0.0;
-      }
+    // A stage below the full band fits phi = P theta, P the low-pass projection
+    // onto the frequencies within `band` of Nyquist. L-BFGS on theta (gradient
+    // P g) moves theta only within P's range, so it runs here on coordinates in
+    // an orthonormal basis of that range (BandBasis): the same iterates, with
+    // one transform each way per evaluation instead of two projections, and
+    // as many variables as the band has frequencies.
+    // The full band with a known pupil: the gradient is exactly zero where the
+    // pupil amplitude is (the field there is 0 whatever its phase), so L-BFGS
+    // never moves those samples, and only the lit ones are variables (a
+    // 62-sample pupil on a 320^2 grid: 3000, not 102400).
+    // The full band without a pupil: every sample.
     const bool full = band >= 1.0;
-    auto project = [&](const RealArray<double>& in) {
-      if (full) return in;
-      ComplexArray<double> c = in.cast<std::complex<double>>();
-      fft.Forward(c.data());
-      c *= mask.cast<std::complex<double>>();
-      fft.Inverse(c.data());
-      return RealArray<double>(c.real());
-    };
-    using Projection = decltype(project);
+    std::optional<internal::BandBasis> basis;
+    std::vector<Eigen::Index> lit;
+    if (!full) {
+      basis.emplace(ny, nx, band);
+    } else if (p.pupil.size() > 0) {
+      for (Eigen::Index k = 0; k < p.pupil.size(); ++k) {
+        if (p.pupil.data()[k] != T(0)) lit.push_back(k);
+      }
+    }
     struct Context {
       const MultiPlaneRetrieval<T>* self;
-      Projection* low_pass;
-      int ny, nx;
+      const Fft2<double>* fft;
+      const internal::BandBasis* basis;    // set: coordinates in the band
+      const std::vector<Eigen::Index>* lit;  // non-empty: the lit samples
+      RealArray<double>* phase;            // the current phase (samples that are not variables kept)
+      ComplexArray<double> work;
       RetrievalSummary* summary;
-    } context{this, &project, ny, nx, &summary};
+    } context{this, &fft, basis ? &*basis : nullptr, &lit, &phase, ComplexArray<double>(ny, nx), &summary};
     auto objective = [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
       auto* c = static_cast<Context*>(data);
-      RealArray<double> theta = Eigen::Map<const RealArray<double>>(x.data(), c->ny, c->nx);
-      const RealArray<double> phi = (*c->low_pass)(theta);
+      RealArray<double>& phi = *c->phase;
+      if (c->basis != nullptr) {
+        c->basis->ToField(x.data(), *c->fft, &c->work, &phi);
+      } else if (!c->lit->empty()) {
+        for (size_t v = 0; v < x.size(); ++v) phi.data()[(*c->lit)[v]] = x[v];
+      } else {
+        std::copy(x.begin(), x.end(), phi.data());
+      }
       RealArray<double> g;
       const double cost = c->self->CostAndGradient(phi, grad.empty() ? nullptr : &g);
       if (!grad.empty()) {
-        const RealArray<double> pg = (*c->low_pass)(g);
-        std::copy(pg.data(), pg.data() + pg.size(), grad.begin());
+        if (c->basis != nullptr) {
+          c->basis->Coordinates(g, *c->fft, &c->work, grad.data());
+        } else if (!c->lit->empty()) {
+          for (size_t v = 0; v < grad.size(); ++v) grad[v] = g.data()[(*c->lit)[v]];
+        } else {
+          std::copy(g.data(), g.data() + g.size(), grad.begin());
+        }
       }
       c->summary->cost_history.push_back(cost);
       return cost;
     };
-    nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(ny * nx));
+    std::vector<double> x;
+    if (basis) {
+      x.resize(basis->size());
+      basis->Coordinates(phase, fft, &context.work, x.data());  // of P phase
+    } else if (!lit.empty()) {
+      for (Eigen::Index k : lit) x.push_back(phase.data()[k]);
+    } else {
+      x.assign(phase.data(), phase.data() + phase.size());
+    }
+    nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(x.size()));
     opt.set_min_objective(objective, &context);
     opt.set_maxeval(options_.iterations);
     opt.set_ftol_rel(options_.tolerance);
     opt.set_vector_storage(10);
-    std::vector<double> x(phase.data(), phase.data() + phase.size());
     double value = 0.0;
     nlopt::result r = nlopt::FAILURE;
     try {
@@ -417,7 +443,14 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
     } catch (const std::exception& e) {
       throw Error(Concat("NLopt L-BFGS failed in the retrieval: ", e.what()));
     }
-    phase = project(Eigen::Map<const RealArray<double>>(x.data(), ny, nx));
+    // The phase at NLopt's best point (the last evaluation need not be it).
+    if (basis) {
+      basis->ToField(x.data(), fft, &context.work, &phase);
+    } else if (!lit.empty()) {
+      for (size_t v = 0; v < x.size(); ++v) phase.data()[lit[v]] = x[v];
+    } else {
+      std::copy(x.begin(), x.end(), phase.data());
+    }
     summary.iterations += opt.get_numevals();
   }
   if (!summary.cost_history.empty()) summary.initial_cost = summary.cost_history.front();
@@ -429,7 +462,6 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
   RetrievalResult result;
   result.phase = phase;
   result.phase_is_wrapped = false;
-  const Prepared& p = *prepared_;
   result.amplitude = p.pupil.size() > 0 ? RealArray<double>(p.pupil.template cast<double>())
                                         : RealArray<double>::Constant(ny, nx, 1.0 / std::sqrt(double(p.n)));
   result.summary = std::move(summary);
