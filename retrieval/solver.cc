@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <nlopt.hpp>
-#include <numbers>
 #include <optional>
 
 #include "optics/error.h"
@@ -14,10 +13,6 @@
 
 namespace nlcs {
 namespace {
-
-constexpr double kPi = std::numbers::pi;
-
-double Frequency(int k, int n, double d) { return FftFrequency(k, n) / (n * d); }
 
 double Seconds(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -55,7 +50,9 @@ struct MultiPlaneRetrieval<T>::Prepared {
   std::vector<Plane> planes;         // as given
   std::vector<int> fresnel;          // indices of free-space planes in order of z_eff
   std::vector<int> focal;            // indices of focal planes
-  std::vector<ComplexArray<T>> h;    // pupil -> plane i transfer / N (FFT order); focal: empty
+  // Pupil -> plane i transfer function / N (FFT order) as its y and x factors
+  // (hy carries the 1/N), and the conjugate factors (plane i -> pupil); focal: empty.
+  std::vector<std::vector<std::complex<T>>> h_y, h_x, h_y_conj, h_x_conj;
   // Sequential hops pupil->f0, f0->f1, ..., f_last->pupil, each as its y and x
   // factors (the transfer function separates; hop_y carries the 1/N).
   std::vector<std::vector<std::complex<T>>> hop_y, hop_x;
@@ -92,20 +89,12 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
   }
   std::sort(p.fresnel.begin(), p.fresnel.end(),
             [&](int a, int b) { return planes[a].z_eff < planes[b].z_eff; });
-  auto transfer = [&](double z) {
-    ComplexArray<T> h(grid.ny, grid.nx);
-    for (int i = 0; i < grid.ny; ++i) {
-      const double fy = Frequency(i, grid.ny, grid.dy);
-      for (int j = 0; j < grid.nx; ++j) {
-        const double fx = Frequency(j, grid.nx, grid.dx);
-        h(i, j) = std::complex<T>(
-            std::polar(1.0 / p.n, -kPi * wavelength * z * (fx * fx + fy * fy)));
-      }
-    }
-    return h;
-  };
-  p.h.resize(planes.size());
-  for (int i : p.fresnel) p.h[i] = transfer(planes[i].z_eff);
+  for (auto* factors : {&p.h_y, &p.h_x, &p.h_y_conj, &p.h_x_conj}) factors->resize(planes.size());
+  for (int i : p.fresnel) {
+    internal::SeparableFresnelHop(grid.ny, grid.nx, grid.dy, grid.dx, wavelength, planes[i].z_eff, &p.h_y[i], &p.h_x[i]);
+    for (const std::complex<T>& v : p.h_y[i]) p.h_y_conj[i].push_back(std::conj(v));
+    for (const std::complex<T>& v : p.h_x[i]) p.h_x_conj[i].push_back(std::conj(v));
+  }
   // Sequential hops as their separable y and x factors.
   auto separable_hop = [&](double z) {
     p.hop_y.emplace_back();
@@ -176,7 +165,7 @@ ComplexArray<T> MultiPlaneRetrieval<T>::ForwardToPlane(const ComplexArray<T>& pu
     u *= static_cast<T>(1.0 / std::sqrt(double(p.n)));  // unitary
   } else {
     p.fft.Forward(u.data());
-    u *= p.h[i];
+    internal::MultiplySeparable(u.data(), p.h_y[i].data(), p.h_x[i].data(), grid_.ny, grid_.nx);
     p.fft.InverseUnscaled(u.data());
   }
   return u;
@@ -191,7 +180,7 @@ ComplexArray<T> MultiPlaneRetrieval<T>::AdjointFromPlane(const ComplexArray<T>& 
     u *= static_cast<T>(1.0 / std::sqrt(double(p.n)));
   } else {
     p.fft.Forward(u.data());
-    u *= p.h[i].conjugate();
+    internal::MultiplySeparable(u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(), grid_.ny, grid_.nx);
     p.fft.InverseUnscaled(u.data());
   }
   return u;
@@ -205,7 +194,9 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
   const bool known = p.pupil.size() > 0;
   const T flat = T(1) / std::sqrt(T(p.n));
   for (Eigen::Index k = 0; k < pupil.size(); ++k) {
-    pupil.data()[k] = std::polar(known ? p.pupil.data()[k] : flat, static_cast<T>(phase.data()[k]));
+    const T a = known ? p.pupil.data()[k] : flat;
+    // No sin/cos where the pupil is dark (most of a grid padded for the far planes).
+    pupil.data()[k] = a == T(0) ? std::complex<T>(0) : std::polar(a, static_cast<T>(phase.data()[k]));
   }
   // All free-space planes share FFT(U).
   p.spectrum = pupil;
@@ -223,26 +214,20 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
       u = pupil * unitary;
       p.fft.CentredForward(u.data());
     } else {
-      u = p.spectrum * p.h[i];
+      u = p.spectrum;
+      internal::MultiplySeparable(u.data(), p.h_y[i].data(), p.h_x[i].data(), grid_.ny, grid_.nx);
       p.fft.InverseUnscaled(u.data());
     }
-    const T* a = p.amplitude[i].data();
-    const T* w = p.weight[i].data();
     // Cost, and dL/du* = w (|u| - a) u / |u| in place.
-    for (Eigen::Index k = 0; k < u.size(); ++k) {
-      std::complex<T>& v = u.data()[k];
-      const T m = std::sqrt(std::norm(v));  // not std::abs: hypot is ~10x slower
-      const T d = m - a[k];
-      cost += static_cast<double>(w[k] * d * d);
-      v = m > T(0) ? v * (w[k] * d / m) : std::complex<T>(0);
-    }
+    cost += internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
     if (gradient == nullptr) continue;
     if (focal) {
       p.fft.CentredInverseUnscaled(u.data());
       p.back_focal += u * unitary;
     } else {
       p.fft.Forward(u.data());
-      p.back += u * p.h[i].conjugate();
+      internal::AddSeparableProduct(p.back.data(), u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(),
+                                    grid_.ny, grid_.nx);
     }
   }
   if (gradient != nullptr) {
@@ -374,7 +359,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
     // The full band with a known pupil: the gradient is exactly zero where the
     // pupil amplitude is (the field there is 0 whatever its phase), so L-BFGS
     // never moves those samples, and only the lit ones are variables (a
-    // 62-sample pupil on a 320^2 grid: 3000, not 102400).
+    // 62-sample pupil on a 320^2 grid: 3189, not 102400).
     // The full band without a pupil: every sample.
     const bool full = band >= 1.0;
     std::optional<internal::BandBasis> basis;

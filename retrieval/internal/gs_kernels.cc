@@ -277,7 +277,38 @@ NLCS_SIMD_CLONES void PupilPortable(std::complex<T>* v, const T* p, std::ptrdiff
   }
 }
 
+template <typename T>
+NLCS_SIMD_CLONES double MisfitGradientPortable(std::complex<T>* v, const T* a, const T* w,
+                                               std::ptrdiff_t count) {
+  T* x = reinterpret_cast<T*>(v);
+  double misfit = 0.0;
+  for (std::ptrdiff_t begin = 0; begin < count; begin += kChunk) {
+    const std::ptrdiff_t end = std::min(count, begin + kChunk);
+    T part = 0;
+#pragma omp simd reduction(+ : part)
+    for (std::ptrdiff_t k = begin; k < end; ++k) {
+      const T re = x[2 * k], im = x[2 * k + 1];
+      const T m2 = re * re + im * im;
+      const bool lit = m2 > kDark<T>;
+      const T r = InverseSqrt(lit ? m2 : T(1));
+      const T inv = lit ? r : T(0);  // 1/|v|, 0 where v = 0
+      const T d = m2 * inv - a[k];   // |v| - a
+      part += w[k] * d * d;
+      const T f = w[k] * d * inv;
+      x[2 * k] = re * f;
+      x[2 * k + 1] = im * f;
+    }
+    misfit += static_cast<double>(part);
+  }
+  return misfit;
+}
+
 }  // namespace
+
+template <typename T>
+double MisfitGradient(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
+  return MisfitGradientPortable(v, a, w, count);
+}
 
 template <typename T>
 double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
@@ -321,6 +352,26 @@ NLCS_SIMD_CLONES void MultiplySeparable(std::complex<T>* v, const std::complex<T
 }
 
 template <typename T>
+NLCS_SIMD_CLONES void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v,
+                                          const std::complex<T>* hy, const std::complex<T>* hx,
+                                          int ny, int nx) {
+  const T* y = reinterpret_cast<const T*>(hx);
+  for (int i = 0; i < ny; ++i) {
+    T* out = reinterpret_cast<T*>(sum + std::ptrdiff_t(i) * nx);
+    const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx);
+    const T cr = hy[i].real(), ci = hy[i].imag();
+#pragma omp simd
+    for (int j = 0; j < nx; ++j) {
+      const T hr = cr * y[2 * j] - ci * y[2 * j + 1];
+      const T hi = cr * y[2 * j + 1] + ci * y[2 * j];
+      const T a = x[2 * j], b = x[2 * j + 1];
+      out[2 * j] += a * hr - b * hi;
+      out[2 * j + 1] += a * hi + b * hr;
+    }
+  }
+}
+
+template <typename T>
 void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength, double dz,
                          std::vector<std::complex<T>>* hy, std::vector<std::complex<T>>* hx) {
   const double phase = -std::numbers::pi * wavelength * dz;
@@ -344,8 +395,14 @@ template double ReplaceAmplitude<float>(std::complex<float>*, const float*, cons
                                         std::ptrdiff_t);
 template double ReplaceAmplitude<double>(std::complex<double>*, const double*, const double*,
                                          std::ptrdiff_t);
+template double MisfitGradient<float>(std::complex<float>*, const float*, const float*, std::ptrdiff_t);
+template double MisfitGradient<double>(std::complex<double>*, const double*, const double*, std::ptrdiff_t);
 template void ReplacePupilAmplitude<float>(std::complex<float>*, const float*, std::ptrdiff_t);
 template void ReplacePupilAmplitude<double>(std::complex<double>*, const double*, std::ptrdiff_t);
+template void AddSeparableProduct<float>(std::complex<float>*, const std::complex<float>*,
+                                         const std::complex<float>*, const std::complex<float>*, int, int);
+template void AddSeparableProduct<double>(std::complex<double>*, const std::complex<double>*,
+                                          const std::complex<double>*, const std::complex<double>*, int, int);
 template void MultiplySeparable<float>(std::complex<float>*, const std::complex<float>*,
                                        const std::complex<float>*, int, int);
 template void MultiplySeparable<double>(std::complex<double>*, const std::complex<double>*,

@@ -1,4 +1,5 @@
-// Element-wise kernels of the multi-plane GS loop (retrieval/solver.cc), on
+// Element-wise kernels of the multi-plane GS loop and the L-BFGS cost and
+// gradient (retrieval/solver.cc), on
 // interleaved complex samples in row-major arrays. Internal: bench/gs_bench.cc
 // times them on their own, so that its breakdown measures the solver's code.
 #pragma once
@@ -21,6 +22,12 @@ double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w, std::ptrdiff
 template <typename T>
 void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count);
 
+// The L-BFGS misfit and its gradient field: returns sum w (|v| - a)^2 over
+// the samples and sets v <- w (|v| - a) v/|v| (dL/dv* up to the factor 2 the
+// caller applies), 0 where v = 0 (dark, as above).
+template <typename T>
+double MisfitGradient(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count);
+
 // v[i][j] <- v[i][j] hy[i] hx[j] on ny rows of nx samples: a transfer
 // function that factors into y and x parts, as a Fresnel transfer function
 // exp(-i pi lambda z (fx^2 + fy^2)) does, costs 2 x nx + ny values in memory
@@ -28,6 +35,11 @@ void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count)
 template <typename T>
 void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy, const std::complex<T>* hx,
                        int ny, int nx);
+
+// sum[i][j] <- sum[i][j] + v[i][j] hy[i] hx[j] (the L-BFGS adjoint's sum over planes).
+template <typename T>
+void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v, const std::complex<T>* hy,
+                         const std::complex<T>* hx, int ny, int nx);
 
 // The factors of the Fresnel transfer function over dz on an ny x nx FFT
 // grid of pitch dy, dx (FFT order), as MultiplySeparable applies them:

@@ -92,6 +92,28 @@ void CheckKernels(double tolerance) {
     for (int j = 0; j < n; ++j) expected(i, j) *= hy[i] * hx[j];
   internal::MultiplySeparable(got.data(), hy.data(), hx.data(), n, n);
   CHECK((got - expected).abs().maxCoeff() <= tolerance);
+  // Accumulated separable product: sum + v[i][j] hy[i] hx[j].
+  const ComplexArray<T> sum0 = RandomField<T>(n, 2);
+  expected = sum0;
+  got = sum0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) expected(i, j) += v0(i, j) * hy[i] * hx[j];
+  internal::AddSeparableProduct(got.data(), v0.data(), hy.data(), hx.data(), n, n);
+  CHECK((got - expected).abs().maxCoeff() <= tolerance);
+  // L-BFGS misfit and gradient field: sum w (|v| - a)^2 and w (|v| - a) v/|v|, 0 where v = 0.
+  expected = v0;
+  got = v0;
+  double misfit = 0.0;
+  for (Eigen::Index k = 0; k < expected.size(); ++k) {
+    std::complex<T>& v = expected.data()[k];
+    const T m = std::sqrt(std::norm(v));
+    const T d = m - a.data()[k];
+    misfit += static_cast<double>(w.data()[k] * d * d);
+    v = m > T(0) ? v * (w.data()[k] * d / m) : std::complex<T>(0);
+  }
+  const double misfit_kernel = internal::MisfitGradient(got.data(), a.data(), w.data(), got.size());
+  CHECK((got - expected).abs().maxCoeff() <= tolerance);
+  CHECK(misfit_kernel == doctest::Approx(misfit).epsilon(tolerance));
 }
 
 }  // namespace
