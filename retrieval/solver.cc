@@ -338,6 +338,47 @@ std::string NloptReason(nlopt::result r) {
   }
 }
 
+// The variables of one L-BFGS stage (RunLbfgs says why each): coordinates in
+// a frequency band (basis set), the pupil's lit samples (lit non-empty), or
+// every sample. The map from a field to the variables is linear and the same
+// for the phase and for its gradient.
+class StageVariables {
+ public:
+  StageVariables(std::optional<internal::BandBasis> basis, std::vector<Eigen::Index> lit,
+                 const Fft2<double>& fft)
+      : basis_(std::move(basis)), lit_(std::move(lit)), fft_(fft), work_(fft.ny(), fft.nx()) {}
+
+  size_t size() const {
+    return basis_ ? basis_->size() : !lit_.empty() ? lit_.size() : size_t(fft_.ny()) * fft_.nx();
+  }
+  // x <- the variables' part of `field` (for the band: of its projection).
+  void Gather(const RealArray<double>& field, double* x) {
+    if (basis_) {
+      basis_->Coordinates(field, fft_, &work_, x);
+    } else if (!lit_.empty()) {
+      for (size_t v = 0; v < lit_.size(); ++v) x[v] = field.data()[lit_[v]];
+    } else {
+      std::copy(field.data(), field.data() + field.size(), x);
+    }
+  }
+  // phase <- the phase x stands for; samples that are not variables are kept.
+  void Scatter(const double* x, RealArray<double>* phase) {
+    if (basis_) {
+      basis_->ToField(x, fft_, &work_, phase);
+    } else if (!lit_.empty()) {
+      for (size_t v = 0; v < lit_.size(); ++v) phase->data()[lit_[v]] = x[v];
+    } else {
+      std::copy(x, x + phase->size(), phase->data());
+    }
+  }
+
+ private:
+  std::optional<internal::BandBasis> basis_;
+  std::vector<Eigen::Index> lit_;
+  const Fft2<double>& fft_;
+  ComplexArray<double> work_;
+};
+
 }  // namespace
 
 template <typename T>
@@ -361,58 +402,33 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
     // never moves those samples, and only the lit ones are variables (a
     // 62-sample pupil on a 320^2 grid: 3189, not 102400).
     // The full band without a pupil: every sample.
-    const bool full = band >= 1.0;
     std::optional<internal::BandBasis> basis;
     std::vector<Eigen::Index> lit;
-    if (!full) {
+    if (band < 1.0) {
       basis.emplace(ny, nx, band);
     } else if (p.pupil.size() > 0) {
       for (Eigen::Index k = 0; k < p.pupil.size(); ++k) {
         if (p.pupil.data()[k] != T(0)) lit.push_back(k);
       }
     }
+    StageVariables variables(std::move(basis), std::move(lit), fft);
     struct Context {
       const MultiPlaneRetrieval<T>* self;
-      const Fft2<double>* fft;
-      const internal::BandBasis* basis;    // set: coordinates in the band
-      const std::vector<Eigen::Index>* lit;  // non-empty: the lit samples
-      RealArray<double>* phase;            // the current phase (samples that are not variables kept)
-      ComplexArray<double> work;
+      StageVariables* variables;
+      RealArray<double>* phase;  // the current phase (samples that are not variables kept)
       RetrievalSummary* summary;
-    } context{this, &fft, basis ? &*basis : nullptr, &lit, &phase, ComplexArray<double>(ny, nx), &summary};
+    } context{this, &variables, &phase, &summary};
     auto objective = [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
       auto* c = static_cast<Context*>(data);
-      RealArray<double>& phi = *c->phase;
-      if (c->basis != nullptr) {
-        c->basis->ToField(x.data(), *c->fft, &c->work, &phi);
-      } else if (!c->lit->empty()) {
-        for (size_t v = 0; v < x.size(); ++v) phi.data()[(*c->lit)[v]] = x[v];
-      } else {
-        std::copy(x.begin(), x.end(), phi.data());
-      }
+      c->variables->Scatter(x.data(), c->phase);
       RealArray<double> g;
-      const double cost = c->self->CostAndGradient(phi, grad.empty() ? nullptr : &g);
-      if (!grad.empty()) {
-        if (c->basis != nullptr) {
-          c->basis->Coordinates(g, *c->fft, &c->work, grad.data());
-        } else if (!c->lit->empty()) {
-          for (size_t v = 0; v < grad.size(); ++v) grad[v] = g.data()[(*c->lit)[v]];
-        } else {
-          std::copy(g.data(), g.data() + g.size(), grad.begin());
-        }
-      }
+      const double cost = c->self->CostAndGradient(*c->phase, grad.empty() ? nullptr : &g);
+      if (!grad.empty()) c->variables->Gather(g, grad.data());
       c->summary->cost_history.push_back(cost);
       return cost;
     };
-    std::vector<double> x;
-    if (basis) {
-      x.resize(basis->size());
-      basis->Coordinates(phase, fft, &context.work, x.data());  // of P phase
-    } else if (!lit.empty()) {
-      for (Eigen::Index k : lit) x.push_back(phase.data()[k]);
-    } else {
-      x.assign(phase.data(), phase.data() + phase.size());
-    }
+    std::vector<double> x(variables.size());
+    variables.Gather(phase, x.data());
     nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(x.size()));
     opt.set_min_objective(objective, &context);
     opt.set_maxeval(options_.iterations);
@@ -429,13 +445,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
       throw Error(Concat("NLopt L-BFGS failed in the retrieval: ", e.what()));
     }
     // The phase at NLopt's best point (the last evaluation need not be it).
-    if (basis) {
-      basis->ToField(x.data(), fft, &context.work, &phase);
-    } else if (!lit.empty()) {
-      for (size_t v = 0; v < x.size(); ++v) phase.data()[lit[v]] = x[v];
-    } else {
-      std::copy(x.begin(), x.end(), phase.data());
-    }
+    variables.Scatter(x.data(), &phase);
     summary.iterations += opt.get_numevals();
   }
   if (!summary.cost_history.empty()) summary.initial_cost = summary.cost_history.front();
