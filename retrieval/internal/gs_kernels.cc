@@ -277,9 +277,11 @@ NLCS_SIMD_CLONES void PupilPortable(std::complex<T>* v, const T* p, std::ptrdiff
   }
 }
 
+}  // namespace
+
 template <typename T>
-NLCS_SIMD_CLONES double MisfitGradientPortable(std::complex<T>* v, const T* a, const T* w,
-                                               std::ptrdiff_t count) {
+NLCS_SIMD_CLONES double MisfitGradient(std::complex<T>* v, const T* a, const T* w,
+                                       std::ptrdiff_t count) {
   T* x = reinterpret_cast<T*>(v);
   double misfit = 0.0;
   for (std::ptrdiff_t begin = 0; begin < count; begin += kChunk) {
@@ -301,13 +303,6 @@ NLCS_SIMD_CLONES double MisfitGradientPortable(std::complex<T>* v, const T* a, c
     misfit += static_cast<double>(part);
   }
   return misfit;
-}
-
-}  // namespace
-
-template <typename T>
-double MisfitGradient(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
-  return MisfitGradientPortable(v, a, w, count);
 }
 
 template <typename T>
@@ -333,31 +328,16 @@ void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count)
   if (done < count) PupilPortable(v + done, p + done, count - done);
 }
 
-template <typename T>
-NLCS_SIMD_CLONES void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy,
-                                        const std::complex<T>* hx, int ny, int nx) {
-  const T* y = reinterpret_cast<const T*>(hx);
-  for (int i = 0; i < ny; ++i) {
-    T* x = reinterpret_cast<T*>(v + std::ptrdiff_t(i) * nx);
-    const T cr = hy[i].real(), ci = hy[i].imag();
-#pragma omp simd
-    for (int j = 0; j < nx; ++j) {
-      const T hr = cr * y[2 * j] - ci * y[2 * j + 1];
-      const T hi = cr * y[2 * j + 1] + ci * y[2 * j];
-      const T a = x[2 * j], b = x[2 * j + 1];
-      x[2 * j] = a * hr - b * hi;
-      x[2 * j + 1] = a * hi + b * hr;
-    }
-  }
-}
+namespace {
 
-template <typename T>
-NLCS_SIMD_CLONES void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v,
-                                          const std::complex<T>* hy, const std::complex<T>* hx,
-                                          int ny, int nx) {
+// out[i][j] <- v[i][j] hy[i] hx[j], or out[i][j] + that (kAdd); out may be v.
+template <typename T, bool kAdd>
+[[gnu::always_inline]] inline void SeparableProduct(std::complex<T>* out, const std::complex<T>* v,
+                                                    const std::complex<T>* hy, const std::complex<T>* hx,
+                                                    int ny, int nx) {
   const T* y = reinterpret_cast<const T*>(hx);
   for (int i = 0; i < ny; ++i) {
-    T* out = reinterpret_cast<T*>(sum + std::ptrdiff_t(i) * nx);
+    T* o = reinterpret_cast<T*>(out + std::ptrdiff_t(i) * nx);
     const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx);
     const T cr = hy[i].real(), ci = hy[i].imag();
 #pragma omp simd
@@ -365,10 +345,26 @@ NLCS_SIMD_CLONES void AddSeparableProduct(std::complex<T>* sum, const std::compl
       const T hr = cr * y[2 * j] - ci * y[2 * j + 1];
       const T hi = cr * y[2 * j + 1] + ci * y[2 * j];
       const T a = x[2 * j], b = x[2 * j + 1];
-      out[2 * j] += a * hr - b * hi;
-      out[2 * j + 1] += a * hi + b * hr;
+      const T re = a * hr - b * hi, im = a * hi + b * hr;
+      o[2 * j] = kAdd ? o[2 * j] + re : re;
+      o[2 * j + 1] = kAdd ? o[2 * j + 1] + im : im;
     }
   }
+}
+
+}  // namespace
+
+template <typename T>
+NLCS_SIMD_CLONES void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy,
+                                        const std::complex<T>* hx, int ny, int nx) {
+  SeparableProduct<T, false>(v, v, hy, hx, ny, nx);
+}
+
+template <typename T>
+NLCS_SIMD_CLONES void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v,
+                                          const std::complex<T>* hy, const std::complex<T>* hx,
+                                          int ny, int nx) {
+  SeparableProduct<T, true>(sum, v, hy, hx, ny, nx);
 }
 
 template <typename T>
