@@ -113,28 +113,41 @@ namespace {
 // key: ny, nx, sign, threads, rigor
 using PlanKey = std::tuple<int, int, int, int, int>;
 
+// A new plan, made by make(buffer) on an FFTW-allocated scratch buffer of
+// `elements` Elem values (MEASURE overwrites it) with `threads` threads. The
+// caller holds PlannerMutex and caches the plan.
+template <typename T, typename Elem, typename Make>
+std::shared_ptr<const internal::FftPlan<T>> PlanOnScratchLocked(int threads, size_t elements,
+                                                                const Make& make,
+                                                                const std::string& what) {
+  InitThreadsLocked();
+  Fftw<T>::PlanWithThreads(threads);
+  const size_t bytes = sizeof(Elem) * elements;
+  auto* buffer = static_cast<Elem*>(Fftw<T>::Malloc(bytes));
+  if (buffer == nullptr) throw Error(Concat("FFT: cannot allocate ", bytes, " bytes for a plan"));
+  auto plan = std::make_shared<internal::FftPlan<T>>();
+  plan->handle = make(buffer);
+  plan->alignment = Fftw<T>::AlignmentOf(buffer);
+  Fftw<T>::Free(buffer);
+  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan ", what);
+  return plan;
+}
+
 template <typename T>
 std::shared_ptr<const internal::FftPlan<T>> GetPlan(int ny, int nx, int sign,
                                                     std::optional<FftRigor> rigor) {
   using Plan = internal::FftPlan<T>;
+  using Complex = typename Fftw<T>::Complex;
   static std::map<PlanKey, std::shared_ptr<const Plan>> cache;
   std::lock_guard<std::mutex> lock(PlannerMutex());
   Settings& s = GlobalSettings();
   const FftRigor use = rigor.value_or(s.rigor);
   const PlanKey key{ny, nx, sign, s.num_threads, static_cast<int>(use)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
-
-  InitThreadsLocked();
-  Fftw<T>::PlanWithThreads(s.num_threads);
-  const size_t bytes = sizeof(typename Fftw<T>::Complex) * static_cast<size_t>(nx) * ny;
-  auto* buffer = static_cast<typename Fftw<T>::Complex*>(Fftw<T>::Malloc(bytes));
-  if (buffer == nullptr) throw Error(Concat("FFT: cannot allocate ", bytes, " bytes for a plan"));
-  auto plan = std::make_shared<Plan>();
-  // MEASURE overwrites the buffer, which is scratch here.
-  plan->handle = Fftw<T>::Plan2d(ny, nx, buffer, sign, RigorFlag(use));
-  plan->alignment = Fftw<T>::AlignmentOf(buffer);
-  Fftw<T>::Free(buffer);
-  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan a ", ny, "x", nx, " transform");
+  auto plan = PlanOnScratchLocked<T, Complex>(
+      s.num_threads, size_t(nx) * ny,
+      [&](Complex* buffer) { return Fftw<T>::Plan2d(ny, nx, buffer, sign, RigorFlag(use)); },
+      Concat("a ", ny, "x", nx, " transform"));
   cache.emplace(key, plan);
   return plan;
 }
@@ -148,23 +161,18 @@ template <typename T>
 std::shared_ptr<const internal::FftPlan<T>> GetLinePlan(int n, int howmany, int stride, int dist,
                                                         int sign, FftRigor rigor) {
   using Plan = internal::FftPlan<T>;
+  using Complex = typename Fftw<T>::Complex;
   static std::map<LinePlanKey, std::shared_ptr<const Plan>> cache;
   std::lock_guard<std::mutex> lock(PlannerMutex());
   Settings& s = GlobalSettings();
   const LinePlanKey key{n, howmany, stride, dist, sign, s.num_threads, static_cast<int>(rigor)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
-
-  InitThreadsLocked();
-  Fftw<T>::PlanWithThreads(s.num_threads);
-  const size_t extent = size_t(n - 1) * stride + size_t(howmany - 1) * dist + 1;
-  const size_t bytes = sizeof(typename Fftw<T>::Complex) * extent;
-  auto* buffer = static_cast<typename Fftw<T>::Complex*>(Fftw<T>::Malloc(bytes));
-  if (buffer == nullptr) throw Error(Concat("FFT: cannot allocate ", bytes, " bytes for a plan"));
-  auto plan = std::make_shared<Plan>();
-  plan->handle = Fftw<T>::PlanMany(n, howmany, stride, dist, buffer, sign, RigorFlag(rigor));
-  plan->alignment = Fftw<T>::AlignmentOf(buffer);
-  Fftw<T>::Free(buffer);
-  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan ", howmany, " transforms of ", n);
+  auto plan = PlanOnScratchLocked<T, Complex>(
+      s.num_threads, size_t(n - 1) * stride + size_t(howmany - 1) * dist + 1,
+      [&](Complex* buffer) {
+        return Fftw<T>::PlanMany(n, howmany, stride, dist, buffer, sign, RigorFlag(rigor));
+      },
+      Concat(howmany, " transforms of ", n));
   cache.emplace(key, plan);
   return plan;
 }
@@ -198,18 +206,12 @@ std::shared_ptr<const internal::FftPlan<double>> GetR2rPlan(int ny, int nx, fftw
   Settings& s = GlobalSettings();
   const R2rPlanKey key{ny, nx, static_cast<int>(kind), s.num_threads, static_cast<int>(s.rigor)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
-
-  InitThreadsLocked();
-  fftw_plan_with_nthreads(s.num_threads);
-  const size_t bytes = sizeof(double) * static_cast<size_t>(nx) * ny;
-  auto* buffer = static_cast<double*>(fftw_malloc(bytes));
-  if (buffer == nullptr) throw Error(Concat("DCT: cannot allocate ", bytes, " bytes for a plan"));
-  auto plan = std::make_shared<Plan>();
-  // MEASURE overwrites the buffer, which is scratch here.
-  plan->handle = fftw_plan_r2r_2d(ny, nx, buffer, buffer, kind, kind, RigorFlag(s.rigor));
-  plan->alignment = fftw_alignment_of(buffer);
-  fftw_free(buffer);
-  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan a ", ny, "x", nx, " r2r transform");
+  auto plan = PlanOnScratchLocked<double, double>(
+      s.num_threads, size_t(nx) * ny,
+      [&](double* buffer) {
+        return fftw_plan_r2r_2d(ny, nx, buffer, buffer, kind, kind, RigorFlag(s.rigor));
+      },
+      Concat("a ", ny, "x", nx, " r2r transform"));
   cache.emplace(key, plan);
   return plan;
 }
