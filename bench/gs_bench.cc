@@ -269,36 +269,21 @@ Prepared<T>& Prepare(const std::string& name, int n) {
   return slot;
 }
 
-// Seconds of kIterations blocks of the GS's transforms, without the GS.
+// Seconds of kIterations blocks of the GS's transforms, without the GS: all
+// whole-grid (band == nullptr, the FFT-only loop) or, as the retrieval runs
+// them, with the first forward and the last inverse over the pupil's rows.
 template <typename T>
-double TimeFftOnly(const Fft2<T>& fft, const ComplexArray<T>& input, ComplexArray<T>& work) {
+double TimeTransforms(const Fft2<T>& fft, const Fft2Band<T>* band, const ComplexArray<T>& input,
+                      ComplexArray<T>& work) {
+  constexpr int kPairs = kTransformsPerIteration / 2;
   double total = 0.0;
   for (int it = 0; it < kIterations; ++it) {
-    work = input;  // untimed
+    work = input;  // untimed; zero outside the band, as band->Forward needs
     const auto start = Clock::now();
-    for (int t = 0; t < kTransformsPerIteration / 2; ++t) {
-      fft.Forward(work.data());
-      fft.InverseUnscaled(work.data());
-    }
-    const auto stop = Clock::now();
-    benchmark::DoNotOptimize(work.data());
-    total += Seconds(start, stop);
-  }
-  return total;
-}
-
-// The same with the retrieval's transforms: the pupil-plane forward and inverse over the band.
-template <typename T>
-double TimeFftBand(const Fft2<T>& fft, const Fft2Band<T>& band, const ComplexArray<T>& input,
-                   ComplexArray<T>& work) {
-  double total = 0.0;
-  for (int it = 0; it < kIterations; ++it) {
-    work = input;  // untimed; zero outside the band, as band.Forward needs
-    const auto start = Clock::now();
-    for (int t = 0; t < kTransformsPerIteration / 2; ++t) {
-      if (t == 0) band.Forward(work.data());
+    for (int t = 0; t < kPairs; ++t) {
+      if (t == 0 && band != nullptr) band->Forward(work.data());
       else fft.Forward(work.data());
-      if (t == kTransformsPerIteration / 2 - 1) band.InverseUnscaled(work.data());
+      if (t == kPairs - 1 && band != nullptr) band->InverseUnscaled(work.data());
       else fft.InverseUnscaled(work.data());
     }
     const auto stop = Clock::now();
@@ -363,8 +348,8 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
     const RetrievalResult one = p.gs_one->Run(p.start);
     one_total += Seconds(start, Clock::now());
     benchmark::DoNotOptimize(one.phase.data());
-    fft_total += TimeFftOnly(*p.fft, p.fft_input, p.fft_work);
-    band_total += TimeFftBand(*p.fft, *p.band, p.fft_input, p.fft_work);
+    fft_total += TimeTransforms<T>(*p.fft, nullptr, p.fft_input, p.fft_work);
+    band_total += TimeTransforms(*p.fft, p.band.get(), p.fft_input, p.fft_work);
     TimeParts(p, parts);
     gs_total += gs_seconds;
     state.SetIterationTime(gs_seconds / kIterations);  // Time column: per GS iteration
