@@ -23,6 +23,15 @@ inline Field RandomDiskField(const Grid& grid, double wavelength, unsigned seed,
   return f;
 }
 
+// Seeded standard Gaussian noise, ny x nx.
+inline RealArray<double> RandomReal(int ny, int nx, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g;
+  RealArray<double> a(ny, nx);
+  for (Eigen::Index k = 0; k < a.size(); ++k) a.data()[k] = g(rng);
+  return a;
+}
+
 // Uniformly lit disk of radius a (anti-aliased edge), amplitude 1.
 inline Field UniformDisk(const Grid& grid, double wavelength, double radius) {
   Field f(grid, wavelength);

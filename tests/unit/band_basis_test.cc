@@ -11,18 +11,11 @@
 #include "optics/fft.h"
 #include "optics/grid.h"
 #include "retrieval/internal/band_basis.h"
+#include "test_util.h"
 
 using namespace nlcs;
 
 namespace {
-
-RealArray<double> RandomField(int ny, int nx, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> g;
-  RealArray<double> f(ny, nx);
-  for (Eigen::Index k = 0; k < f.size(); ++k) f.data()[k] = g(rng);
-  return f;
-}
 
 // The low-pass projection by the FFT mask, as the retrieval used to apply it.
 RealArray<double> Project(const RealArray<double>& f, double band) {
@@ -65,7 +58,7 @@ TEST_CASE("band basis: orthonormal coordinates of the low-pass projection, even 
     CHECK(basis.size() == static_cast<size_t>(in_band));
 
     // Coordinates then field gives the projection (round-off of two transforms: 1e-13).
-    const RealArray<double> f = RandomField(c.ny, c.nx, 5);
+    const RealArray<double> f = test::RandomReal(c.ny, c.nx, 5);
     std::vector<double> x(basis.size());
     basis.Coordinates(f, fft, &work, x.data());
     RealArray<double> back;

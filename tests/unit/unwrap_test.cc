@@ -14,6 +14,7 @@
 #include "optics/error.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
+#include "test_util.h"
 
 using namespace nlcs;
 
@@ -23,14 +24,6 @@ using namespace nlcs;
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-
-RealArray<double> RandomReal(int ny, int nx, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> g;
-  RealArray<double> a(ny, nx);
-  for (Eigen::Index k = 0; k < a.size(); ++k) a.data()[k] = g(rng);
-  return a;
-}
 
 // 1 inside the disk of `radius` samples centred on sample (ci, cj), else 0.
 RealArray<double> Disk(int ny, int nx, double ci, double cj, double radius) {
@@ -125,7 +118,7 @@ constexpr double kRadius = 60.0;
 
 TEST_CASE("unwrap DCT: inverse undoes forward and Parseval holds (orthonormal)") {
   for (auto [ny, nx] : {std::pair{8, 8}, {6, 10}, {9, 7}, {2, 2}, {1, 5}}) {
-    const RealArray<double> a0 = RandomReal(ny, nx, 42);
+    const RealArray<double> a0 = test::RandomReal(ny, nx, 42);
     RealArray<double> a = a0;
     Dct2 dct(ny, nx);
     dct.Forward(a.data());
@@ -138,7 +131,7 @@ TEST_CASE("unwrap DCT: inverse undoes forward and Parseval holds (orthonormal)")
 
 TEST_CASE("unwrap DCT: forward matches the direct DCT-II sum and inverse is its transpose") {
   const int ny = 5, nx = 6;
-  const RealArray<double> x = RandomReal(ny, nx, 7);
+  const RealArray<double> x = test::RandomReal(ny, nx, 7);
   auto s = [](int k, int n) { return std::sqrt((k == 0 ? 1.0 : 2.0) / n); };
   RealArray<double> direct = RealArray<double>::Zero(ny, nx);
   for (int l = 0; l < ny; ++l)
@@ -185,7 +178,7 @@ TEST_CASE("unwrap DCT: basis modes are eigenvectors of the Neumann Laplacian") {
 
 TEST_CASE("unwrap DCT: misaligned data gives the same result as aligned data") {
   const int n = 16;
-  const RealArray<double> a0 = RandomReal(n, n, 3);
+  const RealArray<double> a0 = test::RandomReal(n, n, 3);
   RealArray<double> aligned = a0;
   const Dct2 dct(n, n);
   dct.Forward(aligned.data());
@@ -423,7 +416,7 @@ TEST_CASE("unwrap: bad input throws InvalidArgument naming the argument and rule
 }
 
 TEST_CASE("unwrap: an empty mask or zero weights give zeros, not NaN") {
-  const RealArray<double> phase = WrapPhase(RandomReal(6, 6, 1) * 3.0);
+  const RealArray<double> phase = WrapPhase(test::RandomReal(6, 6, 1) * 3.0);
   const RealArray<double> none = RealArray<double>::Zero(6, 6);
   CHECK(UnwrapReliability(phase, none).abs().maxCoeff() == 0.0);
   UnwrapSummary summary;
