@@ -30,8 +30,11 @@
 //    breakdown adds them to the fft-band floor.
 // All four are timed in the same benchmark iterations, alternating, so slow
 // drifts of a shared machine cancel in the ratios (counters x_fft and
-// x_fft_marginal = GS / FFT-only, x_fft_band = GS / fft-band). The benchmark's Time column is GS ms per
-// iteration. Retrieval objects are built, and FFTW plans measured, before any
+// x_fft_marginal = GS / FFT-only, x_fft_band = GS / fft-band; x_fft_median
+// and x_fft_marginal_median are the medians of each benchmark iteration's own
+// ratios, which a short burst of load from another tenant of a shared VM
+// moves less than it moves the ratio of the totals). The benchmark's Time
+// column is GS ms per iteration. Retrieval objects are built, and FFTW plans measured, before any
 // timing, and each is run once untimed (first touch of its work buffers).
 // After the run a markdown table is printed (docs/performance.md).
 //
@@ -43,6 +46,7 @@
 // Benchmarks measure; they never assert (STYLE.md habit 14).
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <complex>
@@ -170,7 +174,17 @@ struct Row {
   double marginal_ms = 0.0;  // per extra GS iteration
   double hop_ms = 0.0, project_ms = 0.0, pupil_ms = 0.0;  // parts
   int iterations_done = 0;   // GS iterations Run() reported (should be kIterations)
+  // Medians over the benchmark iterations of each one's own GS / FFT-only
+  // ratio (whole Run() and marginal): a burst of load from another tenant
+  // of the machine moves one round's ratio, not the median.
+  double median_ratio = 0.0, median_marginal_ratio = 0.0;
 };
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t m = v.size() / 2;
+  return v.size() % 2 == 1 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
 
 std::vector<std::string>& RowOrder() {
   static std::vector<std::string> order;
@@ -337,6 +351,7 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   Prepared<T>& p = Prepare<T>(name, n);
   double gs_total = 0.0, one_total = 0.0, fft_total = 0.0, band_total = 0.0;
   PartSeconds parts;
+  std::vector<double> ratios, marginal_ratios;  // per benchmark iteration
   int done = 0;
   for (auto _ : state) {
     auto start = Clock::now();
@@ -346,9 +361,13 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
     benchmark::DoNotOptimize(result.phase.data());
     start = Clock::now();
     const RetrievalResult one = p.gs_one->Run(p.start);
-    one_total += Seconds(start, Clock::now());
+    const double one_seconds = Seconds(start, Clock::now());
+    one_total += one_seconds;
     benchmark::DoNotOptimize(one.phase.data());
-    fft_total += TimeTransforms<T>(*p.fft, nullptr, p.fft_input, p.fft_work);
+    const double fft_seconds = TimeTransforms<T>(*p.fft, nullptr, p.fft_input, p.fft_work);
+    fft_total += fft_seconds;
+    ratios.push_back(gs_seconds / fft_seconds);  // both kIterations iterations' worth
+    marginal_ratios.push_back((gs_seconds - one_seconds) / (kIterations - 1) / (fft_seconds / kIterations));
     band_total += TimeTransforms(*p.fft, p.band.get(), p.fft_input, p.fft_work);
     TimeParts(p, parts);
     gs_total += gs_seconds;
@@ -366,6 +385,8 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   row.band_ms = 1e3 * band_total / (runs * kIterations);
   row.marginal_ms = 1e3 * (gs_total - one_total) / (runs * (kIterations - 1));
   row.iterations_done = done;
+  row.median_ratio = Median(ratios);
+  row.median_marginal_ratio = Median(marginal_ratios);
   const double per = 1e3 / (runs * kIterations);
   row.hop_ms = per * parts.hop;
   row.project_ms = per * parts.project;
@@ -377,6 +398,8 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   state.counters["x_fft_band"] = row.gs_ms / row.band_ms;
   state.counters["gs_marginal_ms"] = row.marginal_ms;
   state.counters["x_fft_marginal"] = row.marginal_ms / row.fft_ms;
+  state.counters["x_fft_median"] = row.median_ratio;
+  state.counters["x_fft_marginal_median"] = row.median_marginal_ratio;
   state.counters["hop_ms"] = row.hop_ms;
   state.counters["project_ms"] = row.project_ms;
   state.counters["pupil_ms"] = row.pupil_ms;
@@ -401,15 +424,17 @@ void PrintTable(double wall_seconds) {
               "transforms per iteration.\n\n",
               kIterations, kTransformsPerIteration);
   std::printf("| N | precision | GS ms/iter (Run()/%d) | FFT-only ms/iter | ratio | "
-              "GS marginal ms/iter | marginal ratio | fft-band ms/iter | GS / fft-band |\n",
+              "GS marginal ms/iter | marginal ratio | fft-band ms/iter | GS / fft-band | "
+              "median ratio | median marginal ratio |\n",
               kIterations);
-  std::printf("|---:|---|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::printf("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& name : RowOrder()) {
     if (!Rows().contains(name)) continue;
     const Row& r = Rows().at(name);
-    std::printf("| %d | %s | %.3f | %.3f | %.2f | %.3f | %.2f | %.3f | %.2f |%s\n", r.n,
+    std::printf("| %d | %s | %.3f | %.3f | %.2f | %.3f | %.2f | %.3f | %.2f | %.2f | %.2f |%s\n", r.n,
                 r.precision.c_str(), r.gs_ms, r.fft_ms, r.gs_ms / r.fft_ms, r.marginal_ms,
-                r.marginal_ms / r.fft_ms, r.band_ms, r.gs_ms / r.band_ms,
+                r.marginal_ms / r.fft_ms, r.band_ms, r.gs_ms / r.band_ms, r.median_ratio,
+                r.median_marginal_ratio,
                 r.iterations_done == kIterations ? "" : " (stopped early!)");
   }
   std::printf("\nWhere a GS iteration goes (ms per iteration; parts timed separately, calling "

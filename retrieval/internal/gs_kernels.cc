@@ -120,7 +120,13 @@ struct Avx512<float> {
   NLCS_AVX512 static V Fnma(V a, V b, V c) { return _mm512_fnmadd_ps(a, b, c); }
   NLCS_AVX512 static __mmask16 Greater(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ); }
   NLCS_AVX512 static V RsqrtEstimate(__mmask16 m, V x) { return _mm512_maskz_rsqrt14_ps(m, x); }
-  NLCS_AVX512 static V Blend(__mmask16 m, V if_false, V if_true) { return _mm512_mask_blend_ps(m, if_false, if_true); }
+  // a b in the lanes of m, `otherwise` in the others (one masked multiply, not a multiply and a blend).
+  NLCS_AVX512 static V MulWhere(__mmask16 m, V a, V b, V otherwise) { return _mm512_mask_mul_ps(otherwise, m, a, b); }
+  // On interleaved (re, im) pairs: (im, re) (a two-source shuffle: GCC 12's
+  // one-source permute intrinsics warn of an uninitialised variable in its
+  // header), and a b - c in the re lanes and a b + c in the im ones.
+  NLCS_AVX512 static V Swap(V v) { return _mm512_shuffle_ps(v, v, 0xB1); }
+  NLCS_AVX512 static V FmaSubAdd(V a, V b, V c) { return _mm512_fmaddsub_ps(a, b, c); }
 
   NLCS_AVX512 static void Split(const float* x, V* re, V* im) {
     const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
@@ -154,7 +160,9 @@ struct Avx512<double> {
   NLCS_AVX512 static V Fnma(V a, V b, V c) { return _mm512_fnmadd_pd(a, b, c); }
   NLCS_AVX512 static __mmask8 Greater(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
   NLCS_AVX512 static V RsqrtEstimate(__mmask8 m, V x) { return _mm512_maskz_rsqrt14_pd(m, x); }
-  NLCS_AVX512 static V Blend(__mmask8 m, V if_false, V if_true) { return _mm512_mask_blend_pd(m, if_false, if_true); }
+  NLCS_AVX512 static V MulWhere(__mmask8 m, V a, V b, V otherwise) { return _mm512_mask_mul_pd(otherwise, m, a, b); }
+  NLCS_AVX512 static V Swap(V v) { return _mm512_shuffle_pd(v, v, 0x55); }
+  NLCS_AVX512 static V FmaSubAdd(V a, V b, V c) { return _mm512_fmaddsub_pd(a, b, c); }
 
   NLCS_AVX512 static void Split(const double* x, V* re, V* im) {
     const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14);
@@ -215,13 +223,13 @@ NLCS_AVX512 std::ptrdiff_t ReplaceAvx512(std::complex<T>* v, const T* a, const T
       if constexpr (kUnitWeight) {
         part = A::Fma(d, d, part);
         const typename A::V f = A::Mul(ak, inv);
-        A::Join(x + 2 * k, A::Blend(lit, ak, A::Mul(re, f)), A::Mul(im, f));
+        A::Join(x + 2 * k, A::MulWhere(lit, re, f, ak), A::Mul(im, f));
       } else {
         const typename A::V wk = A::Load(w + k);
         part = A::Fma(A::Mul(wk, d), d, part);
         const typename A::V wa = A::Mul(wk, ak);
         const typename A::V f = A::Add(A::Mul(wa, inv), A::Sub(one, wk));
-        A::Join(x + 2 * k, A::Blend(lit, wa, A::Mul(re, f)), A::Mul(im, f));
+        A::Join(x + 2 * k, A::MulWhere(lit, re, f, wa), A::Mul(im, f));
       }
     }
     *misfit += LaneSum<T>(part);
@@ -243,7 +251,45 @@ NLCS_AVX512 std::ptrdiff_t PupilAvx512(std::complex<T>* v, const T* p, std::ptrd
     const typename A::V m2 = A::Fma(re, re, A::Mul(im, im));
     const auto lit = A::Greater(m2, dark);
     const typename A::V f = A::Mul(pk, InverseAbs<T>(lit, m2));  // 0 in dark lanes
-    A::Join(x + 2 * k, A::Blend(lit, pk, A::Mul(re, f)), A::Mul(im, f));
+    A::Join(x + 2 * k, A::MulWhere(lit, re, f, pk), A::Mul(im, f));
+  }
+  return done;
+}
+
+// SeparableProduct<T, kAdd> below on interleaved (re, im) pairs, without the
+// portable loop's splitting of re and im into separate registers and joining
+// them back (lane permutations, which this Xeon runs on one port): first
+// v hx = v (hx_re, hx_re) + (v_im, v_re) (-hx_im, hx_im), from two copies of
+// hx laid out so, then times the row's c = hy[i]: p c = c_re p -+ c_im (p_im, p_re).
+// 2 permutations and 4 multiplies or FMAs per register; 20-35 % cheaper than
+// the portable loop on an AVX-512 Xeon (docs/performance.md).
+// Does the first nx - nx % (kLanes / 2) samples of every row; returns that count.
+template <typename T, bool kAdd>
+NLCS_AVX512 int SeparableAvx512(std::complex<T>* out, const std::complex<T>* v, const std::complex<T>* hy,
+                                const std::complex<T>* hx, int ny, int nx) {
+  using A = Avx512<T>;
+  using V = typename A::V;
+  const int done = nx - nx % (A::kLanes / 2);
+  const std::ptrdiff_t width = 2 * std::ptrdiff_t(done);  // reals per row done here
+  thread_local std::vector<T> re_re, minus_im_im;  // hx as (re, re) and (-im, im); reused across calls
+  re_re.resize(static_cast<size_t>(width));
+  minus_im_im.resize(static_cast<size_t>(width));
+  for (int j = 0; j < done; ++j) {
+    re_re[2 * j] = re_re[2 * j + 1] = hx[j].real();
+    minus_im_im[2 * j] = -hx[j].imag();
+    minus_im_im[2 * j + 1] = hx[j].imag();
+  }
+  for (int i = 0; i < ny; ++i) {
+    T* o = reinterpret_cast<T*>(out + std::ptrdiff_t(i) * nx);
+    const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx);
+    const V cr = A::Set(hy[i].real()), ci = A::Set(hy[i].imag());
+    for (std::ptrdiff_t j = 0; j < width; j += A::kLanes) {
+      const V vv = A::Load(x + j);
+      const V p = A::Fma(A::Swap(vv), A::Load(minus_im_im.data() + j), A::Mul(vv, A::Load(re_re.data() + j)));
+      V product = A::FmaSubAdd(cr, p, A::Mul(ci, A::Swap(p)));
+      if constexpr (kAdd) product = A::Add(A::Load(o + j), product);
+      A::Store(o + j, product);
+    }
   }
   return done;
 }
@@ -330,18 +376,18 @@ void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count)
 
 namespace {
 
-// out[i][j] <- v[i][j] hy[i] hx[j], or out[i][j] + that (kAdd); out may be v.
+// out[i][j] <- v[i][j] hy[i] hx[j], or out[i][j] + that (kAdd), for columns
+// j >= first (what the AVX-512 loop left); out may be v.
 template <typename T, bool kAdd>
-[[gnu::always_inline]] inline void SeparableProduct(std::complex<T>* out, const std::complex<T>* v,
-                                                    const std::complex<T>* hy, const std::complex<T>* hx,
-                                                    int ny, int nx) {
+NLCS_SIMD_CLONES void SeparablePortable(std::complex<T>* out, const std::complex<T>* v, const std::complex<T>* hy,
+                                        const std::complex<T>* hx, int ny, int nx, int first) {
   const T* y = reinterpret_cast<const T*>(hx);
   for (int i = 0; i < ny; ++i) {
     T* o = reinterpret_cast<T*>(out + std::ptrdiff_t(i) * nx);
     const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx);
     const T cr = hy[i].real(), ci = hy[i].imag();
 #pragma omp simd
-    for (int j = 0; j < nx; ++j) {
+    for (int j = first; j < nx; ++j) {
       const T hr = cr * y[2 * j] - ci * y[2 * j + 1];
       const T hi = cr * y[2 * j + 1] + ci * y[2 * j];
       const T a = x[2 * j], b = x[2 * j + 1];
@@ -352,18 +398,26 @@ template <typename T, bool kAdd>
   }
 }
 
+template <typename T, bool kAdd>
+void SeparableProduct(std::complex<T>* out, const std::complex<T>* v, const std::complex<T>* hy,
+                      const std::complex<T>* hx, int ny, int nx) {
+  int done = 0;
+#if NLCS_AVX512_KERNELS
+  if (CpuHasAvx512()) done = SeparableAvx512<T, kAdd>(out, v, hy, hx, ny, nx);
+#endif
+  if (done < nx) SeparablePortable<T, kAdd>(out, v, hy, hx, ny, nx, done);
+}
+
 }  // namespace
 
 template <typename T>
-NLCS_SIMD_CLONES void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy,
-                                        const std::complex<T>* hx, int ny, int nx) {
+void MultiplySeparable(std::complex<T>* v, const std::complex<T>* hy, const std::complex<T>* hx, int ny, int nx) {
   SeparableProduct<T, false>(v, v, hy, hx, ny, nx);
 }
 
 template <typename T>
-NLCS_SIMD_CLONES void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v,
-                                          const std::complex<T>* hy, const std::complex<T>* hx,
-                                          int ny, int nx) {
+void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v, const std::complex<T>* hy,
+                         const std::complex<T>* hx, int ny, int nx) {
   SeparableProduct<T, true>(sum, v, hy, hx, ny, nx);
 }
 

@@ -100,6 +100,17 @@ void CheckKernels(double tolerance) {
     for (int j = 0; j < n; ++j) expected(i, j) += v0(i, j) * hy[i] * hx[j];
   internal::AddSeparableProduct(got.data(), v0.data(), hy.data(), hx.data(), n, n);
   CHECK((got - expected).abs().maxCoeff() <= tolerance);
+  // A wide, short grid: rows of 19 samples (whole registers and a remainder) and 5 of them.
+  {
+    const int ny = 5, nx = 19;
+    ComplexArray<T> wide_expected(ny, nx), wide_got(ny, nx);
+    for (int i = 0; i < ny; ++i)
+      for (int j = 0; j < nx; ++j) wide_expected(i, j) = wide_got(i, j) = v0(i, j) * hy[j];
+    for (int i = 0; i < ny; ++i)
+      for (int j = 0; j < nx; ++j) wide_expected(i, j) *= hy[i] * hx[j];
+    internal::MultiplySeparable(wide_got.data(), hy.data(), hx.data(), ny, nx);
+    CHECK((wide_got - wide_expected).abs().maxCoeff() <= tolerance);
+  }
   // L-BFGS misfit and gradient field: sum w (|v| - a)^2 and w (|v| - a) v/|v|, 0 where v = 0.
   expected = v0;
   got = v0;
