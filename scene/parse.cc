@@ -771,16 +771,22 @@ Origin LocateLayoutKey(const Document& doc, const std::string& key) {
   return Origin{doc.top_file, 1, 1};
 }
 
-Scene Finalise(Document& doc, const std::vector<std::string>& overrides) {
+Scene Finalise(Document& doc, const std::vector<std::string>& overrides, RoiRule rois) {
   for (const std::string& o : overrides) doc.ApplyOverride(o);
   Reader reader(doc);
   Scene scene = ReadScene(reader);
   scene.source_path = doc.top_file;
   if (scene.name.empty()) scene.name = fs::path(doc.top_file).stem().string();
+  SensorLayout layout;
   try {
-    DeriveLayout(scene);
+    layout = DeriveLayout(scene);
   } catch (const LayoutError& e) {
     Fail(LocateLayoutKey(doc, e.key()), e.what());
+  }
+  if (rois == RoiRule::kMustFit && !layout.roi_problems.empty()) {
+    Fail(LocateLayoutKey(doc, "detector.size"),
+         Concat(layout.roi_problems.front(), "; give the channels room (a larger detector.size, a smaller "
+                "detector.roi_margin, or places of their own in detector.roi); `nlcs design` shows the layout"));
   }
   // The retrieval grid (free-space frame = relay pupil) must hold the beam with room to diffract.
   const double pitch = scene.retrieval.pitch.value_or(scene.detector.pixel_pitch);
@@ -796,18 +802,19 @@ Scene Finalise(Document& doc, const std::vector<std::string>& overrides) {
 
 }  // namespace
 
-Scene LoadScene(const std::string& path, const std::vector<std::string>& overrides) {
+Scene LoadScene(const std::string& path, const std::vector<std::string>& overrides, RoiRule rois) {
   Document doc;
   std::vector<std::string> stack;
   doc.LoadFile(path, stack, nullptr);
-  return Finalise(doc, overrides);
+  return Finalise(doc, overrides, rois);
 }
 
 Scene ParseSceneText(std::string_view text, const std::string& origin,
-                     const std::vector<std::string>& overrides, const std::string& base_dir) {
+                     const std::vector<std::string>& overrides, const std::string& base_dir,
+                     RoiRule rois) {
   Document doc;
   doc.LoadText(text, origin, base_dir);
-  return Finalise(doc, overrides);
+  return Finalise(doc, overrides, rois);
 }
 
 }  // namespace nlcs

@@ -44,7 +44,8 @@ int RunDesign(const std::vector<std::string>& args) {
     throw po::error("-o is the output of --optimize; add --optimize or drop -o");
   }
 
-  const Scene scene = LoadScene(scene_path, overrides);
+  // Design reports ROIs that leave the chip or overlap instead of refusing the scene.
+  const Scene scene = LoadScene(scene_path, overrides, RoiRule::kReport);
   if (vm.count("optimize")) {
     const OptimizeSummary result = OptimizeSplitter(scene);
     std::printf("%s\n", result.message.c_str());

@@ -129,7 +129,12 @@ TEST_CASE("design warnings carry numbers") {
                              "and coarsely sampled");
   const DesignReport coarse = MakeDesignReport(
       LoadScene(Source("scenes/paper-sim-f300.toml"), {"detector.pixel_pitch=\"40 um\"",
-                                                       "detector.size=[100, 100]"}));
+                                                       "detector.size=[100, 100]"},
+                RoiRule::kReport));
+  // The commands that image onto the chip refuse that scene, at detector.size.
+  CHECK_THROWS_WITH_AS(LoadScene(Source("scenes/paper-sim-f300.toml"),
+                                 {"detector.pixel_pitch=\"40 um\"", "detector.size=[100, 100]"}),
+                       doctest::Contains("--set detector.size=[100, 100]: channel 1 ROI"), SceneError);
   bool saw_coarse = false, saw_chip = false;
   for (const std::string& w : coarse.warnings) {
     saw_coarse |= w.find("coarser than the sampling limit") != std::string::npos;
@@ -140,7 +145,8 @@ TEST_CASE("design warnings carry numbers") {
 }
 
 TEST_CASE("optimiser: a poor compact layout becomes feasible and smaller, impossible targets fail") {
-  const Scene poor = LoadScene(Source("tests/scenes/compact-poor.toml"));
+  // Its ROIs leave the chip: design reports that rather than refusing the scene.
+  const Scene poor = LoadScene(Source("tests/scenes/compact-poor.toml"), {}, RoiRule::kReport);
   const OptimizeSummary result = OptimizeSplitter(poor);
   CHECK(result.feasible);
   CHECK(result.volume_after < result.volume_before);
@@ -177,7 +183,8 @@ TEST_CASE("explicit-path ROIs: one row when they fit, rows stacked when they do 
   CHECK(lab.roi_problems.empty());
   // On a chip 1000 pixels wide only one fits across: four rows, which leave
   // the 2048-pixel height, and design reports it.
-  const SensorLayout narrow = DeriveLayout(LoadScene(Source("scenes/lab-f500.toml"), {"detector.size=[1000, 2048]"}));
+  const SensorLayout narrow = DeriveLayout(
+      LoadScene(Source("scenes/lab-f500.toml"), {"detector.size=[1000, 2048]"}, RoiRule::kReport));
   for (int i = 1; i < 4; ++i) {
     CHECK(narrow.channels[i].roi.x == narrow.channels[0].roi.x);
     CHECK(std::abs(narrow.channels[i].roi.y - narrow.channels[i - 1].roi.y - 957) <= 1);  // rounded to pixels
