@@ -45,6 +45,14 @@ done
 [ "$(cat keep.h5)" = "precious results" ] || { echo "keep.h5 was changed"; exit 1; }
 [ ! -e new.h5 ] || { echo "new.h5 exists after SIGKILL"; exit 1; }
 
+# Derived ROIs off the chip: one line at detector.size, exit 1, no dataset.
+if "$NLCS" simulate "$SRC/tests/scenes/bad/derived-rois-off-chip.toml" -o offchip.h5 2> err.txt; then
+  echo "a scene whose ROIs leave the chip was simulated"; exit 1
+fi
+grep -q "derived-rois-off-chip.toml:5:8: channel 1 ROI .* leaves the 600x400 detector; give the channels room" err.txt
+[ "$(wc -l < err.txt)" -eq 1 ]
+[ ! -e offchip.h5 ] || { echo "offchip.h5 was written"; exit 1; }
+
 # nlcs info reads the dataset; a damaged one is refused with the HDF5 path.
 "$NLCS" info lab.h5 | grep -q "scene lab-f500, 2 frame(s)"
 cp lab.h5 damaged.h5
