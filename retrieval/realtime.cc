@@ -13,28 +13,24 @@
 namespace nlcs {
 namespace {
 
-// One axis of the stretch as a sparse matrix: output cell k sums
-// weight[offset[k] + i] x input[first[k] + i], i < count[k].
+// One axis of the stretch (stretch.h's OverlapBands) in single precision:
+// output cell k sums weight[offset[k] + i] x input[first[k] + i], i < count[k].
 struct AxisWeights {
   std::vector<int> first, count, offset;
   std::vector<float> weight;
 };
 
-AxisWeights Sparse(const Eigen::MatrixXd& dense) {
-  AxisWeights s;
-  for (Eigen::Index k = 0; k < dense.rows(); ++k) {
-    Eigen::Index lo = 0, hi = -1;
-    for (Eigen::Index j = 0; j < dense.cols(); ++j) {
-      if (dense(k, j) == 0.0) continue;
-      if (hi < 0) lo = j;
-      hi = j;
-    }
-    s.first.push_back(static_cast<int>(lo));
-    s.count.push_back(static_cast<int>(hi - lo + 1));
-    s.offset.push_back(static_cast<int>(s.weight.size()));
-    for (Eigen::Index j = lo; j <= hi; ++j) s.weight.push_back(static_cast<float>(dense(k, j)));
+AxisWeights SinglePrecision(const OverlapBands& bands) {
+  return {bands.first, bands.count, bands.offset, std::vector<float>(bands.weight.begin(), bands.weight.end())};
+}
+
+// The fraction of each output cell's width the input covers: the sum of its band's weights.
+Eigen::VectorXd Coverage(const OverlapBands& bands) {
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(bands.first.size()));
+  for (Eigen::Index k = 0; k < c.size(); ++k) {
+    for (int i = 0; i < bands.count[k]; ++i) c(k) += bands.weight[bands.offset[k] + i];
   }
-  return s;
+  return c;
 }
 
 }  // namespace
@@ -91,12 +87,12 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     RequireFinite(ch.axis_y, who + " axis shift y (pixels)");
     Prepared::Channel out;
     out.n_in = ch.roi_size;
-    const Eigen::MatrixXd wx = OverlapWeights(grid.nx, grid.dx, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_x);
-    const Eigen::MatrixXd wy = OverlapWeights(grid.ny, grid.dy, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_y);
-    out.wx = Sparse(wx);
-    out.wy = Sparse(wy);
+    const OverlapBands wx = OverlapWeightBands(grid.nx, grid.dx, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_x);
+    const OverlapBands wy = OverlapWeightBands(grid.ny, grid.dy, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_y);
+    out.wx = SinglePrecision(wx);
+    out.wy = SinglePrecision(wy);
     // As StretchToCommonGrid does for an image without unusable pixels.
-    const Eigen::VectorXd cy = wy.rowwise().sum(), cx = wx.rowwise().sum();
+    const Eigen::VectorXd cy = Coverage(wy), cx = Coverage(wx);
     const double cell = grid.CellArea() / std::pow(ch.pixel_pitch / std::abs(ch.scale), 2);
     RealArray<double> cover = (cy * cx.transpose()).array() * cell;
     cover = cover.min(1.0).max(0.0);

@@ -9,9 +9,10 @@
 
 namespace nlcs {
 
-Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
-                               double axis_shift) {
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(n_out, n_in);
+OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
+                                double axis_shift) {
+  OverlapBands bands;
+  bands.n_in = n_in;
   const double centre = n_in / 2 + axis_shift;
   for (int k = 0; k < n_out; ++k) {
     const double x = (k - n_out / 2) * pitch_out;
@@ -20,11 +21,30 @@ Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pit
     // Input pixel j covers [(j - centre - 1/2) p, (j - centre + 1/2) p].
     const int j0 = std::max(0, static_cast<int>(std::floor(lo / pitch_in + centre + 0.5)));
     const int j1 = std::min(n_in - 1, static_cast<int>(std::floor(hi / pitch_in + centre + 0.5)));
+    bands.first.push_back(0);
+    bands.count.push_back(0);
+    bands.offset.push_back(static_cast<int>(bands.weight.size()));
     for (int j = j0; j <= j1; ++j) {
       const double a = (j - centre - 0.5) * pitch_in, b = a + pitch_in;
       const double overlap = std::min(hi, b) - std::max(lo, a);
-      if (overlap > 0) w(k, j) = overlap / pitch_in;
+      if (!(overlap > 0)) {
+        if (bands.count.back() == 0) continue;  // not yet in the band
+        break;                                  // past it
+      }
+      if (bands.count.back() == 0) bands.first.back() = j;
+      bands.weight.push_back(overlap / pitch_in);
+      ++bands.count.back();
     }
+  }
+  return bands;
+}
+
+Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
+                               double axis_shift) {
+  const OverlapBands bands = OverlapWeightBands(n_out, pitch_out, n_in, pitch_in, scale, axis_shift);
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(n_out, n_in);
+  for (int k = 0; k < n_out; ++k) {
+    for (int i = 0; i < bands.count[k]; ++i) w(k, bands.first[k] + i) = bands.weight[bands.offset[k] + i];
   }
   return w;
 }
@@ -36,13 +56,35 @@ RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitc
   RequireFinite(axis_x, "resample axis shift x (pixels)");
   RequireFinite(axis_y, "resample axis shift y (pixels)");
   if (scale == 0.0) throw InvalidArgument("resample scale S = 0: must be non-zero");
-  const Eigen::MatrixXd wx = OverlapWeights(output.nx, output.dx, static_cast<int>(image.cols()),
-                                            pixel_pitch, scale, axis_x);
-  const Eigen::MatrixXd wy = OverlapWeights(output.ny, output.dy, static_cast<int>(image.rows()),
-                                            pixel_pitch, scale, axis_y);
-  // Electrons per output cell, then per unit area.
-  const Eigen::MatrixXd cells = wy * image.matrix() * wx.transpose();
-  return cells.array() / output.CellArea();
+  const int rows = static_cast<int>(image.rows()), cols = static_cast<int>(image.cols());
+  const OverlapBands wx = OverlapWeightBands(output.nx, output.dx, cols, pixel_pitch, scale, axis_x);
+  const OverlapBands wy = OverlapWeightBands(output.ny, output.dy, rows, pixel_pitch, scale, axis_y);
+  // Electrons per output cell, wy image wx^T, as two banded passes (a few
+  // input pixels per cell, against every pixel in a dense product): each
+  // input row onto the output columns, then those rows onto the output rows.
+  RealArray<double> pass(rows, output.nx);
+  for (int i = 0; i < rows; ++i) {
+    const double* in = image.data() + std::ptrdiff_t(i) * cols;
+    double* out = pass.data() + std::ptrdiff_t(i) * output.nx;
+    for (int k = 0; k < output.nx; ++k) {
+      const double* w = wx.weight.data() + wx.offset[k];
+      const double* x = in + wx.first[k];
+      double sum = 0.0;
+      for (int j = 0; j < wx.count[k]; ++j) sum += w[j] * x[j];
+      out[k] = sum;
+    }
+  }
+  RealArray<double> cells = RealArray<double>::Zero(output.ny, output.nx);
+  for (int k = 0; k < output.ny; ++k) {
+    double* out = cells.data() + std::ptrdiff_t(k) * output.nx;
+    for (int j = 0; j < wy.count[k]; ++j) {
+      const double w = wy.weight[wy.offset[k] + j];
+      const double* in = pass.data() + std::ptrdiff_t(wy.first[k] + j) * output.nx;
+      for (int x = 0; x < output.nx; ++x) out[x] += w * in[x];
+    }
+  }
+  // Per unit area.
+  return cells / output.CellArea();
 }
 
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,

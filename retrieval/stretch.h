@@ -64,6 +64,17 @@ RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitc
 // input pixel j (pitch pitch_in, the optical axis at pixel n_in/2 +
 // axis_shift) that falls in output cell k, which covers
 // [x_k - pitch_out/2, x_k + pitch_out/2] / scale, x_k = (k - n_out/2) pitch_out.
+// Each cell overlaps a few neighbouring pixels only, so they are kept as one
+// band per cell: w(k, first[k] + i) = weight[offset[k] + i], i < count[k]
+// (count 0 for a cell off the image), zero elsewhere.
+struct OverlapBands {
+  int n_in = 0;
+  std::vector<int> first, count, offset;
+  std::vector<double> weight;
+};
+OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
+                                double axis_shift);
+// The same as a dense n_out x n_in matrix.
 Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
                                double axis_shift);
 

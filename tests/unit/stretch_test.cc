@@ -8,6 +8,7 @@
 
 #include "optics/error.h"
 #include "retrieval/stretch.h"
+#include "test_util.h"
 
 using namespace nlcs;
 
@@ -91,3 +92,32 @@ TEST_CASE("an image whose light all lands off the grid is refused, not turned in
                        InvalidArgument);
 }
 
+
+TEST_CASE("the banded flux-conserving stretch equals the dense product, conserves flux and mirrors for S < 0") {
+  // A 37 x 41 image (odd, non-square) of 10 um pixels onto a 64^2 grid of
+  // 24 um cells at S = 1.7, the axis off the centre pixel by a fraction.
+  const RealArray<double> image = test::RandomReal(37, 41, 5).abs();
+  const Grid grid = Grid::Square(64, 24e-6);
+  const double pitch = 10e-6, scale = 1.7, ax = 0.3, ay = -1.25;
+  const RealArray<double> banded = ResampleFlux(image, pitch, grid, scale, ax, ay);
+  // The dense route: wy image wx^T / cell area.
+  const Eigen::MatrixXd wx = OverlapWeights(grid.nx, grid.dx, 41, pitch, scale, ax);
+  const Eigen::MatrixXd wy = OverlapWeights(grid.ny, grid.dy, 37, pitch, scale, ay);
+  const Eigen::MatrixXd dense = wy * image.matrix() * wx.transpose() / grid.CellArea();
+  // Sums of a few O(1) products in another order: round-off.
+  CHECK((banded.matrix() - dense).cwiseAbs().maxCoeff() <= 1e-12 * dense.cwiseAbs().maxCoeff());
+  // The stretched image (41 x 10 um x 1.7 = 0.70 mm) lies inside the grid
+  // (1.5 mm): every electron lands in some cell.
+  CHECK(banded.sum() * grid.CellArea() == doctest::Approx(image.sum()).epsilon(1e-12));
+  // Each cell of the band has the fraction of the pixel it covers: they add
+  // up to the pixel's share over the cells, 1 for every pixel.
+  const Eigen::VectorXd per_pixel = wx.colwise().sum();
+  CHECK((per_pixel.array() - 1.0).abs().maxCoeff() <= 1e-12);
+  // S < 0 mirrors about the axis: with the axis on the centre pixel of an odd
+  // image, the same as the flipped image at |S|.
+  const RealArray<double> square = test::RandomReal(37, 37, 6).abs();
+  const RealArray<double> flipped = square.colwise().reverse().rowwise().reverse();
+  const RealArray<double> mirrored = ResampleFlux(square, pitch, grid, -scale);
+  const RealArray<double> direct = ResampleFlux(flipped, pitch, grid, scale);
+  CHECK((mirrored - direct).abs().maxCoeff() <= 1e-12 * direct.abs().maxCoeff());
+}
