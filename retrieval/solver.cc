@@ -309,12 +309,16 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
   }
   RetrievalResult result;
   result.phase_is_wrapped = true;
-  // Phase and amplitude in one pass, without temporaries.
+  // Phase and amplitude in one pass, without temporaries. A dark sample (v =
+  // 0: all of the grid outside a known pupil, after the pupil constraint) has
+  // no phase; it gets 0, without an atan2 (which would give 0 or pi by the
+  // zeros' signs), the cost of the conversion otherwise.
   result.phase.resize(u.rows(), u.cols());
   result.amplitude.resize(u.rows(), u.cols());
   for (Eigen::Index k = 0; k < u.size(); ++k) {
     const std::complex<T> v = u.data()[k];
-    result.phase.data()[k] = static_cast<double>(std::atan2(v.imag(), v.real()));
+    const bool dark = v.real() == T(0) && v.imag() == T(0);
+    result.phase.data()[k] = dark ? 0.0 : static_cast<double>(std::atan2(v.imag(), v.real()));
     result.amplitude.data()[k] = static_cast<double>(std::sqrt(std::norm(v)));  // not abs(): hypot is ~10x slower
   }
   summary.iterations += done;

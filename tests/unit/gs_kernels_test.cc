@@ -220,6 +220,16 @@ TEST_CASE("GS loop matches the original unvectorised loop to round-off") {
   // 2.5e-7 after 25 (measured), while the costs stay within 1e-9.
   MESSAGE("largest field difference after 25 iterations: ", worst);
   CHECK(worst < 1e-5);
+  // Outside the pupil the field is exactly 0: amplitude 0 and phase 0 (not
+  // atan2's 0 or pi by the signs of the zeros).
+  int dark = 0;
+  for (Eigen::Index k = 0; k < field.size(); ++k) {
+    if (mask.data()[k] != 0) continue;
+    ++dark;
+    CHECK(got.amplitude.data()[k] == 0.0);
+    CHECK(got.phase.data()[k] == 0.0);
+  }
+  CHECK(dark > 0);
 }
 
 TEST_CASE("GS kernels: tiny and subnormal fields stay finite") {
