@@ -243,14 +243,8 @@ Prepared<T>& Prepare(const std::string& name, int n) {
   options.iterations = 1;
   slot.gs_one = std::make_unique<MultiPlaneRetrieval<T>>(grid, kWavelength, planes, pupil, options);
   slot.fft = std::make_unique<Fft2<T>>(n, n, FftRigor::kMeasure);  // the retrieval's cached plans
-  int first = n, last = -1;  // rows the pupil lights, as solver.cc finds them
-  for (int i = 0; i < n; ++i) {
-    if ((pupil.row(i) != 0.0).any()) {
-      first = std::min(first, i);
-      last = i;
-    }
-  }
-  slot.band = std::make_unique<Fft2Band<T>>(n, n, first, last + 1, FftRigor::kMeasure);
+  // The pupil's rows, as the solver takes them (the bench pupil lights half the rows).
+  slot.band = std::make_unique<Fft2Band<T>>(*internal::PupilRowBand<T>(pupil, FftRigor::kMeasure));
   slot.start = RealArray<double>::Zero(n, n);
   slot.fft_input = (pupil / std::sqrt(pupil.square().sum())).cast<std::complex<T>>();
   slot.fft_work = slot.fft_input;

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <complex>
+#include <optional>
 #include <stdexcept>
 
 #include "optics/error.h"
@@ -53,6 +54,8 @@ struct RealtimeRetrieval::Prepared {
   std::vector<int> order;            // channels[s] is the caller's channel order[s]
   std::vector<std::vector<std::complex<float>>> hop_y, hop_x;  // pupil -> plane 0 -> ... -> pupil
   RealArray<float> pupil;            // known amplitude, unit power
+  // The pupil's rows: the transforms into and out of the pupil plane skip the dark ones.
+  std::optional<Fft2Band<float>> pupil_band;
   std::vector<int> samples;          // pupil samples (row-major indices)
   RealArray<double> mask;            // the same as a 0/1 array (cold unwrapping)
   int max_roi = 0;
@@ -118,6 +121,7 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     throw InvalidArgument("real-time retrieval pupil amplitude: all zero or not finite");
   }
   p.pupil = (pupil_amplitude / std::sqrt(power)).cast<float>();
+  p.pupil_band = internal::PupilRowBand<float>(pupil_amplitude, FftRigor::kPatient);
   p.mask = (pupil_amplitude > 0.999).cast<double>();
   for (Eigen::Index k = 0; k < p.mask.size(); ++k) {
     if (p.mask.data()[k] > 0.0) p.samples.push_back(static_cast<int>(k));
@@ -210,17 +214,25 @@ bool RealtimeRetrieval::Reconstruct(Workspace& w, const float* const* images, Ei
   // 2. GS from the workspace's field.
   std::complex<float>* u = w.field.data();
   const int iterations = w.cold ? options_.cold_iterations : options_.iterations;
+  // The field enters each iteration zero outside the pupil (the constraint,
+  // or the flat start) and leaves the back hop zero outside the pupil's rows
+  // (Fft2Band), so those two transforms and the constraint skip the dark rows.
+  const Fft2Band<float>* band = p.pupil_band ? &*p.pupil_band : nullptr;
+  const std::ptrdiff_t pupil_offset = band ? std::ptrdiff_t(band->row_begin()) * nx : 0;
+  const std::ptrdiff_t pupil_count = band ? std::ptrdiff_t(band->row_end() - band->row_begin()) * nx : count;
   for (int it = 0; it < iterations; ++it) {
     for (size_t s = 0; s < p.channels.size(); ++s) {
-      p.fft.Forward(u);
+      if (s == 0 && band) band->Forward(u);
+      else p.fft.Forward(u);
       internal::MultiplySeparable(u, p.hop_y[s].data(), p.hop_x[s].data(), ny, nx);
       p.fft.InverseUnscaled(u);
       internal::ReplaceAmplitude(u, w.amplitude[s].data(), p.channels[s].coverage.data(), count);
     }
     p.fft.Forward(u);
     internal::MultiplySeparable(u, p.hop_y.back().data(), p.hop_x.back().data(), ny, nx);
-    p.fft.InverseUnscaled(u);
-    internal::ReplacePupilAmplitude(u, p.pupil.data(), count);
+    if (band) band->InverseUnscaled(u);
+    else p.fft.InverseUnscaled(u);
+    internal::ReplacePupilAmplitude(u + pupil_offset, p.pupil.data() + pupil_offset, pupil_count);
   }
   w.last_iterations = iterations;
 

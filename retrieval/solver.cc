@@ -114,14 +114,7 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
     const double power = pupil_amplitude.square().sum();
     if (!(power > 0.0)) throw InvalidArgument("retrieval pupil amplitude is all zero");
     p.pupil = (pupil_amplitude / std::sqrt(power)).template cast<T>();
-    int first = grid.ny, last = -1;  // rows holding light
-    for (int i = 0; i < grid.ny; ++i) {
-      if ((pupil_amplitude.row(i) != 0.0).any()) {
-        first = std::min(first, i);
-        last = i;
-      }
-    }
-    if (last - first + 1 < grid.ny) p.pupil_band.emplace(grid.ny, grid.nx, first, last + 1, FftRigor::kMeasure);
+    p.pupil_band = internal::PupilRowBand<T>(pupil_amplitude, FftRigor::kMeasure);
   }
   SetMeasurements(planes);
 }

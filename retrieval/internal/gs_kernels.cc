@@ -437,6 +437,22 @@ void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength
   }
 }
 
+template <typename T>
+std::optional<Fft2Band<T>> PupilRowBand(const RealArray<double>& pupil, FftRigor rigor) {
+  const int ny = static_cast<int>(pupil.rows());
+  int first = ny, last = -1;  // rows holding light
+  for (int i = 0; i < ny; ++i) {
+    if ((pupil.row(i) != 0.0).any()) {
+      first = std::min(first, i);
+      last = i;
+    }
+  }
+  if (last < 0 || last - first + 1 == ny) return std::nullopt;
+  return Fft2Band<T>(ny, static_cast<int>(pupil.cols()), first, last + 1, rigor);
+}
+
+template std::optional<Fft2Band<float>> PupilRowBand<float>(const RealArray<double>&, FftRigor);
+template std::optional<Fft2Band<double>> PupilRowBand<double>(const RealArray<double>&, FftRigor);
 template void SeparableFresnelHop<float>(int, int, double, double, double, double,
                                          std::vector<std::complex<float>>*, std::vector<std::complex<float>>*);
 template void SeparableFresnelHop<double>(int, int, double, double, double, double,

@@ -6,7 +6,11 @@
 
 #include <complex>
 #include <cstddef>
+#include <optional>
 #include <vector>
+
+#include "optics/fft.h"
+#include "optics/grid.h"
 
 namespace nlcs::internal {
 
@@ -47,5 +51,12 @@ void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v, const s
 template <typename T>
 void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength, double dz,
                          std::vector<std::complex<T>>* hy, std::vector<std::complex<T>>* hx);
+
+// The pupil-plane transforms of a GS loop with a known pupil: an Fft2Band
+// over the rows that hold the pupil's non-zero samples (the field entering
+// and leaving the pupil plane vanishes on the others); none when every row
+// holds some (a band would save nothing) or none does.
+template <typename T>
+std::optional<Fft2Band<T>> PupilRowBand(const RealArray<double>& pupil, FftRigor rigor);
 
 }  // namespace nlcs::internal
