@@ -8,8 +8,9 @@
 // overrides ("section.key=value", a TOML value; last wins), checks every key
 // against the schema (unknown, misspelt -> nearest known key; missing,
 // wrong type, out of range), derives the sensor layout once to reject
-// impossible geometry (and ROIs off the chip, see RoiRule), and returns a Scene in SI units. Every error is a
-// SceneError whose message starts with file:line:column.
+// impossible geometry (and ROIs off the chip, see RoiRule), and returns a
+// Scene in SI units. Every error is a SceneError whose message starts with
+// file:line:column.
 #pragma once
 
 #include <string>
