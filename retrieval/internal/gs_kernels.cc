@@ -270,25 +270,28 @@ NLCS_AVX512 int SeparableAvx512(std::complex<T>* out, const std::complex<T>* v, 
   using A = Avx512<T>;
   using V = typename A::V;
   const int done = nx - nx % (A::kLanes / 2);
-  const std::ptrdiff_t width = 2 * std::ptrdiff_t(done);  // reals per row done here
-  thread_local std::vector<T> re_re, minus_im_im;  // hx as (re, re) and (-im, im); reused across calls
-  re_re.resize(static_cast<size_t>(width));
-  minus_im_im.resize(static_cast<size_t>(width));
-  for (int j = 0; j < done; ++j) {
-    re_re[2 * j] = re_re[2 * j + 1] = hx[j].real();
-    minus_im_im[2 * j] = -hx[j].imag();
-    minus_im_im[2 * j + 1] = hx[j].imag();
-  }
-  for (int i = 0; i < ny; ++i) {
-    T* o = reinterpret_cast<T*>(out + std::ptrdiff_t(i) * nx);
-    const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx);
-    const V cr = A::Set(hy[i].real()), ci = A::Set(hy[i].imag());
-    for (std::ptrdiff_t j = 0; j < width; j += A::kLanes) {
-      const V vv = A::Load(x + j);
-      const V p = A::Fma(A::Swap(vv), A::Load(minus_im_im.data() + j), A::Mul(vv, A::Load(re_re.data() + j)));
-      V product = A::FmaSubAdd(cr, p, A::Mul(ci, A::Swap(p)));
-      if constexpr (kAdd) product = A::Add(A::Load(o + j), product);
-      A::Store(o + j, product);
+  // hx laid out as (re, re) and (-im, im), a strip of columns at a time on the
+  // stack (no allocation: the real-time path calls this every frame).
+  constexpr int kStrip = 2048;  // samples: whole rows up to 2048 (64 KB of stack in double)
+  alignas(64) T re_re[2 * kStrip], minus_im_im[2 * kStrip];
+  for (int j0 = 0; j0 < done; j0 += kStrip) {
+    const int width = std::min(kStrip, done - j0);  // a multiple of kLanes / 2
+    for (int j = 0; j < width; ++j) {
+      re_re[2 * j] = re_re[2 * j + 1] = hx[j0 + j].real();
+      minus_im_im[2 * j] = -hx[j0 + j].imag();
+      minus_im_im[2 * j + 1] = hx[j0 + j].imag();
+    }
+    for (int i = 0; i < ny; ++i) {
+      T* o = reinterpret_cast<T*>(out + std::ptrdiff_t(i) * nx + j0);
+      const T* x = reinterpret_cast<const T*>(v + std::ptrdiff_t(i) * nx + j0);
+      const V cr = A::Set(hy[i].real()), ci = A::Set(hy[i].imag());
+      for (int j = 0; j < 2 * width; j += A::kLanes) {
+        const V vv = A::Load(x + j);
+        const V p = A::Fma(A::Swap(vv), A::Load(minus_im_im + j), A::Mul(vv, A::Load(re_re + j)));
+        V product = A::FmaSubAdd(cr, p, A::Mul(ci, A::Swap(p)));
+        if constexpr (kAdd) product = A::Add(A::Load(o + j), product);
+        A::Store(o + j, product);
+      }
     }
   }
   return done;

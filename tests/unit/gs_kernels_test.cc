@@ -111,6 +111,21 @@ void CheckKernels(double tolerance) {
     internal::MultiplySeparable(wide_got.data(), hy.data(), hx.data(), ny, nx);
     CHECK((wide_got - wide_expected).abs().maxCoeff() <= tolerance);
   }
+  // Rows longer than the AVX-512 loop's strip of 2048 columns: two strips and a remainder.
+  {
+    const int ny = 2, nx = 2048 + 8 + 3;
+    std::vector<std::complex<T>> long_hx(nx);
+    for (int j = 0; j < nx; ++j) long_hx[j] = std::polar(T(1), T(1e-4 * j * j));
+    ComplexArray<T> v_long(ny, nx);
+    std::mt19937 rng(3);
+    std::normal_distribution<double> g;
+    for (Eigen::Index k = 0; k < v_long.size(); ++k) v_long.data()[k] = std::complex<T>(T(g(rng)), T(g(rng)));
+    ComplexArray<T> long_expected = v_long, long_got = v_long;
+    for (int i = 0; i < ny; ++i)
+      for (int j = 0; j < nx; ++j) long_expected(i, j) *= hy[i] * long_hx[j];
+    internal::MultiplySeparable(long_got.data(), hy.data(), long_hx.data(), ny, nx);
+    CHECK((long_got - long_expected).abs().maxCoeff() <= tolerance);
+  }
   // L-BFGS misfit and gradient field: sum w (|v| - a)^2 and w (|v| - a) v/|v|, 0 where v = 0.
   expected = v0;
   got = v0;
