@@ -261,7 +261,7 @@ NLCS_AVX512 std::ptrdiff_t PupilAvx512(std::complex<T>* v, const T* p, std::ptrd
 // them back (lane permutations, which this Xeon runs on one port): first
 // v hx = v (hx_re, hx_re) + (v_im, v_re) (-hx_im, hx_im), from two copies of
 // hx laid out so, then times the row's c = hy[i]: p c = c_re p -+ c_im (p_im, p_re).
-// 2 permutations and 4 multiplies or FMAs per register; 20-35 % cheaper than
+// 2 permutations and 4 multiplies or FMAs per register; 20-32 % cheaper than
 // the portable loop on an AVX-512 Xeon (docs/performance.md).
 // Does the first nx - nx % (kLanes / 2) samples of every row; returns that count.
 template <typename T, bool kAdd>
