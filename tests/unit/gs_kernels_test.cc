@@ -266,3 +266,16 @@ TEST_CASE("GS kernels: tiny and subnormal fields stay finite") {
   check(1e-20f, 1e-18f);    // |v|^2 = 1e-40 (subnormal) and 1e-36 (normal) in float
   check(1e-160, 1e-150);    // 1e-320 (subnormal) and 1e-300 in double
 }
+
+TEST_CASE("PupilRowBand: the rows holding the pupil, or none when that is every row or no row") {
+  RealArray<double> pupil = RealArray<double>::Zero(16, 12);
+  CHECK_FALSE(internal::PupilRowBand<float>(pupil, FftRigor::kEstimate).has_value());  // no light
+  pupil(3, 5) = 1.0;
+  pupil(9, 0) = 0.5;
+  const auto band = internal::PupilRowBand<double>(pupil, FftRigor::kEstimate);
+  REQUIRE(band.has_value());
+  CHECK(band->row_begin() == 3);
+  CHECK(band->row_end() == 10);
+  pupil(0, 2) = pupil(15, 11) = 1e-300;  // any non-zero sample counts: the band would be every row
+  CHECK_FALSE(internal::PupilRowBand<double>(pupil, FftRigor::kEstimate).has_value());
+}
