@@ -39,16 +39,6 @@ OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pi
   return bands;
 }
 
-Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
-                               double axis_shift) {
-  const OverlapBands bands = OverlapWeightBands(n_out, pitch_out, n_in, pitch_in, scale, axis_shift);
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(n_out, n_in);
-  for (int k = 0; k < n_out; ++k) {
-    for (int i = 0; i < bands.count[k]; ++i) w(k, bands.first[k] + i) = bands.weight[bands.offset[k] + i];
-  }
-  return w;
-}
-
 RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitch,
                                const Grid& output, double scale, double axis_x, double axis_y) {
   RequirePositive(pixel_pitch, "resample input pitch (m)");

@@ -74,9 +74,6 @@ struct OverlapBands {
 };
 OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
                                 double axis_shift);
-// The same as a dense n_out x n_in matrix.
-Eigen::MatrixXd OverlapWeights(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
-                               double axis_shift);
 
 // Throws InvalidArgument naming the channel for an empty, all-zero or
 // non-finite image, a non-positive pitch, or an image whose light all falls

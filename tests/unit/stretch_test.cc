@@ -29,6 +29,15 @@ MeasuredChannel Spot(const std::string& name) {
 
 const Grid kGrid = Grid::Square(64, 20e-6);
 
+// OverlapWeightBands as a dense n_out x n_in matrix.
+Eigen::MatrixXd Dense(const OverlapBands& bands) {
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(bands.first.size()), bands.n_in);
+  for (Eigen::Index k = 0; k < w.rows(); ++k) {
+    for (int i = 0; i < bands.count[k]; ++i) w(k, bands.first[k] + i) = bands.weight[bands.offset[k] + i];
+  }
+  return w;
+}
+
 }  // namespace
 
 TEST_CASE("a spot well inside its ROI has no border signal and draws no warning") {
@@ -101,8 +110,8 @@ TEST_CASE("the banded flux-conserving stretch equals the dense product, conserve
   const double pitch = 10e-6, scale = 1.7, ax = 0.3, ay = -1.25;
   const RealArray<double> banded = ResampleFlux(image, pitch, grid, scale, ax, ay);
   // The dense route: wy image wx^T / cell area.
-  const Eigen::MatrixXd wx = OverlapWeights(grid.nx, grid.dx, 41, pitch, scale, ax);
-  const Eigen::MatrixXd wy = OverlapWeights(grid.ny, grid.dy, 37, pitch, scale, ay);
+  const Eigen::MatrixXd wx = Dense(OverlapWeightBands(grid.nx, grid.dx, 41, pitch, scale, ax));
+  const Eigen::MatrixXd wy = Dense(OverlapWeightBands(grid.ny, grid.dy, 37, pitch, scale, ay));
   const Eigen::MatrixXd dense = wy * image.matrix() * wx.transpose() / grid.CellArea();
   // Sums of a few O(1) products in another order: round-off.
   CHECK((banded.matrix() - dense).cwiseAbs().maxCoeff() <= 1e-12 * dense.cwiseAbs().maxCoeff());
