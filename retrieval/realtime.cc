@@ -96,7 +96,8 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     out.wy = SinglePrecision(wy);
     // As StretchToCommonGrid does for an image without unusable pixels.
     const Eigen::VectorXd cy = Coverage(wy), cx = Coverage(wx);
-    const double cell = grid.CellArea() / std::pow(ch.pixel_pitch / std::abs(ch.scale), 2);
+    // Pixels per cell: a pixel is (|S| p)^2 of the grid's area.
+    const double cell = std::pow(ch.pixel_pitch * std::abs(ch.scale), 2) / grid.CellArea();
     RealArray<double> cover = (cy * cx.transpose()).array() * cell;
     cover = cover.min(1.0).max(0.0);
     cover = (cover > 0.999).select(RealArray<double>::Ones(grid.ny, grid.nx), cover);

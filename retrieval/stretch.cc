@@ -121,9 +121,10 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     if (ch.z_eff && ch.scale) {
       plane.z_eff = *ch.z_eff;
       plane.amplitude = ResampleFlux(image, ch.pixel_pitch, grid, *ch.scale, ch.axis_x, ch.axis_y);
-      // Coverage: the fraction of each cell that valid pixels cover.
-      plane.weight = ResampleFlux(valid, ch.pixel_pitch, grid, *ch.scale, ch.axis_x, ch.axis_y) * grid.CellArea() /
-                     std::pow(ch.pixel_pitch / std::abs(*ch.scale), 2);
+      // Coverage: the fraction of each cell that valid pixels cover. ResampleFlux
+      // of ones is pixels per unit area of the grid; a pixel is (|S| p)^2 there.
+      plane.weight = ResampleFlux(valid, ch.pixel_pitch, grid, *ch.scale, ch.axis_x, ch.axis_y) *
+                     std::pow(ch.pixel_pitch * std::abs(*ch.scale), 2);
     } else {
       plane.focal = true;
       plane.focal_distance = ch.fraunhofer_distance;
@@ -132,7 +133,7 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
       const Grid fourier = Grid::Make(grid.nx, grid.ny, lb / (grid.nx * grid.dx),
                                       lb / (grid.ny * grid.dy), who + " Fourier grid");
       plane.amplitude = ResampleFlux(image, ch.pixel_pitch, fourier, 1.0, ch.axis_x, ch.axis_y);
-      plane.weight = ResampleFlux(valid, ch.pixel_pitch, fourier, 1.0, ch.axis_x, ch.axis_y) * fourier.CellArea() /
+      plane.weight = ResampleFlux(valid, ch.pixel_pitch, fourier, 1.0, ch.axis_x, ch.axis_y) *
                      std::pow(ch.pixel_pitch, 2);
     }
     // Cells outside the ROI hold no measurement; cells fully inside weigh 1.

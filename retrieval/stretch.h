@@ -35,7 +35,10 @@ struct Plane {
   double z_eff = 0.0;            // m (free-space planes)
   double focal_distance = 0.0;   // m, B (focal planes)
   RealArray<double> amplitude;   // sqrt of intensity, normalised to unit power over the grid
-  RealArray<double> weight;      // 1 = trusted, 0 = no information (saturated, dead, off the ROI)
+  // The fraction of each cell that valid pixels cover: 1 = trusted, 0 = no
+  // information (saturated, dead, off the ROI), between at the ROI's edge and
+  // next to unusable pixels.
+  RealArray<double> weight;
   int unusable_pixels = 0;       // saturated or non-finite pixels (zero weight), reported
   // Mean signal on the ROI's outer kEdgeRingPixels-wide ring over the ROI's
   // mean (usable pixels, dark removed): about 0 when the light stays inside

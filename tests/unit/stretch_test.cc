@@ -90,6 +90,27 @@ TEST_CASE("saturated and non-finite pixels get zero weight and are counted") {
   CHECK(w[0].find(" saturated or non-finite pixel(s) given zero weight") != std::string::npos);
 }
 
+// The weight is the fraction of each grid cell that valid pixels cover (box
+// overlaps, so the fractions are exact): here 10 um pixels stretched by S =
+// 1.5 are 15 um squares on a grid of 20 um cells. A NaN pixel inside one cell
+// takes (15/20)^2 of it; the ROI's edge at -487.5 um covers 17.5 of cell 8's
+// 20 um; and the weights add up to the valid pixels' area in cells.
+TEST_CASE("a plane's weight is the fraction of each grid cell that valid pixels cover") {
+  MeasuredChannel ch = Spot("cover");
+  ch.electrons.setConstant(100.0);
+  ch.electrons(20, 20) = std::numeric_limits<double>::quiet_NaN();  // -180 um on the grid: inside cell 23
+  const std::vector<Plane> planes = StretchToCommonGrid({ch}, kGrid, 633e-9);
+  const RealArray<double>& w = planes[0].weight;
+  CHECK(w(23, 23) == doctest::Approx(1.0 - 0.5625).epsilon(1e-12));
+  CHECK(w(32, 8) == doctest::Approx(0.875).epsilon(1e-12));
+  CHECK(w(32, 32) == 1.0);
+  CHECK(w(32, 7) == 0.0);
+  CHECK(w.minCoeff() >= 0.0);
+  CHECK(w.maxCoeff() <= 1.0);
+  // (64 x 15 um / 20 um)^2 cells, less the NaN pixel's 0.5625 (1e-9: rounding over 4096 cells).
+  CHECK(w.sum() == doctest::Approx(48.0 * 48.0 - 0.5625).epsilon(1e-9));
+}
+
 TEST_CASE("an image whose light all lands off the grid is refused, not turned into NaN") {
   MeasuredChannel ch = Spot("z380");
   ch.electrons.setZero();
