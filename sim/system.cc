@@ -43,7 +43,7 @@ SystemSimulator::SystemSimulator(const Scene& scene, int num_frames)
     window.outer_scale = scene.turbulence.outer_scale;
     turbulence_ = std::make_unique<FrozenFlow>(window, scene.turbulence.wind_speed,
                                                scene.turbulence.wind_direction,
-                                               scene.turbulence.frame_rate, num_frames,
+                                               scene.turbulence.frame_rate,
                                                scene.turbulence.seed);
   }
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -25,7 +26,6 @@ constexpr int kMaxLevels = 16;
 // D = n/2 pupil differ by 25 %; with 2 they agree to 0.5 %.
 constexpr int kSubdividedHalfWidth = 2;
 constexpr long long kMaxCachedSamples = 1LL << 20;  // 16 MiB of complex doubles
-constexpr long long kMaxFlowSamples = 1LL << 26;    // 1 GiB of complex doubles while synthesising
 // Positions this close to a sample are that sample: k * 0.3 / 0.1 is not
 // exactly 3 k in binary, and whole-sample wind should shift frames exactly.
 constexpr double kSnap = 1e-9;
@@ -171,7 +171,7 @@ namespace internal {
 class ScreenSynthesizer {
  public:
   ScreenSynthesizer(int ny, int nx, const PhaseScreenOptions& options)
-      : ny_(ny), nx_(nx), fft_(ny, nx) {
+      : ny_(ny), nx_(nx), pitch_(options.pitch), fft_(ny, nx) {
     const VonKarmanPsd psd(options.r0, options.outer_scale);
     const double dfx = 1.0 / (nx * options.pitch);
     const double dfy = 1.0 / (ny * options.pitch);
@@ -208,6 +208,8 @@ class ScreenSynthesizer {
       sx /= 3.0;
       sy /= 3.0;
       Level level;
+      level.sx = sx;
+      level.sy = sy;
       level.ex.resize(nx, kWidth);
       level.amplitude = RealArray<double>::Zero(kWidth, kWidth);
       for (int a = -kReach; a <= kReach; ++a) {
@@ -245,12 +247,6 @@ class ScreenSynthesizer {
   // then one tilt per screen made.
   void Make(std::mt19937_64& rng, RealArray<double>* re, RealArray<double>* im) const {
     std::normal_distribution<double> normal;
-    // Two statements per deviate pair: argument evaluation order is unspecified.
-    auto draw = [&]() {
-      const double real = normal(rng);
-      const double imag = normal(rng);
-      return Complex(real, imag);
-    };
     // The spectrum's scratch is kept per thread for screens up to
     // kMaxCachedSamples: allocating 256 KB afresh for each 128^2 screen costs
     // as much in page faults as the synthesis. Larger screens are rare enough
@@ -259,11 +255,7 @@ class ScreenSynthesizer {
     ComplexArray<double> local;
     ComplexArray<double>& spectrum =
         static_cast<long long>(ny_) * nx_ <= kMaxCachedSamples ? cached : local;
-    spectrum.resize(ny_, nx_);
-    for (int i = 0; i < ny_; ++i) {
-      for (int j = 0; j < nx_; ++j) spectrum(i, j) = amplitude_(i, j) * draw();
-    }
-    fft_.InverseUnscaled(spectrum.data());
+    Synthesise(normal, rng, spectrum);
     *re = spectrum.real();
     if (im != nullptr) *im = spectrum.imag();
 
@@ -275,12 +267,9 @@ class ScreenSynthesizer {
       const Eigen::Index rows = ey_.cols();
       Eigen::MatrixXd b_re(rows, nx_), b_im;
       if (im != nullptr) b_im.resize(rows, nx_);
-      Eigen::MatrixXcd c(kWidth, kWidth);
       for (std::size_t p = 0; p < levels_.size(); ++p) {
         const Level& level = levels_[p];
-        for (int b = 0; b < kWidth; ++b) {
-          for (int a = 0; a < kWidth; ++a) c(b, a) = level.amplitude(b, a) * draw();
-        }
+        const Eigen::MatrixXcd c = DrawCoefficients(level, normal, rng);
         const Eigen::MatrixXcd product = c * level.ex.transpose();
         const Eigen::Index top = 2 * kWidth * static_cast<Eigen::Index>(p);
         b_re.middleRows(top, kWidth) = product.real();
@@ -298,6 +287,64 @@ class ScreenSynthesizer {
     if (im != nullptr) AddTilt(normal, rng, *im);
   }
 
+  // The same draws as Make(rng, re, nullptr), kept apart: the FFT part (an
+  // ny x nx screen that is periodic with the grid), and the subharmonic
+  // coefficients and tilt, which AddLowOrder evaluates at any sample, on the
+  // grid or beyond it. FrozenFlow wraps the first and extends the second.
+  void MakeSplit(std::mt19937_64& rng, RealArray<double>* periodic, LowOrder* low) const {
+    std::normal_distribution<double> normal;
+    ComplexArray<double> spectrum;
+    Synthesise(normal, rng, spectrum);
+    *periodic = spectrum.real();
+    low->coefficients.clear();
+    for (const Level& level : levels_) low->coefficients.push_back(DrawCoefficients(level, normal, rng));
+    std::tie(low->gx, low->gy) = DrawTilt(normal, rng);
+  }
+
+  // lattice(i, j) += the subharmonics and tilt of `low` at grid sample (row
+  // i0 + i, column j0 + j), any integers: x = (j0 + j - nx / 2) pitch as in
+  // Make. Each sample's value depends only on its (row, column), summed in
+  // one fixed order, so a window moved by whole samples gets the very same
+  // numbers (frozen flow's exact shifts).
+  void AddLowOrder(const LowOrder& low, long long i0, long long j0, RealArray<double>& lattice) const {
+    const Eigen::Index rows = lattice.rows(), cols = lattice.cols();
+    RealArray<double> sum = RealArray<double>::Zero(rows, cols);
+    Eigen::MatrixXcd ex(kWidth, cols), ey(rows, kWidth);
+    Eigen::MatrixXcd bx(kWidth, cols);
+    for (std::size_t p = 0; p < low.coefficients.size(); ++p) {
+      const double sx = levels_[p].sx, sy = levels_[p].sy;
+      for (int a = -kReach; a <= kReach; ++a) {
+        for (Eigen::Index j = 0; j < cols; ++j) {
+          ex(a + kReach, j) = std::polar(1.0, 2.0 * kPi * a * sx * X(j0 + j));
+        }
+        for (Eigen::Index i = 0; i < rows; ++i) {
+          ey(i, a + kReach) = std::polar(1.0, 2.0 * kPi * a * sy * Y(i0 + i));
+        }
+      }
+      const Eigen::MatrixXcd& c = low.coefficients[p];
+      for (int b = 0; b < kWidth; ++b) {
+        for (Eigen::Index j = 0; j < cols; ++j) {
+          Complex t = 0.0;
+          for (int a = 0; a < kWidth; ++a) t += c(b, a) * ex(a, j);
+          bx(b, j) = t;
+        }
+      }
+      for (Eigen::Index i = 0; i < rows; ++i) {
+        for (int b = 0; b < kWidth; ++b) {
+          const Complex e = ey(i, b);
+          for (Eigen::Index j = 0; j < cols; ++j) sum(i, j) += (e * bx(b, j)).real();
+        }
+      }
+    }
+    for (Eigen::Index i = 0; i < rows; ++i) {
+      for (Eigen::Index j = 0; j < cols; ++j) {
+        lattice(i, j) += sum(i, j);
+        lattice(i, j) += low.gx * X(j0 + j);
+        lattice(i, j) += low.gy * Y(i0 + i);
+      }
+    }
+  }
+
  private:
   static constexpr int kReach = 3 * kSubdividedHalfWidth + 1;
   static constexpr int kWidth = 2 * kReach + 1;
@@ -305,7 +352,12 @@ class ScreenSynthesizer {
   struct Level {
     Eigen::MatrixXcd ex;          // exp(2 pi i a sx x_j): row j, column a + kReach
     RealArray<double> amplitude;  // sqrt(weight): row b + kReach, column a + kReach
+    double sx = 0.0, sy = 0.0;    // cell side (cycles/m)
   };
+
+  // Coordinates (m) of any column or row, on the grid (x_, y_) or beyond it.
+  double X(long long j) const { return static_cast<double>(j - nx_ / 2) * pitch_; }
+  double Y(long long i) const { return static_cast<double>(i - ny_ / 2) * pitch_; }
 
   // screen += Ey B, one matrix-vector product per row. A single matrix
   // product would be faster on an idle machine, but nlcs_sim builds with
@@ -317,16 +369,46 @@ class ScreenSynthesizer {
     for (Eigen::Index i = 0; i < out.rows(); ++i) out.row(i).noalias() += ey_.row(i) * b;
   }
 
-  void AddTilt(std::normal_distribution<double>& normal, std::mt19937_64& rng,
-               RealArray<double>& screen) const {
+  // A screen's deviates come in this order: the FFT part's (Synthesise:
+  // drawn into `spectrum` and transformed), each level's c_ba, the tilt's.
+  void Synthesise(std::normal_distribution<double>& normal, std::mt19937_64& rng,
+                  ComplexArray<double>& spectrum) const {
+    spectrum.resize(ny_, nx_);
+    for (int i = 0; i < ny_; ++i) {
+      for (int j = 0; j < nx_; ++j) spectrum(i, j) = amplitude_(i, j) * Draw(normal, rng);
+    }
+    fft_.InverseUnscaled(spectrum.data());
+  }
+  static Eigen::MatrixXcd DrawCoefficients(const Level& level, std::normal_distribution<double>& normal,
+                                           std::mt19937_64& rng) {
+    Eigen::MatrixXcd c(kWidth, kWidth);
+    for (int b = 0; b < kWidth; ++b) {
+      for (int a = 0; a < kWidth; ++a) c(b, a) = level.amplitude(b, a) * Draw(normal, rng);
+    }
+    return c;
+  }
+  std::pair<double, double> DrawTilt(std::normal_distribution<double>& normal, std::mt19937_64& rng) const {
     const double gx = tilt_sigma_x_ * normal(rng);
     const double gy = tilt_sigma_y_ * normal(rng);
+    return {gx, gy};
+  }
+  // Two statements per deviate pair: argument evaluation order is unspecified.
+  static Complex Draw(std::normal_distribution<double>& normal, std::mt19937_64& rng) {
+    const double real = normal(rng);
+    const double imag = normal(rng);
+    return Complex(real, imag);
+  }
+
+  void AddTilt(std::normal_distribution<double>& normal, std::mt19937_64& rng,
+               RealArray<double>& screen) const {
+    const auto [gx, gy] = DrawTilt(normal, rng);
     screen.rowwise() += gx * x_;
     screen.colwise() += gy * y_.transpose();
   }
 
   int ny_;
   int nx_;
+  double pitch_;
   Fft2<double> fft_;
   RealArray<double> amplitude_;                // sqrt(weight) per FFT cell, FFT order
   Eigen::Array<double, 1, Eigen::Dynamic> x_;  // m, grid.h coordinates
@@ -391,8 +473,8 @@ double ScaleR0(double r0, double from_wavelength, double to_wavelength) {
 }
 
 FrozenFlow::FrozenFlow(const PhaseScreenOptions& window, double wind_speed, double wind_direction,
-                       double frame_rate, int num_frames, std::uint64_t seed)
-    : window_(window), num_frames_(num_frames) {
+                       double frame_rate, std::uint64_t seed)
+    : window_(window) {
   window_.Validate();
   if (!std::isfinite(wind_speed) || wind_speed < 0.0) {
     throw InvalidArgument(
@@ -406,65 +488,56 @@ FrozenFlow::FrozenFlow(const PhaseScreenOptions& window, double wind_speed, doub
     throw InvalidArgument(
         Concat("frozen flow frame_rate = ", frame_rate, " Hz: must be finite and > 0"));
   }
-  if (num_frames < 1) {
-    throw InvalidArgument(Concat("frozen flow num_frames = ", num_frames, ": must be >= 1"));
-  }
   const double step = wind_speed / frame_rate / window_.pitch;  // samples per frame
   shift_x_ = Snap(step * std::cos(wind_direction));
   shift_y_ = Snap(step * std::sin(wind_direction));
-  const double travel_x = Snap(std::abs(shift_x_) * (num_frames - 1));
-  const double travel_y = Snap(std::abs(shift_y_) * (num_frames - 1));
-
-  const int n = window_.n;
-  // Window plus the travel plus one sample for the bilinear neighbour, and at
-  // least 2 n, so the window spans at most half the FFT part's period.
-  auto side = [&](double travel) -> long long {
-    if (travel > kMaxFlowSamples) return kMaxFlowSamples + 1;
-    return SmoothSize(
-        std::max<long long>(2LL * n, n + 2 + static_cast<long long>(std::ceil(travel))));
-  };
-  const long long nx = side(travel_x), ny = side(travel_y);
-  if (nx > kMaxSide || ny > kMaxSide || nx * ny > kMaxFlowSamples) {
-    throw InvalidArgument(
-        Concat("frozen flow: a window of n = ", n, " moved by wind_speed = ", wind_speed,
-               " m/s at frame_rate = ", frame_rate, " Hz over num_frames = ", num_frames, " (",
-               std::max(travel_x, travel_y), " samples) needs a ", nx, "x", ny,
-               " screen, more than 2^26 samples: use fewer frames or a smaller "
-               "window"));
+  // Twice the window, so the window spans at most half the FFT part's period.
+  const int side = static_cast<int>(SmoothSize(2LL * window_.n));
+  if (side > kMaxSide) {
+    throw InvalidArgument(Concat("frozen flow: a window of n = ", window_.n, " needs a ", side,
+                                 "-sample screen, more than ", kMaxSide, ": use a smaller window"));
   }
-  origin_x_ = shift_x_ > 0.0 ? static_cast<int>(std::ceil(travel_x)) : 0;
-  origin_y_ = shift_y_ > 0.0 ? static_cast<int>(std::ceil(travel_y)) : 0;
-
-  const internal::ScreenSynthesizer synth(static_cast<int>(ny), static_cast<int>(nx), window_);
+  synth_ = std::make_shared<const internal::ScreenSynthesizer>(side, side, window_);
   std::mt19937_64 rng(seed);
-  synth.Make(rng, &screen_, nullptr);
+  synth_->MakeSplit(rng, &periodic_, &low_);
 }
 
+FrozenFlow::~FrozenFlow() = default;
+
 RealArray<double> FrozenFlow::Frame(int k) const {
-  if (k < 0 || k >= num_frames_) {
-    throw InvalidArgument(
-        Concat("frozen flow frame k = ", k, ": must be in [0, ", num_frames_, ")"));
+  // Screen sample under window sample (0, 0): the pattern moves downwind, so
+  // the window moves upwind over the screen.
+  const double u = Snap(-k * shift_x_);
+  const double v = Snap(-k * shift_y_);
+  constexpr double kMaxTravel = 1099511627776.0;  // 2^40 samples: exact in double, with room
+  if (k < 0 || std::abs(u) > kMaxTravel || std::abs(v) > kMaxTravel) {
+    throw InvalidArgument(Concat("frozen flow frame k = ", k,
+                                 ": must be >= 0 and within 2^40 samples of travel"));
   }
   const int n = window_.n;
-  const double u = Snap(origin_x_ - k * shift_x_);  // screen column under window column 0
-  const double v = Snap(origin_y_ - k * shift_y_);
-  const int j0 = static_cast<int>(std::floor(u));
-  const int i0 = static_cast<int>(std::floor(v));
-  const double fu = u - j0, fv = v - i0;
-  NLCS_CHECK(j0 >= 0 && i0 >= 0 && j0 + n + (fu > 0.0) <= screen_.cols() &&
-                 i0 + n + (fv > 0.0) <= screen_.rows(),
-             "frame ", k, " at (", u, ", ", v, ") leaves the ", screen_.cols(), "x", screen_.rows(),
-             " screen");
+  const long long j0 = static_cast<long long>(std::floor(u));
+  const long long i0 = static_cast<long long>(std::floor(v));
+  const double fu = u - static_cast<double>(j0), fv = v - static_cast<double>(i0);
+  // The screen on the samples the window needs (one more row or column for a
+  // bilinear neighbour): the FFT part wrapped, plus the low orders there.
+  const long long p = periodic_.rows();
+  auto wrap = [p](long long m) { return ((m % p) + p) % p; };
+  RealArray<double> lattice(n + (fv > 0.0), n + (fu > 0.0));
+  for (Eigen::Index i = 0; i < lattice.rows(); ++i) {
+    const long long r = wrap(i0 + i);
+    for (Eigen::Index j = 0; j < lattice.cols(); ++j) lattice(i, j) = periodic_(r, wrap(j0 + j));
+  }
+  synth_->AddLowOrder(low_, i0, j0, lattice);
   // Weights of exactly 1 and 0 when on a sample, so whole shifts are exact.
-  RealArray<double> frame = (1.0 - fu) * (1.0 - fv) * screen_.block(i0, j0, n, n);
-  if (fu > 0.0) frame += fu * (1.0 - fv) * screen_.block(i0, j0 + 1, n, n);
-  if (fv > 0.0) frame += (1.0 - fu) * fv * screen_.block(i0 + 1, j0, n, n);
-  if (fu > 0.0 && fv > 0.0) frame += fu * fv * screen_.block(i0 + 1, j0 + 1, n, n);
+  RealArray<double> frame = (1.0 - fu) * (1.0 - fv) * lattice.block(0, 0, n, n);
+  if (fu > 0.0) frame += fu * (1.0 - fv) * lattice.block(0, 1, n, n);
+  if (fv > 0.0) frame += (1.0 - fu) * fv * lattice.block(1, 0, n, n);
+  if (fu > 0.0 && fv > 0.0) frame += fu * fv * lattice.block(1, 1, n, n);
   return frame;
 }
 
 Grid FrozenFlow::screen_grid() const {
-  return Grid::Make(static_cast<int>(screen_.cols()), static_cast<int>(screen_.rows()),
+  return Grid::Make(static_cast<int>(periodic_.cols()), static_cast<int>(periodic_.rows()),
                     window_.pitch, window_.pitch, "frozen flow screen");
 }
 

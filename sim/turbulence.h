@@ -54,6 +54,7 @@
 #include <optional>
 #include <random>
 #include <utility>
+#include <vector>
 
 #include "optics/grid.h"
 
@@ -74,6 +75,12 @@ struct PhaseScreenOptions {
 
 namespace internal {
 class ScreenSynthesizer;  // defined in turbulence.cc
+// A screen's subharmonic coefficients (one matrix per level) and its tilt
+// (rad/m), which ScreenSynthesizer evaluates at any sample.
+struct LowOrder {
+  std::vector<Eigen::MatrixXcd> coefficients;
+  double gx = 0.0, gy = 0.0;
+};
 }  // namespace internal
 
 // Makes many screens with the same options: the weights, subharmonic bases
@@ -116,47 +123,49 @@ RealArray<double> MakePhaseScreen(const PhaseScreenOptions& options, std::mt1993
 // Throws InvalidArgument unless all three are finite and > 0.
 double ScaleR0(double r0, double from_wavelength, double to_wavelength);
 
-// Frozen flow (Taylor's hypothesis): one large screen, made once from `seed`,
+// Frozen flow (Taylor's hypothesis): one screen, made once from `seed`,
 // translated by wind_speed / frame_rate (m) per frame along wind_direction
 // (rad from +x towards +y), seen through an n x n window at the window's
 // pitch:
 //   Frame(k)(x) = screen(x - k v / frame_rate),
 // so the pattern moves downwind and Frame(k + 1) is Frame(k) shifted by the
-// wind displacement. Samples off the screen grid are bilinearly interpolated;
-// a position within 1e-9 samples of a grid point takes that sample exactly, so
-// whole-sample displacements give exact shifts. The large screen is at least
-// 2 n per side (the window never spans more than half the period of the
-// screen's FFT part) and long enough that frames 0 .. num_frames - 1 never
-// leave it: there is no wrap.
+// wind displacement. The screen is the n x n window's statistics on a P x P
+// grid, P = 2 n (rounded up to a fast FFT size; frame 0 is the top-left n x n
+// of it): its FFT part is periodic and wraps around, and its subharmonics and
+// tilt, which are not, are evaluated wherever the window is. So the screen,
+// and every frame, depends only on the window, the wind and the seed, never
+// on how many frames a run takes, and any k >= 0 has a frame; the small
+// scales repeat after P samples of travel (the low orders do not). Samples
+// off the grid are bilinearly interpolated; a position within 1e-9 samples
+// of a grid point takes that sample exactly, so whole-sample displacements
+// give exact shifts, across the wrap too.
 class FrozenFlow {
  public:
   // window: statistics and sampling of the frames (window.n per side).
   // wind_speed (m/s, finite, >= 0), wind_direction (rad, finite), frame_rate
-  // (Hz, > 0), num_frames (>= 1). Throws InvalidArgument naming the argument,
-  // also when the screen the run needs would exceed 2^26 samples.
+  // (Hz, > 0). Throws InvalidArgument naming the argument.
   FrozenFlow(const PhaseScreenOptions& window, double wind_speed, double wind_direction,
-             double frame_rate, int num_frames, std::uint64_t seed);
+             double frame_rate, std::uint64_t seed);
+  ~FrozenFlow();
 
   // The window at time k / frame_rate (rad), window.n x window.n. Throws
-  // InvalidArgument unless 0 <= k < num_frames().
+  // InvalidArgument if k < 0 or the wind has moved it more than 2^40 samples.
   RealArray<double> Frame(int k) const;
 
-  int num_frames() const { return num_frames_; }
   const PhaseScreenOptions& window() const { return window_; }
   // Displacement of the pattern per frame, in window samples along x and y.
   double shift_x() const { return shift_x_; }
   double shift_y() const { return shift_y_; }
-  // The large screen's sampling (for reporting memory and extent).
+  // The screen's grid, P x P (its FFT part's period).
   Grid screen_grid() const;
 
  private:
   PhaseScreenOptions window_;
-  int num_frames_ = 0;
   double shift_x_ = 0.0;  // samples per frame
   double shift_y_ = 0.0;
-  int origin_x_ = 0;  // large-screen sample under window sample (0, 0) at frame 0
-  int origin_y_ = 0;
-  RealArray<double> screen_;
+  std::shared_ptr<const internal::ScreenSynthesizer> synth_;
+  RealArray<double> periodic_;  // the FFT part, P x P
+  internal::LowOrder low_;
 };
 
 }  // namespace nlcs

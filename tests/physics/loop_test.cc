@@ -48,9 +48,9 @@ std::string Curve(const LoopResult& r) {
 // What the issue asks (residual 5x below open loop) is for the lab's 12x12 DM.
 // This scene's 6x6 DM spans the pupil with 5 pitches, and its fitting error
 // (the best any command can do on each frame, computed from the truth) caps
-// open / closed at 3.9 on this seed (frames 10..39: 0.51-0.70 rad open loop, 0.14-0.17
-// rad floor): 5x is out of reach here whatever the loop does. So the loop is
-// held to that floor, and the ratio to what the floor allows.
+// open / closed at what each draw allows: 9.4 on this seed (frames 10..39:
+// 1.02-1.62 rad open loop, 0.12-0.15 rad floor), 3.9 on a weaker draw. So the
+// loop is held to that floor, frame by frame and on average, not to a ratio.
 TEST_CASE("closed loop on the small scene settles at the DM fitting floor, and too high a gain is caught") {
   Fixture f;
   LoopOptions options;
@@ -83,17 +83,22 @@ TEST_CASE("closed loop on the small scene settles at the DM fitting floor, and t
     open_sum += t.open_loop_rms;
     closed_sum += t.residual_rms;
     worst_to_floor = std::max(worst_to_floor, t.residual_rms / t.fitting_rms);
-    // 1.6: the measured worst is 1.34 against the piston-free fit; the margin
+    // 1.6: the measured worst is 1.33 against the piston-free fit; the margin
     // is for another noise draw.
     CHECK_MESSAGE(t.residual_rms < 1.6 * t.fitting_rms, "frame ", k, ": residual ", t.residual_rms,
                   " rad, fitting floor ", t.fitting_rms, " rad");
-    CHECK(t.strehl > 0.9);  // exp(-0.3^2): the floor (<= 0.18 rad) times 1.35 plus a margin
+    CHECK(t.strehl > 0.9);  // exp(-0.3^2): 1.6x the floor (<= 0.15 rad here) is 0.24 rad
   }
   MESSAGE("frames ", kSettled, "..", kFrames - 1, ": open / closed = ", open_sum / closed_sum,
           ", worst residual / floor = ", worst_to_floor);
-  // 2.8: the measured mean ratio is 3.4 against a fitting-floor cap of 3.9
-  // (see the comment above this test).
-  CHECK(open_sum / closed_sum > 2.8);
+  // On average within 1.4x of the floor: measured 1.26 on this seed (open /
+  // closed 7.4 against the floor's cap of 9.4), 1.15 on the weaker draw of
+  // the comment above.
+  double floor_sum = 0.0;
+  for (int k = kSettled; k < kFrames; ++k) floor_sum += closed.frames[k].fitting_rms;
+  MESSAGE("frames ", kSettled, "..", kFrames - 1, ": mean closed / floor = ", closed_sum / floor_sum,
+          ", open / floor = ", open_sum / floor_sum);
+  CHECK(closed_sum < 1.4 * floor_sum);
 
   // Gain 2.5 is above the pure integrator's limit of 2 (delay 1): the loop
   // must stop itself and say why, within a few frames (measured: frame 5).
@@ -136,8 +141,10 @@ TEST_CASE("loop options are validated with the field in the message") {
 // float GS). The loop runs 10 warm-started iterations per frame: at 5 the
 // retrieval lags the residual by more than a frame (a sensor with memory),
 // which lowers the stable gain to ~0.3, and at the gains that stay stable
-// the loop is too slow for the wind (measured at gain 0.2: open / closed 4.8
-// at 5 and at 10 iterations; at gain 0.35: 3.6 at 5, unsettled, and 6.5 at 10).
+// the loop is too slow for the wind (measured on the scene's earlier draw,
+// whose open loop was 0.97 rad against this one's 1.23: at gain 0.2, open /
+// closed 4.8 at 5 and at 10 iterations; at gain 0.35, 3.6 at 5, unsettled,
+// and 6.5 at 10; on this draw 7.7 at 10).
 TEST_CASE("lab-like closed loop with the real-time path falls 5x below the open loop, and too high a gain is caught") {
   // 60 frames: four 10-frame windows after settling (two under the
   // sanitizers, which check memory, not statistics).

@@ -113,3 +113,16 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
   const std::vector<float> saturated = noisy.ExposeNoiseless(RealArray<double>::Constant(512, 512, 5000.0));
   CHECK(saturated[0] == doctest::Approx(400.0f));
 }
+
+// A run's turbulence depends on the scene and its seed, not on how many
+// frames the run takes: frame 5 of a 6-frame run is frame 5 of a 400-frame
+// run (which crosses the screen's period: 1.2 pupil samples a frame), and the
+// phase moves downwind between frames.
+TEST_CASE("frozen-flow frames do not depend on the run's length") {
+  const Scene scene = LoadScene(Source("tests/scenes/loop-small.toml"));
+  const SystemSimulator short_run(scene, 6), long_run(scene, 400);
+  CHECK((short_run.PupilPhase(5) == long_run.PupilPhase(5)).all());
+  CHECK((short_run.PupilPhase(0) == long_run.PupilPhase(0)).all());
+  CHECK(!(long_run.PupilPhase(5) == long_run.PupilPhase(0)).all());
+  CHECK(long_run.PupilPhase(399).allFinite());
+}

@@ -406,11 +406,10 @@ TEST_CASE("frozen flow: whole-sample wind shifts frames exactly, fractional wind
 
   SUBCASE("3 samples per frame along +x: exact") {
     // 0.03 m / 0.01 m is 2.9999999999999996 in binary: snapped to 3.
-    const FrozenFlow flow(window, 3.0, 0.0, rate, 20, 11);
+    const FrozenFlow flow(window, 3.0, 0.0, rate, 11);
     CHECK(flow.shift_x() == 3.0);
     CHECK(flow.shift_y() == 0.0);
-    CHECK(flow.num_frames() == 20);
-    for (int k = 0; k + 1 < flow.num_frames(); ++k) {
+    for (int k = 0; k + 1 < 20; ++k) {
       const RealArray<double> now = flow.Frame(k), later = flow.Frame(k + 1);
       // The pattern moves downwind: later(x) = now(x - 3 samples).
       CHECK((later.rightCols(n - 3) == now.leftCols(n - 3)).all());
@@ -418,8 +417,8 @@ TEST_CASE("frozen flow: whole-sample wind shifts frames exactly, fractional wind
     }
   }
   SUBCASE("2 samples per frame along +y, and (1, 1) along 45 degrees: exact") {
-    const FrozenFlow up(window, 2.0, kPi / 2, rate, 10, 12);
-    const FrozenFlow diagonal(window, std::sqrt(2.0), kPi / 4, rate, 10, 13);
+    const FrozenFlow up(window, 2.0, kPi / 2, rate, 12);
+    const FrozenFlow diagonal(window, std::sqrt(2.0), kPi / 4, rate, 13);
     for (int k = 0; k + 1 < 10; ++k) {
       CHECK((up.Frame(k + 1).bottomRows(n - 2) == up.Frame(k).topRows(n - 2)).all());
       CHECK((diagonal.Frame(k + 1).bottomRightCorner(n - 1, n - 1) ==
@@ -428,7 +427,7 @@ TEST_CASE("frozen flow: whole-sample wind shifts frames exactly, fractional wind
     }
   }
   SUBCASE("0.3 samples per frame along -x: bilinear") {
-    const FrozenFlow flow(window, 0.3, kPi, rate, 11, 14);
+    const FrozenFlow flow(window, 0.3, kPi, rate, 14);
     const RealArray<double> f0 = flow.Frame(0), f1 = flow.Frame(1), f2 = flow.Frame(2);
     // Frame 0 sits on screen samples, so frame 1 (0.3 samples upwind of it in
     // the screen) is exactly the two-tap bilinear blend of frame 0; 1e-12 of
@@ -451,28 +450,59 @@ TEST_CASE("frozen flow: whole-sample wind shifts frames exactly, fractional wind
             " of the frame-to-frame change");
     CHECK(error < 0.4 * change);
   }
-  SUBCASE("the large screen holds the whole run") {
-    const FrozenFlow flow(window, 10.0, 0.3, rate, 50, 15);  // 10 samples a frame
+  SUBCASE("on the screen's grid the frames are blocks of the 2n x 2n screen a generator makes") {
+    // Wind along -x moves the window to +x over the screen: frame k is the
+    // block at column 3 k while it fits. The generator makes the same draws
+    // in the same order on the same 128^2 grid, as one array; the flow keeps
+    // the FFT part and evaluates the subharmonics and tilt itself, so the two
+    // agree to the rounding of that sum (1e-12 of the range).
+    const FrozenFlow flow(window, 3.0, kPi, rate, 16);
+    CHECK(flow.screen_grid().nx == 2 * n);
+    CHECK(flow.screen_grid().ny == 2 * n);
+    PhaseScreenOptions whole = window;
+    whole.n = 2 * n;
+    std::mt19937_64 rng(16);
+    const RealArray<double> screen = PhaseScreenGenerator(whole).Make(rng);
+    const double range = screen.maxCoeff() - screen.minCoeff();
+    for (int k = 0; 3 * k + n <= 2 * n; k += 7) {
+      CHECK((flow.Frame(k) - screen.block(0, 3 * k, n, n)).abs().maxCoeff() < 1e-12 * range);
+    }
+  }
+  SUBCASE("any number of frames: the FFT part wraps, and whole shifts stay exact across the wrap") {
+    // 10 samples a frame: 40 frames cross the 128-sample period three times.
+    const FrozenFlow flow(window, 10.0, 0.0, rate, 15);
     const Grid g = flow.screen_grid();
-    MESSAGE("50 frames at 10 samples/frame: screen ", g.Describe());
-    CHECK(g.nx >= n + 490 * std::cos(0.3));
-    CHECK_NOTHROW(flow.Frame(49));
+    MESSAGE("frozen flow screen ", g.Describe());
+    CHECK(g.nx == 2 * n);
+    for (int k = 0; k < 40; ++k) {
+      const RealArray<double> now = flow.Frame(k), later = flow.Frame(k + 1);
+      CHECK((later.rightCols(n - 10) == now.leftCols(n - 10)).all());
+      CHECK(later.allFinite());
+    }
+    // The FFT part repeats after the period (12.8 frames: frame 64 is 5
+    // periods on), the low orders (subharmonics, tilt) do not: without them
+    // (the textbook FFT screen) frame 64 is frame 0 exactly, with them it is not.
+    CHECK(!(flow.Frame(64) == flow.Frame(0)).all());
+    PhaseScreenOptions textbook = window;
+    textbook.subharmonic_levels = 0;
+    const FrozenFlow periodic(textbook, 10.0, 0.0, rate, 15);
+    CHECK((periodic.Frame(64) == periodic.Frame(0)).all());
+    CHECK(!(periodic.Frame(32) == periodic.Frame(0)).all());
   }
   SUBCASE("bad arguments name themselves") {
-    CHECK_THROWS_SAYING(FrozenFlow(window, -1.0, 0.0, rate, 10, 1),
+    CHECK_THROWS_SAYING(FrozenFlow(window, -1.0, 0.0, rate, 1),
                         "frozen flow wind_speed = -1 m/s: must be finite and >= 0");
-    CHECK_THROWS_SAYING(FrozenFlow(window, 1.0, std::nan(""), rate, 10, 1),
+    CHECK_THROWS_SAYING(FrozenFlow(window, 1.0, std::nan(""), rate, 1),
                         "frozen flow wind_direction = nan rad: must be finite");
-    CHECK_THROWS_SAYING(FrozenFlow(window, 1.0, 0.0, 0.0, 10, 1),
+    CHECK_THROWS_SAYING(FrozenFlow(window, 1.0, 0.0, 0.0, 1),
                         "frozen flow frame_rate = 0 Hz: must be finite and > 0");
-    CHECK_THROWS_SAYING(FrozenFlow(window, 1.0, 0.0, rate, 0, 1),
-                        "frozen flow num_frames = 0: must be >= 1");
     PhaseScreenOptions bad = window;
     bad.r0 = 0.0;
-    CHECK_THROWS_SAYING(FrozenFlow(bad, 1.0, 0.0, rate, 10, 1), "phase screen r0 = 0 m");
-    CHECK_THROWS_SAYING(FrozenFlow(window, 1e6, 0.0, rate, 1000, 1), "num_frames = 1000");
-    const FrozenFlow flow(window, 1.0, 0.0, rate, 10, 1);
-    CHECK_THROWS_SAYING(flow.Frame(10), "frozen flow frame k = 10: must be in [0, 10)");
-    CHECK_THROWS_SAYING(flow.Frame(-1), "frozen flow frame k = -1");
+    CHECK_THROWS_SAYING(FrozenFlow(bad, 1.0, 0.0, rate, 1), "phase screen r0 = 0 m");
+    const FrozenFlow flow(window, 1.0, 0.0, rate, 1);
+    CHECK_THROWS_SAYING(flow.Frame(-1), "frozen flow frame k = -1: must be >= 0");
+    const FrozenFlow gale(window, 1e12, 0.0, rate, 1);  // 1e12 samples a frame
+    CHECK_THROWS_SAYING(gale.Frame(2), "within 2^40 samples of travel");
+    CHECK(gale.Frame(0).allFinite());
   }
 }
