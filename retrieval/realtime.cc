@@ -25,14 +25,6 @@ AxisWeights SinglePrecision(const OverlapBands& bands) {
   return {bands.first, bands.count, bands.offset, std::vector<float>(bands.weight.begin(), bands.weight.end())};
 }
 
-// The fraction of each output cell's width the input covers: the sum of its band's weights.
-Eigen::VectorXd Coverage(const OverlapBands& bands) {
-  Eigen::VectorXd c = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(bands.first.size()));
-  for (Eigen::Index k = 0; k < c.size(); ++k) {
-    for (int i = 0; i < bands.count[k]; ++i) c(k) += bands.weight[bands.offset[k] + i];
-  }
-  return c;
-}
 
 }  // namespace
 
@@ -95,13 +87,9 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     out.wx = SinglePrecision(wx);
     out.wy = SinglePrecision(wy);
     // As StretchToCommonGrid does for an image without unusable pixels.
-    const Eigen::VectorXd cy = Coverage(wy), cx = Coverage(wx);
-    // Pixels per cell: a pixel is (|S| p)^2 of the grid's area.
-    const double cell = std::pow(ch.pixel_pitch * std::abs(ch.scale), 2) / grid.CellArea();
-    RealArray<double> cover = (cy * cx.transpose()).array() * cell;
-    cover = cover.min(1.0).max(0.0);
-    cover = (cover > 0.999).select(RealArray<double>::Ones(grid.ny, grid.nx), cover);
-    out.coverage = cover.cast<float>();
+    out.coverage = WeightFromCoverage(ImageCoverage(ch.roi_size, ch.roi_size, ch.pixel_pitch, grid, ch.scale,
+                                                    ch.axis_x, ch.axis_y))
+                       .cast<float>();
     p.max_roi = std::max(p.max_roi, ch.roi_size);
     p.channels.push_back(std::move(out));
   }

@@ -77,6 +77,31 @@ RealArray<double> ResampleFlux(const RealArray<double>& image, double pixel_pitc
   return cells / output.CellArea();
 }
 
+RealArray<double> ImageCoverage(int rows, int cols, double pixel_pitch, const Grid& output,
+                                double scale, double axis_x, double axis_y) {
+  RequirePositive(pixel_pitch, "coverage input pitch (m)");
+  RequireFinite(scale, "coverage scale S");
+  if (scale == 0.0) throw InvalidArgument("coverage scale S = 0: must be non-zero");
+  // Along each axis, the fraction of a cell's width the pixels cover: the
+  // band's pixel fractions times a pixel's width on the grid.
+  auto axis = [&](int n_out, double pitch_out, int n_in, double shift) {
+    const OverlapBands bands = OverlapWeightBands(n_out, pitch_out, n_in, pixel_pitch, scale, shift);
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(n_out);
+    for (int k = 0; k < n_out; ++k) {
+      for (int i = 0; i < bands.count[k]; ++i) c(k) += bands.weight[bands.offset[k] + i];
+    }
+    return Eigen::VectorXd(c * (std::abs(scale) * pixel_pitch / pitch_out));
+  };
+  const Eigen::VectorXd cx = axis(output.nx, output.dx, cols, axis_x);
+  const Eigen::VectorXd cy = axis(output.ny, output.dy, rows, axis_y);
+  return (cy * cx.transpose()).array();
+}
+
+RealArray<double> WeightFromCoverage(RealArray<double> coverage) {
+  coverage = coverage.min(1.0).max(0.0);
+  return (coverage > 0.999).select(RealArray<double>::Ones(coverage.rows(), coverage.cols()), coverage);
+}
+
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,
                                        const Grid& grid, double wavelength) {
   grid.Validate("retrieval grid");
@@ -89,9 +114,10 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
     RequirePositive(ch.pixel_pitch, who + " pixel pitch (m)");
     Plane plane;
     plane.name = ch.name;
-    // Unusable pixels carry no information: zero weight (and zero flux).
+    // Unusable pixels carry no information: zero weight, and their cells'
+    // flux comes from the cells' valid parts (below).
     RealArray<double> image = ch.electrons;
-    RealArray<double> valid = RealArray<double>::Ones(image.rows(), image.cols());
+    std::vector<Eigen::Index> unusable;  // their indices; the valid-pixel map is made only if any
     double ring_sum = 0.0, all_sum = 0.0;
     long long ring_count = 0, all_count = 0;
     for (Eigen::Index r = 0; r < image.rows(); ++r) {  // row-major: rows outer
@@ -100,8 +126,7 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
         const bool saturated = ch.saturation > 0 && v >= ch.saturation;
         if (!std::isfinite(v) || saturated) {
           image(r, c) = 0.0;
-          valid(r, c) = 0.0;
-          ++plane.unusable_pixels;
+          unusable.push_back(r * image.cols() + c);
           continue;
         }
         // Raw values (negative read noise included) keep the ring's noise mean at 0.
@@ -118,27 +143,42 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
       throw InvalidArgument(Concat(who, ": the image holds no light (all zero, NaN or saturated); "
                                         "check the ROI and the exposure"));
     }
+    // Free-space planes stretch by S onto the grid; a focal plane (A = 0)
+    // samples the Fourier relation's grid at its own pitch.
+    Grid target = grid;
+    double scale = 1.0;
     if (ch.z_eff && ch.scale) {
       plane.z_eff = *ch.z_eff;
-      plane.amplitude = ResampleFlux(image, ch.pixel_pitch, grid, *ch.scale, ch.axis_x, ch.axis_y);
-      // Coverage: the fraction of each cell that valid pixels cover. ResampleFlux
-      // of ones is pixels per unit area of the grid; a pixel is (|S| p)^2 there.
-      plane.weight = ResampleFlux(valid, ch.pixel_pitch, grid, *ch.scale, ch.axis_x, ch.axis_y) *
-                     std::pow(ch.pixel_pitch * std::abs(*ch.scale), 2);
+      scale = *ch.scale;
     } else {
       plane.focal = true;
       plane.focal_distance = ch.fraunhofer_distance;
       RequirePositive(std::abs(ch.fraunhofer_distance), who + " focal distance B (m)");
       const double lb = wavelength * std::abs(ch.fraunhofer_distance);
-      const Grid fourier = Grid::Make(grid.nx, grid.ny, lb / (grid.nx * grid.dx),
-                                      lb / (grid.ny * grid.dy), who + " Fourier grid");
-      plane.amplitude = ResampleFlux(image, ch.pixel_pitch, fourier, 1.0, ch.axis_x, ch.axis_y);
-      plane.weight = ResampleFlux(valid, ch.pixel_pitch, fourier, 1.0, ch.axis_x, ch.axis_y) *
-                     std::pow(ch.pixel_pitch, 2);
+      target = Grid::Make(grid.nx, grid.ny, lb / (grid.nx * grid.dx), lb / (grid.ny * grid.dy),
+                          who + " Fourier grid");
+    }
+    plane.amplitude = ResampleFlux(image, ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y);
+    // Coverage: the fraction of each cell the ROI covers (separable) and,
+    // with unusable pixels, the fraction its valid pixels cover.
+    const RealArray<double> roi = ImageCoverage(static_cast<int>(image.rows()), static_cast<int>(image.cols()),
+                                                ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y);
+    plane.unusable_pixels = static_cast<int>(unusable.size());
+    if (unusable.empty()) {
+      plane.weight = roi;
+    } else {
+      RealArray<double> valid = RealArray<double>::Ones(image.rows(), image.cols());
+      for (const Eigen::Index k : unusable) valid.data()[k] = 0.0;
+      plane.weight = ResampleFlux(valid, ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y) *
+                     std::pow(std::abs(scale) * ch.pixel_pitch, 2);
+      // A cell's flux over the area its valid pixels cover, not over the whole cell.
+      for (Eigen::Index k = 0; k < plane.weight.size(); ++k) {
+        const double w = plane.weight.data()[k];
+        plane.amplitude.data()[k] = w > 0.0 ? plane.amplitude.data()[k] * roi.data()[k] / w : 0.0;
+      }
     }
     // Cells outside the ROI hold no measurement; cells fully inside weigh 1.
-    plane.weight = plane.weight.min(1.0).max(0.0);
-    plane.weight = (plane.weight > 0.999).select(RealArray<double>::Ones(grid.ny, grid.nx), plane.weight);
+    plane.weight = WeightFromCoverage(std::move(plane.weight));
     const double total = plane.amplitude.sum();
     if (!(total > 0.0)) {
       throw InvalidArgument(Concat(who, ": none of its light falls on the retrieval grid (", grid.nx, " samples of ",

@@ -78,9 +78,23 @@ struct OverlapBands {
 OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pitch_in, double scale,
                                 double axis_shift);
 
-// Throws InvalidArgument naming the channel for an empty, all-zero or
-// non-finite image, a non-positive pitch, or an image whose light all falls
-// off the grid once stretched.
+// The fraction of each output cell that a rows x cols image of pitch
+// pixel_pitch covers, stretched as ResampleFlux stretches it: what
+// ResampleFlux of an image of ones gives times a pixel's area on the grid,
+// (|scale| pixel_pitch)^2, but from the two axes' bands (it is separable).
+RealArray<double> ImageCoverage(int rows, int cols, double pixel_pitch, const Grid& output,
+                                double scale, double axis_x = 0.0, double axis_y = 0.0);
+
+// A plane's weight from a coverage: clamped to [0, 1] against round-off, and
+// 1 from 0.999 up, so a cell the pixels fill counts as fully measured.
+RealArray<double> WeightFromCoverage(RealArray<double> coverage);
+
+// Each plane's weight is the fraction of each cell that valid pixels cover.
+// Where unusable pixels take part of a cell, the cell's flux is that of its
+// valid part over the area they cover, the unbiased estimate, not the valid
+// flux over the whole cell. Throws InvalidArgument naming the channel for an
+// empty, all-zero or non-finite image, a non-positive pitch, or an image whose
+// light all falls off the grid once stretched.
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,
                                        const Grid& grid, double wavelength);
 

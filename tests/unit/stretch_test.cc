@@ -109,6 +109,29 @@ TEST_CASE("a plane's weight is the fraction of each grid cell that valid pixels 
   CHECK(w.maxCoeff() <= 1.0);
   // (64 x 15 um / 20 um)^2 cells, less the NaN pixel's 0.5625 (1e-9: rounding over 4096 cells).
   CHECK(w.sum() == doctest::Approx(48.0 * 48.0 - 0.5625).epsilon(1e-9));
+  // The NaN pixel's cell gets its valid part's flux density, the uniform
+  // level's, not 0.4375 of it (1e-12: round-off of the box overlaps).
+  const RealArray<double>& a = planes[0].amplitude;
+  CHECK(a(23, 23) == doctest::Approx(a(32, 32)).epsilon(1e-12));
+  CHECK(a(23, 24) == doctest::Approx(a(32, 32)).epsilon(1e-12));
+}
+
+// The ROI's coverage from the two axes' bands is what resampling an image of
+// ones gives, times a pixel's area on the grid, for stretches and mirrors
+// with the axis off the ROI's centre (1e-12: round-off of the sums).
+TEST_CASE("ImageCoverage is the resampled image of ones, separably") {
+  for (const double scale : {1.5, -2.25, 0.8}) {
+    for (const double shift : {0.0, 0.37}) {
+      const RealArray<double> ones = RealArray<double>::Ones(40, 52);
+      const RealArray<double> direct =
+          ResampleFlux(ones, 10e-6, kGrid, scale, shift, -shift) * std::pow(std::abs(scale) * 10e-6, 2);
+      const RealArray<double> separable = ImageCoverage(40, 52, 10e-6, kGrid, scale, shift, -shift);
+      CHECK((separable - direct).abs().maxCoeff() < 1e-12);
+      CHECK(separable.maxCoeff() == doctest::Approx(1.0).epsilon(1e-12));
+      CHECK(separable.minCoeff() == 0.0);
+    }
+  }
+  CHECK_THROWS_AS(ImageCoverage(4, 4, 10e-6, kGrid, 0.0), InvalidArgument);
 }
 
 TEST_CASE("an image whose light all lands off the grid is refused, not turned into NaN") {
