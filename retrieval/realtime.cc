@@ -41,6 +41,7 @@ struct RealtimeRetrieval::Prepared {
     int n_in = 0;
     AxisWeights wx, wy;   // output columns from input columns; output rows from input rows
     RealArray<float> coverage;  // the plane's weight: the fraction of each cell the ROI covers
+    RealArray<float> flux_scale;  // 1 / that fraction (0 off the ROI): flux over the area covered
   };
   std::vector<Channel> channels;     // in order of z_eff (the GS order)
   std::vector<int> order;            // channels[s] is the caller's channel order[s]
@@ -87,9 +88,10 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     out.wx = SinglePrecision(wx);
     out.wy = SinglePrecision(wy);
     // As StretchToCommonGrid does for an image without unusable pixels.
-    out.coverage = WeightFromCoverage(ImageCoverage(ch.roi_size, ch.roi_size, ch.pixel_pitch, grid, ch.scale,
-                                                    ch.axis_x, ch.axis_y))
-                       .cast<float>();
+    const RealArray<double> coverage =
+        ImageCoverage(ch.roi_size, ch.roi_size, ch.pixel_pitch, grid, ch.scale, ch.axis_x, ch.axis_y);
+    out.coverage = WeightFromCoverage(coverage).cast<float>();
+    out.flux_scale = (coverage > 0.0).select(1.0 / coverage.max(1e-300), 0.0).cast<float>();
     p.max_roi = std::max(p.max_roi, ch.roi_size);
     p.channels.push_back(std::move(out));
   }
@@ -189,7 +191,12 @@ bool RealtimeRetrieval::Reconstruct(Workspace& w, const float* const* images, Ei
         const float c = wt[j];
         for (int x = 0; x < nx; ++x) out[x] += c * in[x];
       }
-      for (int x = 0; x < nx; ++x) total += out[x];
+      // Over the area the ROI covers, as StretchToCommonGrid does.
+      const float* scale = ch.flux_scale.data() + static_cast<std::ptrdiff_t>(k) * nx;
+      for (int x = 0; x < nx; ++x) {
+        out[x] *= scale[x];
+        total += out[x];
+      }
     }
     if (!(total > 0.0) || !std::isfinite(total)) {
       Reset(w);

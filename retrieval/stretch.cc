@@ -159,23 +159,24 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
                           who + " Fourier grid");
     }
     plane.amplitude = ResampleFlux(image, ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y);
-    // Coverage: the fraction of each cell the ROI covers (separable) and,
-    // with unusable pixels, the fraction its valid pixels cover.
-    const RealArray<double> roi = ImageCoverage(static_cast<int>(image.rows()), static_cast<int>(image.cols()),
-                                                ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y);
+    // Coverage: the fraction of each cell that valid pixels cover (separable
+    // when every pixel is valid).
     plane.unusable_pixels = static_cast<int>(unusable.size());
     if (unusable.empty()) {
-      plane.weight = roi;
+      plane.weight = ImageCoverage(static_cast<int>(image.rows()), static_cast<int>(image.cols()),
+                                   ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y);
     } else {
       RealArray<double> valid = RealArray<double>::Ones(image.rows(), image.cols());
       for (const Eigen::Index k : unusable) valid.data()[k] = 0.0;
       plane.weight = ResampleFlux(valid, ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y) *
                      std::pow(std::abs(scale) * ch.pixel_pitch, 2);
-      // A cell's flux over the area its valid pixels cover, not over the whole cell.
-      for (Eigen::Index k = 0; k < plane.weight.size(); ++k) {
-        const double w = plane.weight.data()[k];
-        plane.amplitude.data()[k] = w > 0.0 ? plane.amplitude.data()[k] * roi.data()[k] / w : 0.0;
-      }
+    }
+    // A cell's flux over the area its valid pixels cover, the unbiased estimate
+    // of its mean where they cover only part of it (at the ROI's edge, next to
+    // unusable pixels), not their flux spread over the whole cell.
+    for (Eigen::Index k = 0; k < plane.weight.size(); ++k) {
+      const double w = plane.weight.data()[k];
+      plane.amplitude.data()[k] = w > 0.0 ? plane.amplitude.data()[k] / w : 0.0;
     }
     // Cells outside the ROI hold no measurement; cells fully inside weigh 1.
     plane.weight = WeightFromCoverage(std::move(plane.weight));

@@ -90,9 +90,9 @@ RealArray<double> ImageCoverage(int rows, int cols, double pixel_pitch, const Gr
 RealArray<double> WeightFromCoverage(RealArray<double> coverage);
 
 // Each plane's weight is the fraction of each cell that valid pixels cover.
-// Where unusable pixels take part of a cell, the cell's flux is that of its
-// valid part over the area they cover, the unbiased estimate, not the valid
-// flux over the whole cell. Throws InvalidArgument naming the channel for an
+// Where they cover only part of a cell (at the ROI's edge, next to unusable
+// pixels), the cell's flux is theirs over the area they cover, the unbiased
+// estimate, not their flux spread over the whole cell. Throws InvalidArgument naming the channel for an
 // empty, all-zero or non-finite image, a non-positive pitch, or an image whose
 // light all falls off the grid once stretched.
 std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& channels,

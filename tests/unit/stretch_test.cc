@@ -109,11 +109,14 @@ TEST_CASE("a plane's weight is the fraction of each grid cell that valid pixels 
   CHECK(w.maxCoeff() <= 1.0);
   // (64 x 15 um / 20 um)^2 cells, less the NaN pixel's 0.5625 (1e-9: rounding over 4096 cells).
   CHECK(w.sum() == doctest::Approx(48.0 * 48.0 - 0.5625).epsilon(1e-9));
-  // The NaN pixel's cell gets its valid part's flux density, the uniform
-  // level's, not 0.4375 of it (1e-12: round-off of the box overlaps).
+  // The NaN pixel's cell and the ROI's edge cell get their valid part's
+  // flux density, the uniform level's, not 0.4375 or 0.875 of it (1e-12:
+  // round-off of the box overlaps).
   const RealArray<double>& a = planes[0].amplitude;
   CHECK(a(23, 23) == doctest::Approx(a(32, 32)).epsilon(1e-12));
   CHECK(a(23, 24) == doctest::Approx(a(32, 32)).epsilon(1e-12));
+  CHECK(a(32, 8) == doctest::Approx(a(32, 32)).epsilon(1e-12));
+  CHECK(a(32, 7) == 0.0);
 }
 
 // The ROI's coverage from the two axes' bands is what resampling an image of
