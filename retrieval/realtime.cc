@@ -25,7 +25,6 @@ AxisWeights SinglePrecision(const OverlapBands& bands) {
   return {bands.first, bands.count, bands.offset, std::vector<float>(bands.weight.begin(), bands.weight.end())};
 }
 
-
 }  // namespace
 
 void RealtimeOptions::Validate() const {
@@ -91,7 +90,7 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     const RealArray<double> coverage =
         ImageCoverage(ch.roi_size, ch.roi_size, ch.pixel_pitch, grid, ch.scale, ch.axis_x, ch.axis_y);
     out.coverage = WeightFromCoverage(coverage).cast<float>();
-    out.flux_scale = (coverage > 0.0).select(1.0 / coverage.max(1e-300), 0.0).cast<float>();
+    out.flux_scale = CoveredAreaScale(coverage).cast<float>();
     p.max_roi = std::max(p.max_roi, ch.roi_size);
     p.channels.push_back(std::move(out));
   }

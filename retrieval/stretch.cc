@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "optics/error.h"
@@ -97,6 +98,10 @@ RealArray<double> ImageCoverage(int rows, int cols, double pixel_pitch, const Gr
   return (cy * cx.transpose()).array();
 }
 
+RealArray<double> CoveredAreaScale(const RealArray<double>& coverage) {
+  return (coverage > 0.0).select(1.0 / coverage.max(std::numeric_limits<double>::min()), 0.0);
+}
+
 RealArray<double> WeightFromCoverage(RealArray<double> coverage) {
   coverage = coverage.min(1.0).max(0.0);
   return (coverage > 0.999).select(RealArray<double>::Ones(coverage.rows(), coverage.cols()), coverage);
@@ -171,13 +176,9 @@ std::vector<Plane> StretchToCommonGrid(const std::vector<MeasuredChannel>& chann
       plane.weight = ResampleFlux(valid, ch.pixel_pitch, target, scale, ch.axis_x, ch.axis_y) *
                      std::pow(std::abs(scale) * ch.pixel_pitch, 2);
     }
-    // A cell's flux over the area its valid pixels cover, the unbiased estimate
-    // of its mean where they cover only part of it (at the ROI's edge, next to
-    // unusable pixels), not their flux spread over the whole cell.
-    for (Eigen::Index k = 0; k < plane.weight.size(); ++k) {
-      const double w = plane.weight.data()[k];
-      plane.amplitude.data()[k] = w > 0.0 ? plane.amplitude.data()[k] / w : 0.0;
-    }
+    // Flux over the area the valid pixels cover (at the ROI's edge and next to
+    // unusable pixels only part of the cell), not spread over the whole cell.
+    plane.amplitude *= CoveredAreaScale(plane.weight);
     // Cells outside the ROI hold no measurement; cells fully inside weigh 1.
     plane.weight = WeightFromCoverage(std::move(plane.weight));
     const double total = plane.amplitude.sum();

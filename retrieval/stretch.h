@@ -85,6 +85,11 @@ OverlapBands OverlapWeightBands(int n_out, double pitch_out, int n_in, double pi
 RealArray<double> ImageCoverage(int rows, int cols, double pixel_pitch, const Grid& output,
                                 double scale, double axis_x = 0.0, double axis_y = 0.0);
 
+// 1 / coverage where it is > 0, else 0: turns a cell's flux into flux over the
+// area its pixels cover (the unbiased estimate of the cell's mean where they
+// cover only part of it), as both the retrieval and the real-time path do.
+RealArray<double> CoveredAreaScale(const RealArray<double>& coverage);
+
 // A plane's weight from a coverage: clamped to [0, 1] against round-off, and
 // 1 from 0.999 up, so a cell the pixels fill counts as fully measured.
 RealArray<double> WeightFromCoverage(RealArray<double> coverage);
