@@ -215,18 +215,11 @@ bool RealtimeRetrieval::Reconstruct(Workspace& w, const float* const* images, Ei
   const Fft2Band<float>* band = p.pupil_band ? &*p.pupil_band : nullptr;
   const std::ptrdiff_t pupil_offset = band ? std::ptrdiff_t(band->row_begin()) * nx : 0;
   const std::ptrdiff_t pupil_count = band ? std::ptrdiff_t(band->row_end() - band->row_begin()) * nx : count;
+  auto amplitude = [&](int s) { return w.amplitude[s].data(); };
+  auto weight = [&](int s) { return p.channels[s].coverage.data(); };
   for (int it = 0; it < iterations; ++it) {
-    for (size_t s = 0; s < p.channels.size(); ++s) {
-      if (s == 0 && band) band->Forward(u);
-      else p.fft.Forward(u);
-      internal::MultiplySeparable(u, p.hop_y[s].data(), p.hop_x[s].data(), ny, nx);
-      p.fft.InverseUnscaled(u);
-      internal::ReplaceAmplitude(u, w.amplitude[s].data(), p.channels[s].coverage.data(), count);
-    }
-    p.fft.Forward(u);
-    internal::MultiplySeparable(u, p.hop_y.back().data(), p.hop_x.back().data(), ny, nx);
-    if (band) band->InverseUnscaled(u);
-    else p.fft.InverseUnscaled(u);
+    internal::FresnelSweep(u, ny, nx, static_cast<int>(p.channels.size()), p.fft, band, band, p.hop_y, p.hop_x,
+                           amplitude, weight);
     internal::ReplacePupilAmplitude(u + pupil_offset, p.pupil.data() + pupil_offset, pupil_count);
   }
   w.last_iterations = iterations;

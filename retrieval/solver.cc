@@ -255,8 +255,11 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
   std::complex<T>* data = u.data();
   const Eigen::Index count = u.size();
   const int ny = grid_.ny, nx = grid_.nx;
-  // Unit weights skip reading the weight array (null = 1 everywhere).
+  // Free-space plane s of the sweep is plane fresnel[s]; unit weights skip
+  // reading the weight array (null = 1 everywhere).
   auto weight = [&](int i) { return p.unit_weight[i] ? nullptr : p.weight[i].data(); };
+  auto sweep_amplitude = [&](int s) { return p.amplitude[p.fresnel[s]].data(); };
+  auto sweep_weight = [&](int s) { return weight(p.fresnel[s]); };
   double previous = std::numeric_limits<double>::infinity();
   summary.termination = Concat("iteration limit (", iterations, ")");
   int done = 0;
@@ -269,20 +272,9 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
   const std::ptrdiff_t pupil_offset = band_back ? std::ptrdiff_t(band->row_begin()) * nx : 0;
   const std::ptrdiff_t pupil_count = band_back ? std::ptrdiff_t(band->row_end() - band->row_begin()) * nx : count;
   for (int it = 0; it < iterations; ++it) {
-    double cost = 0.0;
-    for (size_t s = 0; s < p.fresnel.size(); ++s) {
-      const int i = p.fresnel[s];
-      if (s == 0 && band != nullptr) band->Forward(data);
-      else p.fft.Forward(data);
-      internal::MultiplySeparable(data, p.hop_y[s].data(), p.hop_x[s].data(), ny, nx);
-      p.fft.InverseUnscaled(data);
-      cost += internal::ReplaceAmplitude(data, p.amplitude[i].data(), weight(i), count);
-    }
-    if (p.fresnel.empty() && band != nullptr) band->Forward(data);
-    else p.fft.Forward(data);
-    internal::MultiplySeparable(data, p.hop_y.back().data(), p.hop_x.back().data(), ny, nx);
-    if (band_back) band->InverseUnscaled(data);
-    else p.fft.InverseUnscaled(data);
+    double cost = internal::FresnelSweep(data, ny, nx, static_cast<int>(p.fresnel.size()), p.fft, band,
+                                         band_back ? band : nullptr, p.hop_y, p.hop_x, sweep_amplitude,
+                                         sweep_weight);
     for (int i : p.focal) {
       ComplexArray<T> f = ForwardToPlane(u, i);
       cost += internal::ReplaceAmplitude(f.data(), p.amplitude[i].data(), weight(i), f.size());

@@ -1,6 +1,7 @@
 // Element-wise kernels of the multi-plane GS loop and the L-BFGS cost and
 // gradient (retrieval/solver.cc), on
-// interleaved complex samples in row-major arrays. Internal: bench/gs_bench.cc
+// interleaved complex samples in row-major arrays, and the GS sweep built on
+// them that the retrieval and the real-time path (retrieval/realtime.cc) share. Internal: bench/gs_bench.cc
 // times them on their own, so that its breakdown measures the solver's code.
 #pragma once
 
@@ -58,5 +59,36 @@ void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength
 // holds some (a band would save nothing) or none does.
 template <typename T>
 std::optional<Fft2Band<T>> PupilRowBand(const RealArray<double>& pupil, FftRigor rigor);
+
+// One multi-plane GS sweep, in place on the pupil-plane field v (ny x nx):
+// hop s < planes carries v on to free-space plane s, where ReplaceAmplitude
+// puts in amplitude(s) with weight(s) (a const T*, nullptr for weight 1); hop
+// `planes` carries it back to the pupil plane. Hop s multiplies the spectrum
+// by hop_y[s] hop_x[s] (SeparableFresnelHop). band_in, if set, makes the first
+// forward transform (v must vanish outside its rows), band_out the last
+// inverse (rows outside it come out zero). Returns the replacements' misfit.
+template <typename T, typename AmplitudeOf, typename WeightOf>
+double FresnelSweep(std::complex<T>* v, int ny, int nx, int planes, const Fft2<T>& fft,
+                    const Fft2Band<T>* band_in, const Fft2Band<T>* band_out,
+                    const std::vector<std::vector<std::complex<T>>>& hop_y,
+                    const std::vector<std::vector<std::complex<T>>>& hop_x, AmplitudeOf amplitude,
+                    WeightOf weight) {
+  const std::ptrdiff_t count = std::ptrdiff_t(ny) * nx;
+  double misfit = 0.0;
+  for (int s = 0; s <= planes; ++s) {
+    if (s == 0 && band_in != nullptr) band_in->Forward(v);
+    else fft.Forward(v);
+    MultiplySeparable(v, hop_y[s].data(), hop_x[s].data(), ny, nx);
+    if (s < planes) {
+      fft.InverseUnscaled(v);
+      misfit += ReplaceAmplitude(v, amplitude(s), weight(s), count);
+    } else if (band_out != nullptr) {
+      band_out->InverseUnscaled(v);
+    } else {
+      fft.InverseUnscaled(v);
+    }
+  }
+  return misfit;
+}
 
 }  // namespace nlcs::internal
