@@ -36,6 +36,7 @@ find_package(tomlplusplus 3 REQUIRED)
 find_package(NLopt 2.7 REQUIRED)
 find_package(HDF5 1.10 REQUIRED COMPONENTS C)
 
+add_subdirectory(core)
 add_subdirectory(optics)
 add_subdirectory(scene)
 add_subdirectory(design)

@@ -9,7 +9,7 @@
 #include <iomanip>
 #include <sstream>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "sim/system.h"
 
 namespace nlcs {

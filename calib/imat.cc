@@ -6,7 +6,7 @@
 #include <cmath>
 #include <limits>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/unwrap.h"
 #include "pipeline/measured.h"
 #include "scene/parse.h"

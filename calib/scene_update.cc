@@ -5,7 +5,7 @@
 #include <toml++/toml.h>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/parse.h"
 #include "scene/units.h"
 

@@ -2,7 +2,7 @@
 
 #include <random>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 

@@ -5,7 +5,7 @@
 #include <deque>
 
 #include "calib/simulated_pokes.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/resample.h"
 #include "pipeline/measured.h"
 #include "sim/pupil.h"

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "io/h5.h"
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {
@@ -100,20 +100,10 @@ void WriteAll(const std::string& path, const LoopRecord& r) {
 
 }  // namespace
 
-void WriteLoopTelemetry(const std::string& path, const LoopRecord& record) {
-  const std::string temporary = path + ".partial";
-  try {
-    WriteAll(temporary, record);
-  } catch (...) {
-    std::remove(temporary.c_str());
-    throw;
-  }
-  std::error_code ec;
-  std::filesystem::rename(temporary, path, ec);
-  if (ec) {
-    std::remove(temporary.c_str());
-    throw IoError(Concat(path, ": cannot rename ", temporary, " into place: ", ec.message()));
-  }
+void WriteLoopTelemetry(const OutputTarget& target, const LoopRecord& record) {
+  AtomicFile file(target);
+  WriteAll(file.temporary_path(), record);
+  file.Commit();
 }
 
 }  // namespace nlcs

@@ -26,6 +26,7 @@
 #include <string>
 
 #include "control/loop.h"
+#include "core/files.h"
 #include "io/dataset.h"
 
 namespace nlcs {
@@ -48,6 +49,6 @@ struct LoopRecord {
 };
 
 // Throws IoError naming the path on failure; never leaves a partial `path`.
-void WriteLoopTelemetry(const std::string& path, const LoopRecord& record);
+void WriteLoopTelemetry(const OutputTarget& target, const LoopRecord& record);
 
 }  // namespace nlcs

@@ -6,7 +6,7 @@
 #include <nlopt.hpp>
 
 #include "design/report.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/layout.h"
 
 namespace nlcs {

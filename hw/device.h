@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs::hw {
 

@@ -7,8 +7,7 @@
 #include <ctime>
 #include <filesystem>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {
@@ -111,9 +110,9 @@ std::vector<ChannelRecord> ChannelRecords(const SensorLayout& layout, double pix
 
 // ------------------------------------------------------------------ writer
 
-RunWriter::RunWriter(const std::string& path, const RunHeader& header)
-    : path_(path), temporary_(TemporaryPathFor(path)), header_(header) {
-  file_.emplace(h5::File::Create(temporary_));
+RunWriter::RunWriter(const OutputTarget& target, const RunHeader& header)
+    : output_(target), header_(header) {
+  file_.emplace(h5::File::Create(output_.temporary_path()));
   const h5::File& f = *file_;
   const h5::Group entry = CreateNlcsEntry(f, kRunSchema, kRunSchemaVersion, header.provenance.nlcs_version);
   entry.SetAttribute("default", "frames");
@@ -177,8 +176,7 @@ RunWriter::~RunWriter() {
   frames_.reset();
   phase_.reset();
   channel_data_.clear();
-  file_.reset();
-  std::remove(temporary_.c_str());
+  file_.reset();  // closed before output_ removes the temporary
 }
 
 void RunWriter::WriteTruth(const RealArray<double>& pupil_amplitude,
@@ -233,7 +231,7 @@ void RunWriter::Commit() {
   phase_.reset();
   channel_data_.clear();
   file_.reset();  // closes the file before it gets its final name
-  RenameIntoPlace(temporary_, path_);
+  output_.Commit();
   committed_ = true;
 }
 

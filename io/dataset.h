@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/files.h"
 #include "io/h5.h"
 #include "optics/grid.h"
 #include "scene/layout.h"
@@ -79,12 +80,12 @@ struct RunFrame {
   RealArray<double> pupil_phase;         // truth, rad, on the pupil grid
 };
 
-// Streams a run to "<path>.tmp.<pid>" and renames it to `path` in Commit();
-// destroyed without Commit (an error, a signal) it removes the temporary, so
-// `path` is either absent, the old file, or a complete new one.
+// Streams a run to "<path>.tmp.<pid>" and renames it to `path` in Commit()
+// (an AtomicFile); destroyed without Commit (an error, a signal) it removes
+// the temporary, so `path` is either absent, the old file, or a complete new one.
 class RunWriter {
  public:
-  RunWriter(const std::string& path, const RunHeader& header);
+  RunWriter(const OutputTarget& target, const RunHeader& header);
   ~RunWriter();
   RunWriter(const RunWriter&) = delete;
   RunWriter& operator=(const RunWriter&) = delete;
@@ -94,10 +95,10 @@ class RunWriter {
                   const RealArray<double>& dm_surface);
   void Append(const RunFrame& frame);
   void Commit();
-  const std::string& temporary_path() const { return temporary_; }
+  const std::string& temporary_path() const { return output_.temporary_path(); }
 
  private:
-  std::string path_, temporary_;
+  AtomicFile output_;
   RunHeader header_;
   std::optional<h5::File> file_;
   std::optional<h5::Dataset> frames_, phase_;

@@ -7,8 +7,7 @@
 #include <cstdlib>
 #include <limits>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {
@@ -130,8 +129,9 @@ FitsImage ReadFitsImage(const std::string& path) {
   return image;
 }
 
-void WriteFitsImage(const std::string& path, const RealArray<double>& data, int bitpix,
+void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, int bitpix,
                     const std::vector<std::pair<std::string, std::string>>& keywords) {
+  const std::string& path = target.path;
   if (bitpix != 16 && bitpix != -32) {
     throw InvalidArgument(Concat(path, ": FITS bitpix = ", bitpix, ": must be 16 (unsigned) or -32"));
   }
@@ -141,11 +141,12 @@ void WriteFitsImage(const std::string& path, const RealArray<double>& data, int 
     throw InvalidArgument(Concat(path, ": values ", data.minCoeff(), " .. ", data.maxCoeff(),
                                  " do not fit unsigned 16-bit FITS (0 .. 65535); use bitpix -32"));
   }
-  const std::string temporary = TemporaryPathFor(path);
+  AtomicFile file(target);
+  const std::string& temporary = file.temporary_path();
   int status = 0;
   {
     Closer f;
-    // "!" lets cfitsio replace a stale temporary of an earlier crash.
+    // "!": cfitsio replaces the (empty) temporary the AtomicFile made.
     if (fits_create_file(&f.file, ("!" + temporary).c_str(), &status)) {
       f.file = nullptr;
       throw IoError(Concat(path, ": ", Message(status),
@@ -196,10 +197,9 @@ void WriteFitsImage(const std::string& path, const RealArray<double>& data, int 
     }
   }
   if (status != 0) {
-    std::remove(temporary.c_str());
     throw IoError(Concat(path, ": ", Message(status), "; check free space and the keywords"));
   }
-  RenameIntoPlace(temporary, path);
+  file.Commit();
 }
 
 }  // namespace nlcs

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/files.h"
 #include "optics/grid.h"
 
 namespace nlcs {
@@ -40,7 +41,7 @@ FitsImage ReadFitsImage(const std::string& path);
 // skipped because the data define them, so ReadFitsImage's keywords can be
 // written back. Throws InvalidArgument for a bad bitpix, shape or value,
 // IoError if the file cannot be written.
-void WriteFitsImage(const std::string& path, const RealArray<double>& data, int bitpix,
+void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, int bitpix,
                     const std::vector<std::pair<std::string, std::string>>& keywords);
 
 }  // namespace nlcs

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <mutex>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs::h5 {
 

@@ -3,8 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {
@@ -192,17 +191,12 @@ void WriteAll(const std::string& path, const ImatRecord& r) {
 
 }  // namespace
 
-void WriteImat(const std::string& path, const ImatRecord& record) {
+void WriteImat(const OutputTarget& target, const ImatRecord& record) {
   NLCS_CHECK(record.pupil_mask.rows() == record.grid.ny && record.pupil_mask.cols() == record.grid.nx,
              "imat pupil mask shape");
-  const std::string temporary = TemporaryPathFor(path);
-  try {
-    WriteAll(temporary, record);
-  } catch (...) {
-    std::remove(temporary.c_str());
-    throw;
-  }
-  RenameIntoPlace(temporary, path);
+  AtomicFile file(target);
+  WriteAll(file.temporary_path(), record);
+  file.Commit();
 }
 
 ImatRecord ReadImat(const std::string& path) {

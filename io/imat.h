@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/files.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
 
@@ -78,7 +79,7 @@ struct ImatRecord {
 };
 
 // Throws IoError naming the path on failure; never leaves a partial `path`.
-void WriteImat(const std::string& path, const ImatRecord& record);
+void WriteImat(const OutputTarget& target, const ImatRecord& record);
 // Checks the schema and every dataset and attribute above; refuses a file
 // that lacks one with its HDF5 path in the message (IoError).
 ImatRecord ReadImat(const std::string& path);

@@ -11,8 +11,7 @@
 #include <limits>
 #include <string_view>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace internal {
@@ -908,7 +907,8 @@ LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& 
 
 namespace {
 
-void WritePng(const std::string& path, const internal::Picture& picture) {
+void WritePng(const OutputTarget& target, const internal::Picture& picture) {
+  const std::string& path = target.path;
   png_image image;
   std::memset(&image, 0, sizeof image);
   image.version = PNG_IMAGE_VERSION;
@@ -926,26 +926,26 @@ void WritePng(const std::string& path, const internal::Picture& picture) {
     throw IoError(Concat(path, ": cannot encode the PNG (libpng: ", message, ")"));
   }
   encoded.resize(size);
-  WriteTextFileAtomically(path, encoded);  // writes bytes verbatim, then renames
+  WriteFileAtomically(target, encoded);
 }
 
 }  // namespace
 
-void WritePicture(const std::string& path, const RealArray<double>& image,
+void WritePicture(const OutputTarget& target, const RealArray<double>& image,
                   const PictureOptions& options) {
-  WritePng(path, internal::RenderPicture(path, {&image}, {}, options));
+  WritePng(target, internal::RenderPicture(target.path, {&image}, {}, options));
 }
 
-void WritePictureRow(const std::string& path, const std::vector<RealArray<double>>& images,
+void WritePictureRow(const OutputTarget& target, const std::vector<RealArray<double>>& images,
                      const std::vector<std::string>& titles, const PictureOptions& options) {
   std::vector<const RealArray<double>*> pointers;
   for (const RealArray<double>& image : images) pointers.push_back(&image);
-  WritePng(path, internal::RenderPicture(path, pointers, titles, options));
+  WritePng(target, internal::RenderPicture(target.path, pointers, titles, options));
 }
 
-void WriteLinePlot(const std::string& path, const std::vector<LineSeries>& series,
+void WriteLinePlot(const OutputTarget& target, const std::vector<LineSeries>& series,
                    const LinePlotOptions& options) {
-  WritePng(path, internal::RenderLinePlot(path, series, options).picture);
+  WritePng(target, internal::RenderLinePlot(target.path, series, options).picture);
 }
 
 }  // namespace nlcs

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "core/files.h"
 #include "optics/grid.h"
 
 namespace nlcs {
@@ -46,10 +47,11 @@ struct PictureOptions {
 // Writes a PNG (8-bit RGB) of `image` (row 0 at the BOTTOM) with a vertical
 // colour bar on the right carrying 5 evenly spaced tick labels (printf
 // "%.3g") and the units, and the title on top. The file is written to
-// "<path>.tmp.<pid>" and renamed, so readers never see half a picture.
+// "<path>.tmp.<pid>" and renamed (core/files.h AtomicFile), so readers never
+// see half a picture.
 // Throws InvalidArgument for an empty image, a mask of another shape or bad
 // options, and IoError naming the path if it cannot be written.
-void WritePicture(const std::string& path, const RealArray<double>& image,
+void WritePicture(const OutputTarget& target, const RealArray<double>& image,
                   const PictureOptions& options);
 
 // Several images side by side in one PNG (e.g. the four measured planes),
@@ -58,7 +60,7 @@ void WritePicture(const std::string& path, const RealArray<double>& image,
 // colour range (default: over all images) and one colour bar; the mask, if
 // any, applies to each image and must match each one's shape. Same errors as
 // WritePicture, plus InvalidArgument if `images` is empty.
-void WritePictureRow(const std::string& path, const std::vector<RealArray<double>>& images,
+void WritePictureRow(const OutputTarget& target, const std::vector<RealArray<double>>& images,
                      const std::vector<std::string>& titles, const PictureOptions& options);
 
 // One curve of a line plot: points (x[i], y[i]) joined in the order given.
@@ -98,7 +100,7 @@ struct LinePlotOptions {
 // y of different lengths or no drawable point, for bad options or a data
 // range wider than a double spans (set the range); IoError naming the path if
 // it cannot be written.
-void WriteLinePlot(const std::string& path, const std::vector<LineSeries>& series,
+void WriteLinePlot(const OutputTarget& target, const std::vector<LineSeries>& series,
                    const LinePlotOptions& options);
 
 // Exposed for tests: the colours and geometry WritePicture* and WriteLinePlot produce.

@@ -10,8 +10,8 @@
 #include <filesystem>
 #include <limits>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
+#include "core/files.h"
 
 namespace nlcs {
 namespace {
@@ -212,20 +212,9 @@ PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header)
                          "--resume, or choose another name)"));
   }
   CheckHeader(path, header);
-  const std::string temporary = TemporaryPathFor(path);
-  try {
-    WriteFile(temporary, header);
-  } catch (...) {
-    std::remove(temporary.c_str());
-    throw;
-  }
-  // link() refuses an existing target, so a file that appeared meanwhile is never replaced.
-  if (::link(temporary.c_str(), path.c_str()) != 0) {
-    std::remove(temporary.c_str());
-    throw IoError(Concat(path, ": cannot create it (it appeared meanwhile, or the folder is not "
-                         "writable)"));
-  }
-  std::remove(temporary.c_str());
+  AtomicFile file(OutputTarget{path, false, {}, "poke file"});
+  WriteFile(file.temporary_path(), header);
+  file.CommitNew();  // a file that appeared meanwhile is never replaced
   PokeWriter w(path);
   w.planned_ = static_cast<int>(header.commands.rows());
   w.completed_ = 0;

@@ -5,8 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {
@@ -88,15 +87,10 @@ void WriteAll(const std::string& path, const ResultRecord& r) {
 
 }  // namespace
 
-void WriteResult(const std::string& path, const ResultRecord& record) {
-  const std::string temporary = TemporaryPathFor(path);
-  try {
-    WriteAll(temporary, record);
-  } catch (...) {
-    std::remove(temporary.c_str());
-    throw;
-  }
-  RenameIntoPlace(temporary, path);
+void WriteResult(const OutputTarget& target, const ResultRecord& record) {
+  AtomicFile file(target);
+  WriteAll(file.temporary_path(), record);
+  file.Commit();
 }
 
 }  // namespace nlcs

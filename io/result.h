@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/files.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
 
@@ -49,6 +50,7 @@ struct ResultRecord {
   Provenance provenance;
 };
 
-void WriteResult(const std::string& path, const ResultRecord& record);
+// Throws IoError naming the path on failure; never leaves a partial file.
+void WriteResult(const OutputTarget& target, const ResultRecord& record);
 
 }  // namespace nlcs

@@ -1,6 +1,6 @@
 # optics: grids, fields, FFT, propagators, ABCD. Depends on libraries only.
 add_library(nlcs_optics
-  abcd.cc aperture.cc error.cc fft.cc grid.cc propagators.cc resample.cc select.cc
+  abcd.cc aperture.cc fft.cc grid.cc propagators.cc resample.cc select.cc
   zernike.cc unwrap.cc)
 add_library(nlcs::optics ALIAS nlcs_optics)
 target_include_directories(nlcs_optics PUBLIC ${PROJECT_SOURCE_DIR})
@@ -8,5 +8,5 @@ target_include_directories(nlcs_optics PUBLIC ${PROJECT_SOURCE_DIR})
 # Public: every translation unit must agree on Eigen's alignment.
 target_compile_definitions(nlcs_optics PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
 target_link_libraries(nlcs_optics
-  PUBLIC Eigen3::Eigen
+  PUBLIC nlcs::core Eigen3::Eigen
   PRIVATE PkgConfig::FFTW3 fftw3_threads fftw3f_threads)

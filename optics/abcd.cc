@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/grid.h"
 
 namespace nlcs {

@@ -11,7 +11,7 @@
 #include <tuple>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {

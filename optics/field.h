@@ -9,7 +9,7 @@
 #include <cmath>
 #include <string_view>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/grid.h"
 
 namespace nlcs {

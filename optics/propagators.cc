@@ -1,7 +1,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/propagator.h"
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 

@@ -7,7 +7,7 @@
 #include "io/dataset.h"
 #include "io/fits.h"
 #include "io/png.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/resample.h"
 #include "pipeline/measured.h"
 #include "optics/unwrap.h"
@@ -129,6 +129,18 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
   return r;
 }
 
+void ValidateFitsRequest(const RetrieveRequest& request, size_t num_channels) {
+  const size_t num_files = request.fits_paths.size();
+  if (num_files != 1 && num_files != num_channels) {
+    throw InvalidArgument(Concat("--fits: ", num_files, " files given; give one whole detector frame "
+                                 "or one ROI image per channel (", num_channels, ")"));
+  }
+  if (!request.dark_paths.empty() && request.dark_paths.size() != num_files) {
+    throw InvalidArgument(Concat("--dark: ", request.dark_paths.size(), " files given for ", num_files,
+                                 " --fits file(s); give one dark per frame file"));
+  }
+}
+
 ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& provenance) {
   ValidateRetrieveRequest(request);
   if (request.fits_paths.empty()) throw InvalidArgument("retrieve from FITS: no FITS file given");
@@ -141,14 +153,7 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
   const DetectorConfig& det = scene.detector;
   const size_t num_channels = layout.channels.size();
   const size_t num_files = request.fits_paths.size();
-  if (num_files != 1 && num_files != num_channels) {
-    throw InvalidArgument(Concat("--fits: ", num_files, " files given; give one whole detector frame "
-                                 "or one ROI image per channel (", num_channels, ")"));
-  }
-  if (!request.dark_paths.empty() && request.dark_paths.size() != num_files) {
-    throw InvalidArgument(Concat("--dark: ", request.dark_paths.size(), " files given for ", num_files,
-                                 " --fits file(s); give one dark per frame file"));
-  }
+  ValidateFitsRequest(request, num_channels);
   const bool whole = num_files == 1;
   // The expected shape of file k (rows x columns) and what it is.
   auto expect = [&](size_t k) {
@@ -312,26 +317,26 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
     }
     o.title = "measured planes (detector frame)";
     o.units = "e-";
-    WritePictureRow(dir + "measured.png", measured, names, o);
+    WritePictureRow(OutputTarget{dir + "measured.png", true, {}, "picture"}, measured, names, o);
     o.title = "stretched by S onto the common grid";
     o.units = "norm.";
-    WritePictureRow(dir + "stretched.png", stretched, names, o);
+    WritePictureRow(OutputTarget{dir + "stretched.png", true, {}, "picture"}, stretched, names, o);
     o = PictureOptions{};
     o.mask = &r.mask;
     o.units = "rad";
     o.title = "retrieved phase (wrapped)";
     o.colormap = Colormap::kTwilight;
-    WritePicture(dir + "retrieved-wrapped.png", r.phase_wrapped, o);
+    WritePicture(OutputTarget{dir + "retrieved-wrapped.png", true, {}, "picture"}, r.phase_wrapped, o);
     o.colormap = Colormap::kViridis;
     o.title = "retrieved phase (unwrapped, piston removed)";
-    WritePicture(dir + "retrieved.png", r.phase_unwrapped, o);
+    WritePicture(OutputTarget{dir + "retrieved.png", true, {}, "picture"}, r.phase_unwrapped, o);
     if (truth_on_grid) {
       const double truth_piston = (*truth_on_grid * r.mask).sum() / r.mask.sum();
       o.title = "truth phase (piston removed)";
-      WritePicture(dir + "truth.png", (*truth_on_grid - truth_piston) * r.mask, o);
+      WritePicture(OutputTarget{dir + "truth.png", true, {}, "picture"}, (*truth_on_grid - truth_piston) * r.mask, o);
       o.title = Concat("residual: ", r.residual_rms_waves, " waves RMS");
       o.colormap = Colormap::kRedBlue;
-      WritePicture(dir + "residual.png", *r.residual, o);
+      WritePicture(OutputTarget{dir + "residual.png", true, {}, "picture"}, *r.residual, o);
     }
   }
   return r;

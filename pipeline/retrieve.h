@@ -40,6 +40,11 @@ inline constexpr const char* kPrecisionChoices[] = {"double", "float"};
 // Throws InvalidArgument naming the field, its value and the choices.
 void ValidateRetrieveRequest(const RetrieveRequest& request);
 
+// The --fits / --dark file counts against the scene's `num_channels`:
+// InvalidArgument unless one whole frame or one ROI image per channel is
+// given, with as many darks (or none).
+void ValidateFitsRequest(const RetrieveRequest& request, size_t num_channels);
+
 // Throws IoError / SceneError / InvalidArgument with one clear line: a
 // missing channel, wrong attributes, an all-zero or NaN image, or a scene
 // whose channels disagree with the dataset's.

@@ -8,7 +8,7 @@
 
 namespace nlcs {
 
-SimulationReport SimulateToFile(const Scene& scene, const std::string& path, int frames,
+SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
                                 const std::function<void(int)>& progress) {
   // FFTW_MEASURE chooses plans by timing them, so their round-off (and with
@@ -30,7 +30,7 @@ SimulationReport SimulateToFile(const Scene& scene, const std::string& path, int
                       {"simulation.noise_seed", static_cast<std::int64_t>(scene.simulation.noise_seed)}};
   header.provenance = std::move(provenance);
 
-  RunWriter writer(path, header);
+  RunWriter writer(target, header);
   std::vector<double> command;
   RealArray<double> surface = RealArray<double>::Zero(sim.pupil_grid().ny, sim.pupil_grid().nx);
   SimulationReport report;

@@ -17,9 +17,9 @@ struct SimulationReport {
   int dm_clipped = 0;
 };
 
-// Writes `frames` frames of `scene` to `path` (temporary name, renamed when
-// complete). `progress(k)` is called after frame k (1-based) when given.
-SimulationReport SimulateToFile(const Scene& scene, const std::string& path, int frames,
+// Writes `frames` frames of `scene` to `target` (an AtomicFile: temporary
+// name, renamed when complete). `progress(k)` is called after frame k (1-based) when given.
+SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
                                 const std::function<void(int)>& progress = {});
 

@@ -5,7 +5,7 @@
 #include <complex>
 #include <numbers>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/zernike.h"
 
 namespace nlcs {

@@ -5,7 +5,7 @@
 #include <optional>
 #include <stdexcept>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/unwrap.h"
 #include "retrieval/internal/gs_kernels.h"

@@ -6,7 +6,7 @@
 #include <nlopt.hpp>
 #include <optional>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "retrieval/internal/band_basis.h"
 #include "retrieval/internal/gs_kernels.h"

@@ -6,7 +6,7 @@
 #include <limits>
 #include <string>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "optics/abcd.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/scene.h"
 
 namespace nlcs {

@@ -11,7 +11,7 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/layout.h"
 #include "scene/units.h"
 

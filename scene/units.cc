@@ -6,7 +6,7 @@
 #include <utility>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 namespace {

@@ -7,7 +7,7 @@
 #include <limits>
 #include <numbers>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/zernike.h"
 
 namespace nlcs {

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "optics/aperture.h"
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs {
 

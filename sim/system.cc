@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/resample.h"
 #include "sim/pupil.h"
 

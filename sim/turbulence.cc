@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 
 namespace nlcs {

@@ -33,7 +33,7 @@ double Quantity(const std::string& option, const std::string& text, Dimension di
   try {
     return ParseQuantity(text, dimension);
   } catch (const InvalidArgument& e) {
-    throw po::error(Concat("--", option, " ", text, ": ", e.what()));
+    throw UsageError(Concat("--", option, " ", text, ": ", e.what()));
   }
 }
 
@@ -114,7 +114,7 @@ int RunAcquire(const std::vector<std::string>& args) {
   seq.settle_time = Quantity("settle", settle_text, Dimension::kTime);
   seq.frame_timeout = Quantity("timeout", timeout_text, Dimension::kTime);
   seq.max_attempts = max_attempts;
-  seq.Validate();
+  CheckFlags([&] { seq.Validate(); });
 
   Scene scene = LoadScene(scene_path, overrides);
   scene.turbulence.enabled = false;  // calibration pokes are taken without turbulence

@@ -3,9 +3,24 @@
 
 #include <boost/program_options.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "core/error.h"
+
 namespace nlcs::cli {
+
+// Runs `check`, which validates only values the command line gave (an
+// options struct's Validate(), a library check of a flag's value), and
+// reports a value it rejects as a bad command line: UsageError, exit 2.
+template <typename Check>
+void CheckFlags(Check&& check) {
+  try {
+    std::forward<Check>(check)();
+  } catch (const InvalidArgument& e) {
+    throw UsageError(e.what());
+  }
+}
 
 // Parses `args` against `options` plus one positional argument (named
 // `positional_name` in messages) stored in `*positional`. Prints the help and

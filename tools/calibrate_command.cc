@@ -12,8 +12,8 @@
 #include "calib/fit.h"
 #include "calib/scene_update.h"
 #include "io/pokes.h"
-#include "optics/error.h"
-#include "scene/files.h"
+#include "core/error.h"
+#include "core/files.h"
 #include "scene/parse.h"
 #include "scene/units.h"
 #include "tools/arguments.h"
@@ -83,11 +83,11 @@ int RunCalibrate(const std::vector<std::string>& args) {
   po::variables_map vm;
   if (!ParseArguments(args, options, 2, &inputs, &vm)) return kExitOk;
   if (inputs.size() != 2) {
-    throw InvalidArgument("nlcs calibrate needs SCENE.toml and POKES.h5 (see 'nlcs calibrate --help')");
+    throw UsageError("nlcs calibrate needs SCENE.toml and POKES.h5 (see 'nlcs calibrate --help')");
   }
-  if (output_path.empty()) throw InvalidArgument("missing -o CALIBRATED.toml (see 'nlcs calibrate --help')");
+  if (output_path.empty()) throw UsageError("missing -o CALIBRATED.toml (see 'nlcs calibrate --help')");
   if (fs::absolute(output_path) == fs::absolute(inputs[0])) {
-    throw InvalidArgument(Concat("-o ", output_path, " is the input scene: write the calibrated "
+    throw UsageError(Concat("-o ", output_path, " is the input scene: write the calibrated "
                                  "scene to a new file so the original is kept"));
   }
   fit.z_range = ParseQuantity(z_range, Dimension::kLength);
@@ -97,7 +97,7 @@ int RunCalibrate(const std::vector<std::string>& args) {
   fit.fit_rotation = vm.count("no-rotation") == 0;
   fit.fit_registration = vm.count("no-registration") == 0;
   fit.fit_focal_length = vm.count("no-focal-length") == 0;
-  fit.Validate();
+  CheckFlags([&] { fit.Validate(); });
   if (report_path.empty()) report_path = fs::path(output_path).replace_extension(".report.txt").string();
 
   const Scene scene = LoadScene(inputs[0], overrides);
@@ -128,8 +128,8 @@ int RunCalibrate(const std::vector<std::string>& args) {
                                            base_dir.empty() ? "." : base_dir, summary.calibrated,
                                            header.str());
   const std::string report = CalibrationReport(summary) + "\n" + header.str() + "\n";
-  WriteTextFileAtomically(report_path, report);
-  WriteTextFileAtomically(output_path, text);
+  WriteFileAtomically(OutputTarget{report_path, true, {}, "report"}, report);
+  WriteFileAtomically(OutputTarget{output_path, true, {}, "calibrated scene"}, text);
   std::cout << report << "wrote " << output_path << " and " << report_path << "\n";
   return kExitOk;
 }

@@ -6,8 +6,9 @@
 #include <vector>
 
 #include "optics/abcd.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/grid.h"
+#include "tools/arguments.h"
 #include "tools/command.h"
 
 namespace nlcs::cli {
@@ -46,8 +47,10 @@ int RunChannels(const std::vector<std::string>& args) {
   const double f = focal_length_mm * 1e-3;
   const double wavelength = wavelength_nm * 1e-9;
   const double radius = 0.5 * beam_diameter_mm * 1e-3;
-  RequirePositive(wavelength, "--wavelength-nm (as m)");
-  RequirePositive(radius, "--beam-diameter-mm / 2 (as m)");
+  CheckFlags([&] {
+    RequirePositive(wavelength, "--wavelength-nm (as m)");
+    RequirePositive(radius, "--beam-diameter-mm / 2 (as m)");
+  });
 
   std::printf("thin lens f = %.6g mm, lambda = %.6g nm, beam d = %.6g mm\n", focal_length_mm,
               wavelength_nm, beam_diameter_mm);
@@ -57,12 +60,14 @@ int RunChannels(const std::vector<std::string>& args) {
   for (size_t i = 0; i < z_mm.size(); ++i) {
     const double z = z_mm[i] * 1e-3;
     if (!(z > 0.0)) {
-      throw InvalidArgument(Concat("--z-mm value ", z_mm[i], ": must be > 0"));
+      throw UsageError(Concat("--z-mm value ", z_mm[i], ": must be > 0"));
     }
-    OpticalSystem system;
-    system.ThenThinLens(f).ThenFreeSpace(z);
-    const ChannelOptics ch = AnalyseChannel(system.Matrix(), system.PhysicalLength(),
-                                            wavelength, radius);
+    ChannelOptics ch;
+    CheckFlags([&] {
+      OpticalSystem system;
+      system.ThenThinLens(f).ThenFreeSpace(z);
+      ch = AnalyseChannel(system.Matrix(), system.PhysicalLength(), wavelength, radius);
+    });
     const Abcd& m = ch.matrix;
     char z_eff[32] = "-", scale[32] = "-", limit[32] = "-";
     if (ch.z_eff) std::snprintf(z_eff, sizeof z_eff, "%.6g", *ch.z_eff * 1e3);

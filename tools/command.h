@@ -9,8 +9,8 @@ namespace nlcs::cli {
 
 // Exit codes shared by every subcommand.
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailure = 1;  // valid request that failed (bad file, hardware)
-inline constexpr int kExitUsage = 2;    // bad command line
+inline constexpr int kExitFailure = 1;  // bad input (scene, file, value, hardware) or a bug
+inline constexpr int kExitUsage = 2;    // bad command line (UsageError) only
 
 int RunChannels(const std::vector<std::string>& args);
 int RunDesign(const std::vector<std::string>& args);

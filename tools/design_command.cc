@@ -8,7 +8,7 @@
 
 #include "design/optimize.h"
 #include "design/report.h"
-#include "scene/files.h"
+#include "core/files.h"
 #include "scene/parse.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
@@ -57,12 +57,12 @@ int RunDesign(const std::vector<std::string>& args) {
     std::printf("splitter volume before: %.5g cm^3, after: %.5g cm^3\n", result.volume_before * 1e6,
                 result.volume_after * 1e6);
     if (!result.feasible) return kExitFailure;
-    WriteTextFileAtomically(output_path, SceneToToml(result.scene));
+    WriteFileAtomically(OutputTarget{output_path, true, {}, "optimised scene"}, SceneToToml(result.scene));
     std::printf("wrote %s\n", output_path.c_str());
     return kExitOk;
   }
   const DesignReport report = MakeDesignReport(scene);
-  if (!svg_path.empty()) WriteTextFileAtomically(svg_path, DesignSvg(scene, report));
+  if (!svg_path.empty()) WriteFileAtomically(OutputTarget{svg_path, true, {}, "drawing"}, DesignSvg(scene, report));
   if (vm.count("json")) {
     std::cout << DesignJson(scene, report);
   } else {

@@ -10,7 +10,7 @@
 #include "calib/imat.h"
 #include "io/imat.h"
 #include "io/pokes.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/parse.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
@@ -71,7 +71,7 @@ int RunImat(const std::vector<std::string>& args) {
   if (inputs.size() != 2) throw po::error("needs SCENE.toml and POKES.h5: nlcs imat SCENE.toml POKES.h5 -o IMAT.h5");
   if (output_path.empty()) throw po::error("missing -o IMAT.h5");
   if (fs::exists(output_path) && fs::absolute(output_path) == fs::absolute(inputs[1])) {
-    throw InvalidArgument(Concat("-o ", output_path, " is the poke file: write the matrices to a new file"));
+    throw UsageError(Concat("-o ", output_path, " is the poke file: write the matrices to a new file"));
   }
   ImatOptions imat;
   if (space == "phase") {
@@ -79,7 +79,7 @@ int RunImat(const std::vector<std::string>& args) {
   } else if (space == "intensity") {
     imat.phase = false;
   } else if (space != "both") {
-    throw InvalidArgument(Concat("--space ", space, ": must be \"phase\", \"intensity\" or \"both\""));
+    throw UsageError(Concat("--space ", space, ": must be \"phase\", \"intensity\" or \"both\""));
   }
   const int chosen = static_cast<int>(vm.count("threshold") + vm.count("modes") + vm.count("tikhonov"));
   if (chosen > 1) throw po::error("--threshold, --modes and --tikhonov exclude each other: choose one");
@@ -94,7 +94,7 @@ int RunImat(const std::vector<std::string>& args) {
   }
   imat.poke_iterations = poke_iterations;
   imat.poke_algorithm = poke_algorithm;
-  imat.Validate();
+  CheckFlags([&] { imat.Validate(); });
 
   const Scene scene = LoadScene(inputs[0], overrides);
   const PokeReader reader(inputs[1]);
@@ -104,7 +104,7 @@ int RunImat(const std::vector<std::string>& args) {
   ImatRecord record = MeasureInteractionMatrices(pokes, scene, imat);
   record.input_path = inputs[1];
   record.provenance = MakeProvenance("imat", args);
-  WriteImat(output_path, record);
+  WriteImat(OutputTarget{output_path, true, {}, "interaction matrices"}, record);
   for (const std::string& w : record.warnings) std::fprintf(stderr, "warning: flat poke: %s\n", w.c_str());
 
   std::printf("%d pokes (%s, %.4g nm) of %d actuators in %.1f s\n", record.num_pokes,

@@ -14,7 +14,7 @@
 #include "control/loop.h"
 #include "control/telemetry.h"
 #include "io/png.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/parse.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
@@ -78,13 +78,13 @@ int RunLoop(const std::vector<std::string>& args) {
   // The real-time path's default: 10 GS iterations per frame (at 5 the lab-like
   // loop holds only gain ~0.3, tests/physics/loop_test.cc).
   if (use_realtime) realtime.iterations = vm["warm-iterations"].defaulted() ? 10 : loop.warm_iterations;
-  loop.Validate();
-  realtime.Validate();
+  CheckFlags([&] { loop.Validate(); });
+  CheckFlags([&] { realtime.Validate(); });
 
   const Scene scene = LoadScene(inputs[0], overrides);
-  if (!scene.dm.enabled) throw InvalidArgument(Concat(inputs[0], ": the scene has no [dm]: a closed loop needs one"));
+  if (!scene.dm.enabled) throw SceneError(Concat(inputs[0], ": the scene has no [dm]: a closed loop needs one"));
   if (!scene.turbulence.enabled) {
-    throw InvalidArgument(Concat(inputs[0], ": the scene has no [turbulence]: nothing for the loop to correct"));
+    throw SceneError(Concat(inputs[0], ": the scene has no [turbulence]: nothing for the loop to correct"));
   }
   const SystemSimulator sim(scene, loop.num_frames);
   std::fprintf(stderr, "interaction matrix: %d push-pull pokes ...\n", 2 * sim.dm()->num_actuators() + 1);
@@ -113,7 +113,7 @@ int RunLoop(const std::vector<std::string>& args) {
   record.provenance = MakeProvenance("loop", args);
   record.provenance.seeds = {{"turbulence.seed", static_cast<std::int64_t>(scene.turbulence.seed)},
                              {"noise_seed", static_cast<std::int64_t>(noise_seed)}};
-  WriteLoopTelemetry(output_path, record);
+  WriteLoopTelemetry(OutputTarget{output_path, true, {}, "telemetry"}, record);
   const LoopResult& run = record.result;
   if (!png_dir.empty()) {
     std::filesystem::create_directories(png_dir);
@@ -129,7 +129,7 @@ int RunLoop(const std::vector<std::string>& args) {
       picture.colormap = Colormap::kRedBlue;
       picture.mask = &inside;
       const std::string png = png_path("mean_residual.png");
-      WritePicture(png, run.mean_residual, picture);
+      WritePicture(OutputTarget{png, true, {}, "picture"}, run.mean_residual, picture);
       std::printf("wrote %s\n", png.c_str());
     }
     if (!run.frames.empty()) {
@@ -165,7 +165,7 @@ int RunLoop(const std::vector<std::string>& args) {
                                            [](double v) { return std::isfinite(v) && v > 0.0; });
       if (any_fitting) curves.push_back(fitting);
       std::string png = png_path("residual.png");
-      WriteLinePlot(png, curves, plot);
+      WriteLinePlot(OutputTarget{png, true, {}, "picture"}, curves, plot);
       std::printf("wrote %s\n", png.c_str());
 
       plot.title = Concat("Strehl exp(-sigma^2), ", when);
@@ -174,7 +174,7 @@ int RunLoop(const std::vector<std::string>& args) {
       curves = {strehl};
       if (!open_loop) curves.push_back(open_strehl);
       png = png_path("strehl.png");
-      WriteLinePlot(png, curves, plot);
+      WriteLinePlot(OutputTarget{png, true, {}, "picture"}, curves, plot);
       std::printf("wrote %s\n", png.c_str());
     }
   }

@@ -1,13 +1,16 @@
 // nlcs: command-line front end. Only main() catches errors: it prints one
-// line ("nlcs: error: ...") and exits non-zero.
+// line ("nlcs <command>: error: ...") and exits 2 for a bad command line
+// (UsageError, a Boost.Program_options error), 1 for anything else: bad
+// input (InputError), a bug (InternalError), a machine out of memory.
 #include <boost/program_options/errors.hpp>
 #include <cstring>
 #include <exception>
+#include <new>
 #include <iostream>
 #include <string>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "tools/command.h"
 #include "tools/version.h"
 
@@ -75,17 +78,25 @@ int main(int argc, char** argv) {
     try {
       return s.run(args);
     } catch (const boost::program_options::error& e) {
-      std::cerr << "nlcs " << command << ": error: " << e.what() << " (see 'nlcs " << command
-                << " --help')\n";
+      std::cerr << "nlcs " << command << ": error: " << nlcs::OneLine(e.what()) << " (see 'nlcs "
+                << command << " --help')\n";
       return cli::kExitUsage;
-    } catch (const nlcs::InvalidArgument& e) {
-      std::cerr << "nlcs " << command << ": error: " << e.what() << "\n";
+    } catch (const nlcs::UsageError& e) {
+      std::cerr << "nlcs " << command << ": error: " << nlcs::OneLine(e.what()) << " (see 'nlcs "
+                << command << " --help')\n";
       return cli::kExitUsage;
+    } catch (const nlcs::InternalError& e) {
+      std::cerr << "nlcs " << command << ": " << nlcs::OneLine(e.what()) << "\n";
+      return cli::kExitFailure;
     } catch (const nlcs::Error& e) {
-      std::cerr << "nlcs " << command << ": error: " << e.what() << "\n";
+      std::cerr << "nlcs " << command << ": error: " << nlcs::OneLine(e.what()) << "\n";
+      return cli::kExitFailure;
+    } catch (const std::bad_alloc&) {
+      std::cerr << "nlcs " << command << ": error: out of memory; the request is too large for "
+                   "this machine (a smaller grid, detector or frame count)\n";
       return cli::kExitFailure;
     } catch (const std::exception& e) {
-      std::cerr << "nlcs " << command << ": unexpected error: " << e.what()
+      std::cerr << "nlcs " << command << ": unexpected error: " << nlcs::OneLine(e.what())
                 << " (please report this as a bug)\n";
       return cli::kExitFailure;
     }

@@ -10,6 +10,7 @@
 #include "io/result.h"
 #include "pipeline/retrieve.h"
 #include "pipeline/simulate.h"
+#include "scene/layout.h"
 #include "scene/parse.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
@@ -138,10 +139,14 @@ int RunRetrieve(const std::vector<std::string>& args) {
   if (!scene_path.empty()) request.scene_path = scene_path;
   if (!algorithm.empty()) request.algorithm = algorithm;
   if (vm.count("iterations")) request.iterations = iterations;
+  if (fits) {
+    const size_t num_channels = DeriveLayout(LoadScene(scene_path, request.overrides)).channels.size();
+    CheckFlags([&] { ValidateFitsRequest(request, num_channels); });
+  }
   const Provenance provenance = MakeProvenance("retrieve", args);
   const ResultRecord result =
       fits ? RetrieveFromFits(request, provenance) : RetrieveFromDataset(request, provenance);
-  WriteResult(output_path, result);
+  WriteResult(OutputTarget{output_path, true, {}, "result"}, result);
   PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);
@@ -179,7 +184,7 @@ int RunRun(const std::vector<std::string>& args) {
   std::filesystem::create_directories(out_dir);
   const std::string run_path = out_dir + "/run.h5", result_path = out_dir + "/result.h5";
   ProgressBar progress("simulate", frames);
-  const SimulationReport sim = SimulateToFile(scene, run_path, frames, vm.count("noiseless") > 0,
+  const SimulationReport sim = SimulateToFile(scene, OutputTarget{run_path, true, {}, "dataset"}, frames, vm.count("noiseless") > 0,
                                               MakeProvenance("run", args),
                                               [&](int k) { progress.Update(k); });
   if (!vm.count("json")) PrintSimulationReport(run_path, scene, sim);
@@ -187,7 +192,7 @@ int RunRun(const std::vector<std::string>& args) {
   request.png_dir = out_dir;
   if (!algorithm.empty()) request.algorithm = algorithm;
   const ResultRecord result = RetrieveFromDataset(request, MakeProvenance("run", args));
-  WriteResult(result_path, result);
+  WriteResult(OutputTarget{result_path, true, {}, "result"}, result);
   PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);

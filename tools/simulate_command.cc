@@ -65,7 +65,7 @@ int RunSimulate(const std::vector<std::string>& args) {
   const Scene scene = LoadScene(scene_path, overrides);
   ProgressBar progress("simulate", frames);
   const SimulationReport report =
-      SimulateToFile(scene, output_path, frames, vm.count("noiseless") > 0,
+      SimulateToFile(scene, OutputTarget{output_path, true, {}, "dataset"}, frames, vm.count("noiseless") > 0,
                      MakeProvenance("simulate", args), [&](int k) { progress.Update(k); });
   PrintSimulationReport(output_path, scene, report);
   return kExitOk;

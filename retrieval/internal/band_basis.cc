@@ -3,7 +3,7 @@
 #include <cmath>
 #include <complex>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs::internal {
 

@@ -10,7 +10,7 @@
 #include "calib/simulated_pokes.h"
 #include "io/h5.h"
 #include "io/imat.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 
@@ -197,7 +197,7 @@ TEST_CASE("imat files round-trip, and a file of another schema or without its gr
   InvertInteraction(&m, {});
   r.intensity = m;
   const std::string path = (dir / "imat.h5").string();
-  WriteImat(path, r);
+  WriteImat(OutputTarget{path, true}, r);
   const ImatRecord back = ReadImat(path);
   CHECK(back.phase->matrix == r.phase->matrix);  // bit-exact: stored as float64
   CHECK(back.intensity->control == r.intensity->control);

@@ -7,7 +7,7 @@
 
 #include "optics/abcd.h"
 #include "optics/aperture.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/propagator.h"
 #include "optics/resample.h"

@@ -9,7 +9,7 @@
 #include <fstream>
 #include <regex>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/parse.h"
 
 namespace fs = std::filesystem;

@@ -108,6 +108,6 @@ grep -q "loop.delay = 0" delay.err || { cat delay.err; fail "--delay 0 message";
 set +e
 "$NLCS" loop "$SRC/tests/scenes/imat-small.toml" -o bad.h5 --frames 2 2> noturb.err; code=$?
 set -e
-[ "$code" -eq 2 ] || fail "scene without turbulence: exit code $code"
+[ "$code" -eq 1 ] || fail "scene without turbulence: exit code $code"
 grep -q "no \[turbulence\]" noturb.err || { cat noturb.err; fail "no-turbulence message"; }
 echo "loop CLI OK"

@@ -28,9 +28,9 @@ int main(int argc, char** argv) {
         file.OpenGroup("entry").OpenGroup("frames").OpenDataset("data").ReadSlice<double>(0);
     RealArray<double> frame(header.detector_ny, header.detector_nx);
     std::copy(adu.begin(), adu.end(), frame.data());
-    WriteFitsImage(out + "/frame.fits", frame, header.noiseless ? -32 : 16,
+    WriteFitsImage(OutputTarget{out + "/frame.fits", true}, frame, header.noiseless ? -32 : 16,
                    {{"ORIGIN", "nlcs tests/cli/run_to_fits"}, {"BUNIT", "ADU"}});
-    WriteFitsImage(out + "/dark.fits",
+    WriteFitsImage(OutputTarget{out + "/dark.fits", true},
                    RealArray<double>::Constant(header.detector_ny, header.detector_nx, header.bias), 16,
                    {{"BUNIT", "ADU"}});
     for (const ChannelRecord& c : header.channels) {
@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
                                           .OpenDataset("data").ReadSlice<double>(0);
       RealArray<double> image(c.roi.size, c.roi.size);
       std::copy(roi.begin(), roi.end(), image.data());
-      WriteFitsImage(out + "/" + c.name + ".fits", image, -32, {{"CHANNEL", c.name}});
+      WriteFitsImage(OutputTarget{out + "/" + c.name + ".fits", true}, image, -32, {{"CHANNEL", c.name}});
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "run_to_fits: %s\n", e.what());

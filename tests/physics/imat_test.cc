@@ -9,7 +9,7 @@
 
 #include "calib/imat.h"
 #include "calib/simulated_pokes.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/resample.h"
 #include "scene/parse.h"
 #include "sim/system.h"

@@ -9,7 +9,7 @@
 
 #include "calib/imat.h"
 #include "control/loop.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/parse.h"
 #include "sim/system.h"
 

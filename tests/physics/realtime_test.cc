@@ -11,7 +11,7 @@
 #include <filesystem>
 #include <new>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/resample.h"
 #include "pipeline/measured.h"
 #include "retrieval/realtime.h"

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <random>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 #include "optics/resample.h"
 #include "retrieval/metrics.h"

@@ -14,7 +14,7 @@
 #include <sstream>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/zernike.h"
 
 using namespace nlcs;

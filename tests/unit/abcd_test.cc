@@ -3,7 +3,7 @@
 #include <numbers>
 
 #include "optics/abcd.h"
-#include "optics/error.h"
+#include "core/error.h"
 
 using namespace nlcs;
 

@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 #include "retrieval/internal/band_basis.h"

@@ -7,7 +7,7 @@
 #include <numbers>
 #include <random>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/zernike.h"
 
 using namespace nlcs;

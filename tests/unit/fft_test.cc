@@ -4,7 +4,7 @@
 #include <numbers>
 #include <random>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 

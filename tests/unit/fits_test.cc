@@ -15,7 +15,7 @@
 #include <unistd.h>
 
 #include "io/fits.h"
-#include "optics/error.h"
+#include "core/error.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
@@ -82,7 +82,7 @@ TEST_CASE("FITS round trip: unsigned 16-bit via BZERO and 32-bit float, orientat
   adu(4, 6) = 65535;  // the top of the unsigned range needs BZERO = 32768
   adu(0, 0) = 0;
   const fs::path u16 = Scratch("u16.fits");
-  WriteFitsImage(u16.string(), adu, 16,
+  WriteFitsImage(OutputTarget{u16.string(), true}, adu, 16,
                  {{"EXPTIME", "0.001"}, {"GAIN", "2"}, {"CAMERA", "lab cam 'A'"}, {"FLIPPED", "F"},
                   {"HISTORY", "written by the test"}, {"BITPIX", "999"}});
   const FitsImage a = ReadFitsImage(u16.string());
@@ -105,7 +105,7 @@ TEST_CASE("FITS round trip: unsigned 16-bit via BZERO and 32-bit float, orientat
   // Float, with the keywords read back written again (structural ones skipped).
   RealArray<double> electrons = Ramp(ny, nx) * 0.37 - 12.5;
   const fs::path f32 = Scratch("f32.fits");
-  WriteFitsImage(f32.string(), electrons, -32, a.keywords);
+  WriteFitsImage(OutputTarget{f32.string(), true}, electrons, -32, a.keywords);
   const FitsImage b = ReadFitsImage(f32.string());
   // float32 keeps 24 bits: relative 6e-8 of values up to ~500.
   CHECK((b.data - electrons).abs().maxCoeff() < 1e-4);
@@ -185,14 +185,14 @@ TEST_CASE("FITS bad files: missing, not FITS, 3-D, empty, NaN pixels, each one m
 TEST_CASE("FITS writer refuses bad values and leaves no file behind") {
   const fs::path path = Scratch("refused.fits");
   RealArray<double> a = Ramp(3, 3);
-  CHECK_THROWS_AS(WriteFitsImage(path.string(), a, 8, {}), InvalidArgument);
+  CHECK_THROWS_AS(WriteFitsImage(OutputTarget{path.string(), true}, a, 8, {}), InvalidArgument);
   a(0, 0) = -3;
-  CHECK_THROWS_AS(WriteFitsImage(path.string(), a, 16, {}), InvalidArgument);  // below 0
+  CHECK_THROWS_AS(WriteFitsImage(OutputTarget{path.string(), true}, a, 16, {}), InvalidArgument);  // below 0
   a(0, 0) = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_AS(WriteFitsImage(path.string(), a, -32, {}), InvalidArgument);
+  CHECK_THROWS_AS(WriteFitsImage(OutputTarget{path.string(), true}, a, -32, {}), InvalidArgument);
   CHECK_FALSE(fs::exists(path));
   const std::string nowhere = (path.parent_path() / "no-such-dir" / "x.fits").string();
-  CHECK_THROWS_AS(WriteFitsImage(nowhere, Ramp(2, 2), -32, {}), IoError);
+  CHECK_THROWS_AS(WriteFitsImage(OutputTarget{nowhere, true}, Ramp(2, 2), -32, {}), IoError);
   CHECK_FALSE(fs::exists(path.parent_path() / "no-such-dir"));
   fs::remove_all(path.parent_path());
 }

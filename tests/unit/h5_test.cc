@@ -5,7 +5,7 @@
 #include <fstream>
 
 #include "io/h5.h"
-#include "optics/error.h"
+#include "core/error.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;

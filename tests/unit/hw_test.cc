@@ -375,7 +375,7 @@ TEST_CASE("replay of a FITS folder reproduces the poke set") {
     RealArray<double> image(reader.header().detector_ny, reader.header().detector_nx);
     for (Eigen::Index i = 0; i < image.size(); ++i) image.data()[i] = frame[static_cast<size_t>(i)];
     const std::string name = "frame-" + std::to_string(p) + ".fits";
-    WriteFitsImage((folder / name).string(), image, 16, {{"EXPTIME", "0.001"}});
+    WriteFitsImage(OutputTarget{(folder / name).string(), true}, image, 16, {{"EXPTIME", "0.001"}});
     manifest << name;
     for (int k = 0; k < b.plan.commands.cols(); ++k) manifest << "," << b.plan.commands(p, k);
     manifest << "\n";

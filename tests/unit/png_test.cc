@@ -11,7 +11,7 @@
 #include <limits>
 #include <numbers>
 
-#include "optics/error.h"
+#include "core/error.h"
 
 using namespace nlcs;
 using internal::Rgb;
@@ -77,7 +77,7 @@ TEST_CASE("PNG picture: size, orientation, colour bar ends, mask and NaN") {
   options.mask = &mask;
   options.scale = kZoom;
   const std::string path = Scratch("gradient.png");
-  WritePicture(path, image, options);
+  WritePicture(OutputTarget{path, true}, image, options);
   CHECK_FALSE(fs::exists(path + ".tmp." + std::to_string(::getpid())));
 
   const Decoded png = ReadPng(path);
@@ -137,7 +137,7 @@ TEST_CASE("PNG picture row: shared range and bar, one panel per image") {
   options.colormap = Colormap::kGrey;
   options.scale = kZoom;
   const std::string path = Scratch("row.png");
-  WritePictureRow(path, planes, titles, options);
+  WritePictureRow(OutputTarget{path, true}, planes, titles, options);
 
   const Decoded png = ReadPng(path);
   std::vector<const RealArray<double>*> pointers;
@@ -212,7 +212,7 @@ TEST_CASE("PNG pictures of nothing finite do not crash") {
   const std::string path = Scratch("nan.png");
   PictureOptions options;
   options.title = "all NaN";
-  WritePicture(path, nans, options);
+  WritePicture(OutputTarget{path, true}, nans, options);
   const Decoded png = ReadPng(path);
   const internal::Picture layout = internal::RenderPicture(path, {&nans}, {}, options);
   CHECK(png.At(layout.panels[0].x, layout.panels[0].y) == internal::MaskColour(Colormap::kViridis));
@@ -222,33 +222,33 @@ TEST_CASE("PNG pictures of nothing finite do not crash") {
 TEST_CASE("PNG bad input: unwritable path, empty image, mismatched mask, bad options") {
   const RealArray<double> image = RealArray<double>::Zero(4, 6);
   const std::string unwritable = "/nonexistent-nlcs-dir/sub/picture.png";
-  CHECK_THROWS_AS(WritePicture(unwritable, image, {}), IoError);
+  CHECK_THROWS_AS(WritePicture(OutputTarget{unwritable, true}, image, {}), IoError);
   try {
-    WritePicture(unwritable, image, {});
+    WritePicture(OutputTarget{unwritable, true}, image, {});
   } catch (const IoError& e) {
     CHECK(std::string(e.what()).find(unwritable) != std::string::npos);
-    CHECK(std::string(e.what()).find("writable") != std::string::npos);
+    CHECK(std::string(e.what()).find("does not exist") != std::string::npos);
   }
 
-  CHECK_THROWS_AS(WritePicture("x.png", RealArray<double>(0, 5), {}), InvalidArgument);
+  CHECK_THROWS_AS(WritePicture(OutputTarget{"x.png", true}, RealArray<double>(0, 5), {}), InvalidArgument);
   const RealArray<double> wrong_mask = RealArray<double>::Ones(6, 4);
   PictureOptions options;
   options.mask = &wrong_mask;
-  CHECK_THROWS_WITH_AS(WritePicture("x.png", image, options),
+  CHECK_THROWS_WITH_AS(WritePicture(OutputTarget{"x.png", true}, image, options),
                        "x.png: PictureOptions.mask is 4x6 but image 0 is 6x4", InvalidArgument);
-  CHECK_THROWS_AS(WritePictureRow("x.png", {}, {}, {}), InvalidArgument);
-  CHECK_THROWS_AS(WritePictureRow("x.png", {image, image}, {"one"}, {}), InvalidArgument);
+  CHECK_THROWS_AS(WritePictureRow(OutputTarget{"x.png", true}, {}, {}, {}), InvalidArgument);
+  CHECK_THROWS_AS(WritePictureRow(OutputTarget{"x.png", true}, {image, image}, {"one"}, {}), InvalidArgument);
 
   options = {};
   options.min = 1.0;
   options.max = 1.0;
-  CHECK_THROWS_AS(WritePicture("x.png", image, options), InvalidArgument);
+  CHECK_THROWS_AS(WritePicture(OutputTarget{"x.png", true}, image, options), InvalidArgument);
   options.max = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_WITH_AS(WritePicture("x.png", image, options),
+  CHECK_THROWS_WITH_AS(WritePicture(OutputTarget{"x.png", true}, image, options),
                        "PictureOptions.max = nan: must be finite", InvalidArgument);
   options = {};
   options.scale = -1;
-  CHECK_THROWS_AS(WritePicture("x.png", image, options), InvalidArgument);
+  CHECK_THROWS_AS(WritePicture(OutputTarget{"x.png", true}, image, options), InvalidArgument);
   CHECK_FALSE(fs::exists("x.png"));
 }
 
@@ -288,7 +288,7 @@ TEST_CASE("PNG line plot: size, a constant series on its row, a gap at NaN, tick
   }
   const std::vector<LineSeries> series = {{"two", x, flat}, {"one, gap at 5", x, gap}};
   const std::string path = Scratch("lines.png");
-  WriteLinePlot(path, series, options);
+  WriteLinePlot(OutputTarget{path, true}, series, options);
   CHECK_FALSE(fs::exists(path + ".tmp." + std::to_string(::getpid())));
 
   const Decoded png = ReadPng(path);
@@ -431,7 +431,7 @@ TEST_CASE("PNG line plot: points outside the axis ranges are clipped, never draw
 std::string LinePlotError(const std::vector<LineSeries>& series, const LinePlotOptions& options,
                           const std::string& path = "x.png") {
   try {
-    WriteLinePlot(path, series, options);
+    WriteLinePlot(OutputTarget{path, true}, series, options);
   } catch (const InvalidArgument& e) {
     return e.what();
   }
@@ -484,7 +484,7 @@ TEST_CASE("PNG line plot bad input: no series, mismatched or undrawable series, 
 
   const std::string unwritable = "/nonexistent-nlcs-dir/sub/plot.png";
   try {
-    WriteLinePlot(unwritable, {{"a", x, y}}, {});
+    WriteLinePlot(OutputTarget{unwritable, true}, {{"a", x, y}}, {});
     FAIL("no IoError");
   } catch (const IoError& e) {
     CHECK(std::string(e.what()).find(unwritable) != std::string::npos);

@@ -7,7 +7,7 @@
 
 #include "design/optimize.h"
 #include "design/report.h"
-#include "optics/error.h"
+#include "core/error.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "scene/units.h"

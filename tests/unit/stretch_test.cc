@@ -6,7 +6,7 @@
 #include <limits>
 #include <random>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "retrieval/stretch.h"
 #include "test_util.h"
 

@@ -11,7 +11,7 @@
 #include <random>
 #include <vector>
 
-#include "optics/error.h"
+#include "core/error.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 #include "test_util.h"

@@ -1,4 +1,4 @@
-#include "optics/error.h"
+#include "core/error.h"
 
 namespace nlcs::internal {
 
@@ -8,7 +8,7 @@ void ThrowCheckFailure(const char* file, int line, const char* condition,
                                "' failed");
   if (!detail.empty()) message += ": " + detail;
   message += " (this is a bug in nlcs; please report it with the command that caused it)";
-  throw InternalError(message);
+  throw InternalError(OneLine(message));
 }
 
 }  // namespace nlcs::internal
