@@ -1,8 +1,13 @@
 #include "io/h5.h"
 
+#include <fcntl.h>
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <mutex>
 
 #include "core/error.h"
@@ -15,6 +20,8 @@ struct Id {
   explicit Id(hid_t i) : id(i) {}
   Id(const Id&) = delete;
   Id& operator=(const Id&) = delete;
+  // Errors on the way out are ignored here: writers that must know call
+  // File::Close() first (see the closing note in h5.h).
   ~Id() {
     if (id < 0) return;
     switch (H5Iget_type(id)) {
@@ -27,6 +34,7 @@ struct Id {
       case H5I_GENPROP_LST: H5Pclose(id); break;
       default: break;
     }
+    H5Eclear2(H5E_DEFAULT);
   }
 };
 }  // namespace internal
@@ -35,33 +43,93 @@ namespace {
 
 using internal::Id;
 
-// HDF5 prints its error stack to stderr by default; nlcs reports one line instead.
-void SilenceHdf5() {
+// Before any other HDF5 call: no error stack printed to stderr (nlcs reports
+// one line instead), and no close of open files at exit, where HDF5 1.10
+// would touch a file whose earlier close failed (a full disk) and crash.
+void PrepareHdf5() {
   static std::once_flag once;
-  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+  std::call_once(once, [] {
+    H5dont_atexit();
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  });
 }
 
-// The innermost HDF5 error description, for messages.
-std::string LastHdf5Error() {
-  std::string description;
+// What HDF5's error stack says, reduced to what a user can act on.
+struct Cause {
+  std::string text;       // one line
+  int system_error = 0;   // errno of a failed read/write/open, if HDF5 names one
+  bool checksum = false;  // a Fletcher-32 (or other filter) check failed: damaged bytes
+  bool not_hdf5 = false;  // no HDF5 signature
+  bool truncated = false;
+  unsigned long long size = 0, expected_size = 0;  // when truncated
+  bool locked = false;    // HDF5's file lock is held by another process
+};
+
+// Takes (and clears) the current HDF5 error stack.
+Cause TakeHdf5Error() {
+  struct Walk {
+    Cause cause;
+    std::string innermost;
+  } walk;
   H5Ewalk2(
       H5E_DEFAULT, H5E_WALK_UPWARD,
       [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
-        if (n == 0 && e->desc != nullptr) *static_cast<std::string*>(data) = e->desc;
+        Walk& w = *static_cast<Walk*>(data);
+        Cause& c = w.cause;
+        const std::string desc = e->desc != nullptr ? e->desc : "";
+        if (n == 0) w.innermost = desc;
+        if (e->min_num == H5E_NOTHDF5) c.not_hdf5 = true;
+        if (e->min_num == H5E_CANTLOCKFILE) c.locked = true;
+        if (e->min_num == H5E_TRUNCATED) {
+          c.truncated = true;
+          std::sscanf(desc.c_str(), "truncated file: eof = %llu, sblock->base_addr = %*u, stored_eof = %llu",
+                      &c.size, &c.expected_size);
+        }
+        // The Fletcher-32 filter's own words; a filter failing on read is damage too.
+        if (desc.find("Fletcher32") != std::string::npos ||
+            (e->maj_num == H5E_PLINE && e->min_num == H5E_READERROR)) {
+          c.checksum = true;
+        }
+        // A failed system call: "..., errno = 28, error message = 'No space left on device', ...".
+        const size_t at = desc.find("errno = ");
+        if (at != std::string::npos && c.system_error == 0) c.system_error = std::atoi(desc.c_str() + at + 8);
         return 0;
       },
-      &description);
+      &walk);
   H5Eclear2(H5E_DEFAULT);
-  return description.empty() ? "HDF5 error" : description;
+  Cause& cause = walk.cause;
+  if (cause.system_error != 0) {
+    cause.text = std::strerror(cause.system_error);
+  } else if (cause.checksum) {
+    cause.text = "checksum mismatch: the stored bytes are damaged";
+  } else {
+    // HDF5's descriptions may hold a ctime string and its newline.
+    cause.text = walk.innermost.empty() ? "HDF5 error" : OneLine(walk.innermost);
+  }
+  return cause;
+}
+
+// "<where>: <what> (<cause>)", and what to do when the cause says.
+[[noreturn]] void Throw(const std::string& where, const std::string& what) {
+  const Cause cause = TakeHdf5Error();
+  std::string advice;
+  if (cause.system_error == ENOSPC || cause.system_error == EDQUOT) {
+    advice = "; the disk is full: free space or write elsewhere";
+  } else if (cause.system_error == EFBIG) {
+    advice = "; the file is larger than this file system or process allows";
+  } else if (cause.checksum) {
+    advice = "; the file is damaged: restore it from a copy or make it again";
+  }
+  throw IoError(Concat(where, ": ", what, " (", cause.text, ")", advice));
 }
 
 std::shared_ptr<Id> Check(hid_t id, const std::string& where, const std::string& what) {
-  if (id < 0) throw IoError(Concat(where, ": ", what, " (", LastHdf5Error(), ")"));
+  if (id < 0) Throw(where, what);
   return std::make_shared<Id>(id);
 }
 
 void CheckStatus(herr_t status, const std::string& where, const std::string& what) {
-  if (status < 0) throw IoError(Concat(where, ": ", what, " (", LastHdf5Error(), ")"));
+  if (status < 0) Throw(where, what);
 }
 
 hid_t NativeType(Type t) {
@@ -263,10 +331,25 @@ Dims Dataset::Shape() const {
 }
 
 Type Dataset::ElementType() const {
-  auto t = std::make_shared<Id>(H5Dget_type(id_->id));
+  auto t = Check(H5Dget_type(id_->id), Where(), "cannot read the element type");
   if (H5Tget_class(t->id) == H5T_FLOAT) return H5Tget_size(t->id) == 4 ? Type::kFloat32 : Type::kFloat64;
   if (H5Tget_class(t->id) == H5T_INTEGER) return H5Tget_size(t->id) == 2 ? Type::kUint16 : Type::kInt64;
   throw IoError(Concat(Where(), ": not a numeric dataset"));
+}
+
+bool Dataset::IsString() const {
+  auto t = Check(H5Dget_type(id_->id), Where(), "cannot read the element type");
+  return H5Tget_class(t->id) == H5T_STRING;
+}
+
+bool Dataset::HasChecksum() const {
+  auto plist = Check(H5Dget_create_plist(id_->id), Where(), "cannot read the storage properties");
+  unsigned flags = 0;
+  size_t num_values = 0;
+  const herr_t found = H5Pget_filter_by_id2(plist->id, H5Z_FILTER_FLETCHER32, &flags, &num_values,
+                                            nullptr, 0, nullptr, nullptr);
+  H5Eclear2(H5E_DEFAULT);  // "not found" is an error to HDF5
+  return found >= 0;
 }
 
 template <typename T>
@@ -304,7 +387,7 @@ std::vector<T> Dataset::ReadSlice(std::uint64_t index) const {
   std::vector<T> out(n);
   CheckStatus(H5Dread(id_->id, NativeType(TypeOf<T>()), memory->id, file_space->id, H5P_DEFAULT,
                       out.data()),
-              Where(), Concat("cannot read frame ", index));
+              Where(), Concat("cannot read entry ", index));
   return out;
 }
 
@@ -365,7 +448,7 @@ std::shared_ptr<Id> FixedStringType(std::uint64_t width) {
 }
 
 // Chunked one entry of axis 0 per chunk (or contiguous), space allocated
-// (and filled) at creation.
+// (and filled) at creation; filled chunks carry checksums.
 std::shared_ptr<Id> PreallocatedPlist(const Dims& shape, hid_t type, const void* fill,
                                       bool write_fill, bool one_chunk_per_entry) {
   auto plist = std::make_shared<Id>(H5Pcreate(H5P_DATASET_CREATE));
@@ -375,6 +458,9 @@ std::shared_ptr<Id> PreallocatedPlist(const Dims& shape, hid_t type, const void*
     for (hsize_t& c : chunk) c = std::max<hsize_t>(c, 1);
     chunk[0] = 1;
     H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
+    // HDF5 writes every filtered chunk at allocation, whatever the fill time:
+    // only a dataset filled anyway gets the filter (h5.h, "Checksums").
+    if (write_fill) H5Pset_fletcher32(plist->id);
   } else {
     H5Pset_layout(plist->id, H5D_CONTIGUOUS);
   }
@@ -457,6 +543,18 @@ bool Group::Has(const std::string& name) const {
   return H5Lexists(id_->id, name.c_str(), H5P_DEFAULT) > 0;
 }
 
+Group::Kind Group::ChildKind(const std::string& name) const {
+  if (!Has(name)) return Kind::kOther;
+  H5O_info_t info{};
+  if (H5Oget_info_by_name2(id_->id, name.c_str(), &info, H5O_INFO_BASIC, H5P_DEFAULT) < 0) {
+    H5Eclear2(H5E_DEFAULT);  // a dangling soft or external link
+    return Kind::kOther;
+  }
+  if (info.type == H5O_TYPE_GROUP) return Kind::kGroup;
+  if (info.type == H5O_TYPE_DATASET) return Kind::kDataset;
+  return Kind::kOther;
+}
+
 std::vector<std::string> Group::Children() const {
   std::vector<std::string> names;
   H5Literate(
@@ -469,6 +567,31 @@ std::vector<std::string> Group::Children() const {
   return names;
 }
 
+namespace {
+// Chunks of at most this many bytes: HDF5 refuses chunks of 4 GiB or more,
+// and a chunk is read whole.
+constexpr std::uint64_t kMaxChunkBytes = std::uint64_t{1} << 30;
+
+// A fixed-size array's chunking: one 2-D plane per chunk when `planes`
+// (compressed arrays), else the whole array, halved along axis 0 until it
+// fits kMaxChunkBytes.
+std::vector<hsize_t> WriteChunk(const Dims& shape, size_t element_size, bool planes) {
+  std::vector<hsize_t> chunk(shape.begin(), shape.end());
+  if (planes) {
+    for (size_t i = 0; i + 2 < chunk.size(); ++i) chunk[i] = 1;
+  }
+  const auto bytes = [&] {
+    std::uint64_t n = element_size;
+    for (hsize_t c : chunk) n *= c;
+    return n;
+  };
+  for (size_t axis = 0; axis < chunk.size() && bytes() > kMaxChunkBytes; ++axis) {
+    while (chunk[axis] > 1 && bytes() > kMaxChunkBytes) chunk[axis] = (chunk[axis] + 1) / 2;
+  }
+  return chunk;
+}
+}  // namespace
+
 template <typename T>
 Dataset Group::Write(const std::string& name, const T* data, const Dims& shape, bool compress) const {
   const std::string where = file_ + ":" + Join(path_, name);
@@ -477,11 +600,12 @@ Dataset Group::Write(const std::string& name, const T* data, const Dims& shape, 
   H5Pset_obj_track_times(plist->id, 0);  // same inputs, same bytes
   std::uint64_t count = 1;
   for (auto d : shape) count *= d;
-  if (compress && shape.size() >= 2 && count > 0) {
-    std::vector<hsize_t> chunk(shape.begin(), shape.end());
-    for (size_t i = 0; i + 2 < chunk.size(); ++i) chunk[i] = 1;  // one 2-D plane per chunk
+  if (count > 0 && !shape.empty()) {  // an empty array has nothing to check (and HDF5 no chunk for it)
+    const bool planes = compress && shape.size() >= 2;
+    const std::vector<hsize_t> chunk = WriteChunk(shape, sizeof(T), planes);
     H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
-    H5Pset_deflate(plist->id, 4);
+    if (planes) H5Pset_deflate(plist->id, 4);
+    H5Pset_fletcher32(plist->id);  // after deflate: the checksum covers the stored bytes
   }
   auto id = Check(H5Dcreate2(id_->id, name.c_str(), NativeType(TypeOf<T>()), space->id, H5P_DEFAULT,
                              plist->id, H5P_DEFAULT),
@@ -520,6 +644,7 @@ Dataset Group::CreateFrames(const std::string& name, const Dims& frame_shape) co
   chunk[0] = 1;  // one frame per chunk: appending never rewrites earlier frames
   H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
   H5Pset_deflate(plist->id, 4);
+  H5Pset_fletcher32(plist->id);
   auto id = Check(H5Dcreate2(id_->id, name.c_str(), NativeType(TypeOf<T>()), space->id, H5P_DEFAULT,
                              plist->id, H5P_DEFAULT),
                   where, "cannot create dataset");
@@ -566,33 +691,137 @@ Dataset Group::OpenDataset(const std::string& name) const {
 
 // -------------------------------------------------------------------- File
 
-File File::Create(const std::string& path) {
-  SilenceHdf5();
-  auto id = Check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path,
+File File::Create(const std::string& path, const std::string& name) {
+  PrepareHdf5();
+  const std::string shown = name.empty() ? path : name;
+  auto id = Check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), shown,
                   "cannot create the HDF5 file; check the folder exists and is writable");
-  return File(id, path, "/");
+  return File(id, shown, path);
 }
 
-File File::OpenReadOnly(const std::string& path) {
-  SilenceHdf5();
-  if (H5Fis_hdf5(path.c_str()) <= 0) {
-    throw IoError(Concat(path, ": not an HDF5 file (or it does not exist)"));
+namespace {
+// HDF5 file signature (format spec, superblock): at byte 0, 512, 1024, 2048, ...
+constexpr char kSignature[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
+
+// Whether `path` (a regular file of `size` bytes) holds the HDF5 signature
+// where HDF5 looks for it. Opened without blocking, read with pread.
+bool HasSignature(const std::string& path, std::uintmax_t size) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return false;
+  bool found = false;
+  for (std::uintmax_t offset = 0; offset + sizeof kSignature <= size && !found;
+       offset = offset == 0 ? 512 : 2 * offset) {
+    char bytes[sizeof kSignature];
+    found = ::pread(fd, bytes, sizeof bytes, static_cast<off_t>(offset)) == sizeof bytes &&
+            std::memcmp(bytes, kSignature, sizeof bytes) == 0;
   }
-  return File(Check(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), path, "cannot open"), path,
-              "/");
+  ::close(fd);
+  return found;
+}
+
+// Opens `path`: the handle, or H5I_INVALID_HID if another process holds
+// HDF5's lock on it; throws IoError for anything else.
+hid_t OpenHandle(const std::string& path, bool write) {
+  PrepareHdf5();
+  const std::uintmax_t size = RequireRegularFile(path, "the HDF5 file");
+  if (!HasSignature(path, size)) {
+    throw IoError(Concat(path, ": not an HDF5 file (", size, " bytes without the HDF5 signature); "
+                         "give a file nlcs wrote"));
+  }
+  const hid_t handle = H5Fopen(path.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (handle >= 0) return handle;
+  const Cause cause = TakeHdf5Error();
+  if (cause.locked) return H5I_INVALID_HID;
+  if (cause.truncated) {
+    throw IoError(Concat(path, ": truncated or damaged (", cause.size, " bytes, HDF5 expects ",
+                         cause.expected_size, "); it was cut short (a full disk, an interrupted "
+                         "copy): copy it again or make it again"));
+  }
+  if (cause.system_error == EACCES || cause.system_error == EPERM || cause.system_error == EROFS) {
+    throw IoError(Concat(path, ": cannot be opened", write ? " for writing" : "", " (", cause.text,
+                         "); check its permissions"));
+  }
+  throw IoError(Concat(path, ": HDF5 cannot open it (", cause.text, "); if it is damaged, copy it "
+                       "again or make it again"));
+}
+
+std::string LockedMessage(const std::string& path) {
+  return Concat(path, ": is in use by another process (it holds HDF5's lock on the file: h5py, "
+                      "HDFView, another nlcs); close it there and retry");
+}
+}  // namespace
+
+File File::OpenReadOnly(const std::string& path) {
+  std::optional<File> f = TryOpen(path, false);
+  if (!f) throw IoError(LockedMessage(path));
+  return *f;
 }
 
 File File::OpenReadWrite(const std::string& path) {
-  SilenceHdf5();
-  if (H5Fis_hdf5(path.c_str()) <= 0) {
-    throw IoError(Concat(path, ": not an HDF5 file (or it does not exist)"));
-  }
-  return File(Check(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), path, "cannot open"), path,
-              "/");
+  std::optional<File> f = TryOpen(path, true);
+  if (!f) throw IoError(LockedMessage(path));
+  return *f;
+}
+
+std::optional<File> File::TryOpen(const std::string& path, bool write) {
+  const hid_t handle = OpenHandle(path, write);
+  if (handle < 0) return std::nullopt;
+  return File(std::make_shared<Id>(handle), path, path);
 }
 
 void File::Flush() const {
-  CheckStatus(H5Fflush(id_->id, H5F_SCOPE_GLOBAL), file_, "cannot flush");
+  CheckStatus(H5Fflush(id_->id, H5F_SCOPE_GLOBAL), file_, "cannot write the file to disk");
+}
+
+void File::Close() {
+  NLCS_CHECK(id_ && id_->id >= 0, file_, ": closed twice");
+  const hid_t handle = id_->id;
+  // Flushed first, so that a failure is reported while nothing is closed yet.
+  const herr_t flushed = H5Fflush(handle, H5F_SCOPE_GLOBAL);
+  if (flushed < 0) {
+    const std::string where = file_;
+    // The close below would flush again: keep the first error's words.
+    try {
+      Throw(where, "cannot write the file to disk");
+    } catch (...) {
+      id_->id = H5I_INVALID_HID;  // never closed twice, whatever HDF5 does now
+      H5Fclose(handle);
+      H5Eclear2(H5E_DEFAULT);
+      throw;
+    }
+  }
+  id_->id = H5I_INVALID_HID;
+  CheckStatus(H5Fclose(handle), file_, "cannot close the file");
+}
+
+void File::Discard() noexcept {
+  if (!id_ || id_->id < 0) return;
+  (void)::truncate(disk_path_.c_str(), 0);
+  const hid_t handle = id_->id;
+  id_->id = H5I_INVALID_HID;
+  H5Fclose(handle);
+  H5Eclear2(H5E_DEFAULT);
+}
+
+void WriteAtomically(const OutputTarget& target, const std::function<void(const File&)>& fill,
+                     bool never_replace) {
+  AtomicFile output(target);
+  {
+    File file = File::Create(output.temporary_path(), target.path);
+    try {
+      fill(file);
+      file.Flush();  // a full disk shows here, while Discard can still make room for the close
+    } catch (...) {
+      file.Discard();
+      throw;
+    }
+    file.Close();
+  }
+  if (never_replace) {
+    output.CommitNew();
+  } else {
+    output.Commit();
+  }
 }
 
 template std::vector<std::uint16_t> Dataset::Read(const Dims*) const;
@@ -600,6 +829,7 @@ template std::vector<float> Dataset::Read(const Dims*) const;
 template std::vector<double> Dataset::Read(const Dims*) const;
 template std::vector<std::int64_t> Dataset::Read(const Dims*) const;
 template std::vector<std::uint16_t> Dataset::ReadSlice(std::uint64_t) const;
+template std::vector<std::int64_t> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<float> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<double> Dataset::ReadSlice(std::uint64_t) const;
 template void Dataset::Append(const std::uint16_t*);

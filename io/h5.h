@@ -1,14 +1,33 @@
 // A small RAII layer over the HDF5 C API; h5.cc is the only file that
 // includes <hdf5.h>. Every failure throws IoError naming the file and the
-// HDF5 path ("run.h5:/entry/frames: ..."). Arrays are row-major (C order),
-// which is what h5py and h5dump show.
+// HDF5 path ("run.h5:/entry/frames: ...") on one line, HDF5's own words
+// reduced to what the user can act on (a full disk, a damaged chunk, a
+// truncated file). Arrays are row-major (C order), which is what h5py and
+// h5dump show.
+//
+// Checksums. Every non-empty dataset nlcs writes is chunked with HDF5's
+// Fletcher-32 filter (after deflate, so the checksum covers the bytes on
+// disk), and HDF5 verifies it on every read: a damaged chunk reads as an
+// IoError, never as numbers. The exception is CreatePreallocated(...,
+// write_fill = false): HDF5 writes filtered chunks in full at allocation,
+// which would cost a lab-sized poke journal its size in writes at creation,
+// so those stay unfiltered and their writer checksums them itself (io/pokes.cc).
+//
+// Closing. A file is written completely only if its last flush and close
+// succeed: writers call File::Close() (or use WriteAtomically) and report its
+// failure. HDF5 1.10 leaves a file whose close failed registered but freed,
+// so nlcs tells HDF5 not to close files at process exit (H5dont_atexit):
+// after such a failure the process reports one line and ends normally.
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "core/files.h"
 
 namespace nlcs::h5 {
 
@@ -70,6 +89,10 @@ class Dataset : public Object {
  public:
   Dims Shape() const;
   Type ElementType() const;
+  // A string dataset (scalar or fixed-width array), not numbers.
+  bool IsString() const;
+  // Chunked with the Fletcher-32 filter: HDF5 checks every chunk it reads.
+  bool HasChecksum() const;
   // Reads all of it, converted to T by HDF5. Throws if the size differs from `expect` (when given).
   template <typename T>
   std::vector<T> Read(const Dims* expect = nullptr) const;
@@ -102,14 +125,19 @@ class Group : public Object {
   Group OpenGroup(const std::string& name) const;
   bool Has(const std::string& name) const;  // a direct child link
   std::vector<std::string> Children() const;
+  // What the direct child `name` is (a dataset, a group, or anything else:
+  // a named datatype, a dangling or external link).
+  enum class Kind { kGroup, kDataset, kOther };
+  Kind ChildKind(const std::string& name) const;
 
-  // A fixed-size array, deflate-compressed in chunks of its trailing 2 axes when `compress`.
+  // A fixed-size array, deflate-compressed in chunks of its trailing 2 axes
+  // when `compress` (else one chunk), Fletcher-32 checksummed unless empty.
   template <typename T>
   Dataset Write(const std::string& name, const T* data, const Dims& shape, bool compress = true) const;
   // A scalar UTF-8 string dataset.
   Dataset WriteString(const std::string& name, const std::string& text) const;
   // An empty dataset of frames: shape (0, frame...) growing along axis 0, one
-  // chunk per frame, deflate level 4.
+  // chunk per frame, deflate level 4, Fletcher-32.
   template <typename T>
   Dataset CreateFrames(const std::string& name, const Dims& frame_shape) const;
   // A fixed-size array stored one chunk per entry of axis 0, uncompressed,
@@ -119,8 +147,11 @@ class Group : public Object {
   // entry later (Dataset::WriteSlice) changes only its raw bytes, never the
   // file's metadata, so a process killed mid-write cannot damage the file's
   // structure (the poke journal).
-  // `one_chunk_per_entry` false stores it contiguously instead (small
-  // per-poke tables: one read, not one per entry).
+  // With `write_fill` the chunks carry Fletcher-32 checksums (HDF5 then
+  // writes every chunk at creation, which a filled dataset costs anyway);
+  // without, they are unfiltered (see the checksum note above).
+  // `one_chunk_per_entry` false stores it contiguously instead, unchecksummed
+  // (HDF5 filters need chunks).
   template <typename T>
   Dataset CreatePreallocated(const std::string& name, const Dims& shape, T fill,
                              bool write_fill = true, bool one_chunk_per_entry = true) const;
@@ -136,21 +167,54 @@ class Group : public Object {
 
 class File : public Group {
  public:
-  // Creates (truncating) the file. Throws IoError with the path.
-  static File Create(const std::string& path);
+  // Creates (truncating) the file. Throws IoError with the path. Messages
+  // name the file `name` when given (the final name of a file written under
+  // a temporary one), else `path`.
+  static File Create(const std::string& path, const std::string& name = "");
+  // Open an existing file. Each refuses, with one line naming the path, a
+  // missing or non-regular file (a FIFO or device is never opened, so it
+  // cannot block), a file that is not HDF5 ("not an HDF5 file"), one cut
+  // short ("truncated or damaged (N bytes, HDF5 expects M)"), and one that
+  // another process holds open (HDF5's file lock).
   static File OpenReadOnly(const std::string& path);
   static File OpenReadWrite(const std::string& path);
+  // The same, but returns nullopt, instead of throwing, when the only
+  // problem is that another process holds the file locked (so a caller may
+  // wait for it).
+  static std::optional<File> TryOpen(const std::string& path, bool write);
+
   void Flush() const;
+  // Flushes and closes the file; throws IoError (a full disk, a write error)
+  // if any of it did not reach the disk. Every Group, Dataset and copy of
+  // this File must be destroyed (or be copies of it) by then, else the
+  // close would wait for them and not report. After Close, the object is
+  // empty: any use is a bug.
+  void Close();
+  // For a file about to be deleted (an output that failed): truncates it
+  // to 0 bytes, so that HDF5's final flush finds room even on a full disk,
+  // and closes it, ignoring errors.
+  void Discard() noexcept;
 
  private:
-  using Group::Group;
+  File(std::shared_ptr<internal::Id> id, std::string name, std::string disk_path)
+      : Group(std::move(id), std::move(name), "/"), disk_path_(std::move(disk_path)) {}
+  std::string disk_path_;  // the file on disk (messages may name another)
 };
+
+// Writes an HDF5 output through an AtomicFile (core/files.h): creates the
+// temporary file, lets `fill` write it (objects it opens must be closed when
+// it returns), closes it (File::Close) and commits it (AtomicFile::CommitNew
+// when `never_replace`). If anything fails the temporary is discarded and
+// target.path is left as it was.
+void WriteAtomically(const OutputTarget& target, const std::function<void(const File&)>& fill,
+                     bool never_replace = false);
 
 extern template std::vector<std::uint16_t> Dataset::Read(const Dims*) const;
 extern template std::vector<float> Dataset::Read(const Dims*) const;
 extern template std::vector<double> Dataset::Read(const Dims*) const;
 extern template std::vector<std::int64_t> Dataset::Read(const Dims*) const;
 extern template std::vector<std::uint16_t> Dataset::ReadSlice(std::uint64_t) const;
+extern template std::vector<std::int64_t> Dataset::ReadSlice(std::uint64_t) const;
 extern template std::vector<float> Dataset::ReadSlice(std::uint64_t) const;
 extern template std::vector<double> Dataset::ReadSlice(std::uint64_t) const;
 extern template void Dataset::Append(const std::uint16_t*);

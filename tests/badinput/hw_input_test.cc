@@ -154,7 +154,7 @@ TEST_CASE("files that are not poke files or are damaged are refused with their p
   CHECK_THROWS_WITH_AS(hw::LoadPokeFileRecording(path), doctest::Contains("replay needs a complete acquisition"),
                        IoError);
   CHECK_THROWS_WITH_AS(PokeWriter::Resume(Scratch("absent.h5"), Eigen::MatrixXd::Zero(2, 3)),
-                       doctest::Contains("not an HDF5 file (or it does not exist)"), IoError);
+                       doctest::Contains("absent.h5: the HDF5 file does not exist"), IoError);
   for (const std::string& p : {text, other, path}) fs::remove(p);
 }
 
