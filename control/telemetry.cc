@@ -22,9 +22,8 @@ void Series(const h5::Group& g, const std::string& name, const std::vector<std::
   g.Write(name, v.data(), {U(v.size())}, false).SetAttribute("units", units);
 }
 
-void WriteAll(const std::string& path, const LoopRecord& r) {
+void WriteAll(const h5::File& f, const LoopRecord& r) {
   const LoopResult& res = r.result;
-  const h5::File f = h5::File::Create(path);
   const h5::Group entry = CreateNlcsEntry(f, kLoopSchema, kLoopSchemaVersion, r.provenance.nlcs_version);
   const LoopOptions& o = r.options;
   entry.SetAttribute("gain", o.gain);
@@ -101,9 +100,7 @@ void WriteAll(const std::string& path, const LoopRecord& r) {
 }  // namespace
 
 void WriteLoopTelemetry(const OutputTarget& target, const LoopRecord& record) {
-  AtomicFile file(target);
-  WriteAll(file.temporary_path(), record);
-  file.Commit();
+  h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
 }
 
 }  // namespace nlcs

@@ -1,5 +1,6 @@
 # io: HDF5 datasets and FITS images (the only layer that talks to HDF5 and cfitsio). Depends on scene, optics.
 find_package(PNG REQUIRED)
-add_library(nlcs_io dataset.cc fits.cc h5.cc imat.cc png.cc pokes.cc result.cc)
+find_package(ZLIB REQUIRED)  # CRC-32 of the poke journal's unfiltered frames
+add_library(nlcs_io dataset.cc fits.cc h5.cc imat.cc png.cc pokes.cc result.cc verify.cc)
 add_library(nlcs::io ALIAS nlcs_io)
-target_link_libraries(nlcs_io PUBLIC nlcs::scene nlcs::optics PRIVATE HDF5::HDF5 PNG::PNG PkgConfig::CFITSIO)
+target_link_libraries(nlcs_io PUBLIC nlcs::scene nlcs::optics PRIVATE HDF5::HDF5 PNG::PNG PkgConfig::CFITSIO ZLIB::ZLIB)

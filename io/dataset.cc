@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "scene/parse.h"
 
 namespace nlcs {
 namespace {
@@ -97,6 +98,40 @@ void CheckNlcsSchema(const h5::File& file, const std::string& path, const std::s
   }
 }
 
+double SceneMaxAdu(const std::string& scene_toml, const std::string& where) {
+  try {
+    return ParseSceneText(scene_toml, where, {}, ".", RoiRule::kReport).detector.MaxAdu();
+  } catch (const InputError& e) {
+    throw IoError(Concat(where, ": the stored scene does not parse, so the detector's ADC range is "
+                         "unknown (", OneLine(e.what()), ")"));
+  }
+}
+
+void CheckFinite(const std::vector<double>& values, int nx, const std::string& where,
+                 const std::string& what, const std::string& units) {
+  for (size_t k = 0; k < values.size(); ++k) {
+    if (std::isfinite(values[k])) continue;
+    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k, y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
+    throw IoError(Concat(where, ": ", what, ": the value at (x ", x, ", y ", y, ") is ", values[k],
+                         units.empty() ? "" : " ", units, "; the file is damaged: restore it from a "
+                         "copy or make it again"));
+  }
+}
+
+void CheckAduImage(const std::vector<double>& values, int nx, double max_adu, const std::string& where,
+                   const std::string& what) {
+  for (size_t k = 0; k < values.size(); ++k) {
+    const double v = values[k];
+    const bool finite = std::isfinite(v);
+    if (finite && (max_adu <= 0.0 || (v >= 0.0 && v <= max_adu))) continue;
+    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k, y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
+    throw IoError(Concat(where, ": ", what, ": pixel (x ", x, ", y ", y, ") = ", v, " ADU",
+                         finite ? Concat(" is outside the detector's range [0, ", max_adu, "]")
+                                : std::string(" is not a number"),
+                         "; the file is damaged: restore it from a copy or make it again"));
+  }
+}
+
 std::vector<ChannelRecord> ChannelRecords(const SensorLayout& layout, double pixel_pitch) {
   std::vector<ChannelRecord> out;
   for (const ChannelLayout& c : layout.channels) {
@@ -112,7 +147,18 @@ std::vector<ChannelRecord> ChannelRecords(const SensorLayout& layout, double pix
 
 RunWriter::RunWriter(const OutputTarget& target, const RunHeader& header)
     : output_(target), header_(header) {
-  file_.emplace(h5::File::Create(output_.temporary_path()));
+  if (!(header_.max_adu > 0.0)) header_.max_adu = SceneMaxAdu(header_.scene_toml, target.path + ":/entry/scene");
+  try {
+    WriteHeader(target.path);
+  } catch (...) {
+    Discard();
+    throw;
+  }
+}
+
+void RunWriter::WriteHeader(const std::string& name) {
+  const RunHeader& header = header_;
+  file_.emplace(h5::File::Create(output_.temporary_path(), name));
   const h5::File& f = *file_;
   const h5::Group entry = CreateNlcsEntry(f, kRunSchema, kRunSchemaVersion, header.provenance.nlcs_version);
   entry.SetAttribute("default", "frames");
@@ -132,6 +178,7 @@ RunWriter::RunWriter(const OutputTarget& target, const RunHeader& header)
   detector.SetAttribute("size", std::vector<std::int64_t>{header.detector_nx, header.detector_ny});
   detector.SetAttribute("bias_adu", header.bias);
   detector.SetAttribute("gain_e_per_adu", header.gain);
+  detector.SetAttribute("max_adu", header.max_adu);
 
   const h5::Group channels = entry.CreateGroup("channels", "NXcollection");
   channels.SetAttribute("order", [&] {
@@ -171,17 +218,22 @@ RunWriter::RunWriter(const OutputTarget& target, const RunHeader& header)
   WriteProvenance(entry, header.provenance);
 }
 
-RunWriter::~RunWriter() {
-  if (committed_) return;
+void RunWriter::Discard() noexcept {
   frames_.reset();
   phase_.reset();
   channel_data_.clear();
-  file_.reset();  // closed before output_ removes the temporary
+  if (file_) file_->Discard();  // before output_ removes the temporary
+  file_.reset();
+}
+
+RunWriter::~RunWriter() {
+  if (!committed_) Discard();
 }
 
 void RunWriter::WriteTruth(const RealArray<double>& pupil_amplitude,
                            const std::vector<double>& dm_command,
                            const RealArray<double>& dm_surface) {
+  NLCS_CHECK(!committed_ && file_, "WriteTruth after Commit");
   const h5::Group truth = file_->OpenGroup("entry").OpenGroup("truth");
   const Grid& g = header_.pupil_grid;
   const h5::Dims shape = {static_cast<std::uint64_t>(g.ny), static_cast<std::uint64_t>(g.nx)};
@@ -192,7 +244,7 @@ void RunWriter::WriteTruth(const RealArray<double>& pupil_amplitude,
 }
 
 void RunWriter::Append(const RunFrame& frame) {
-  NLCS_CHECK(!committed_, "Append after Commit");
+  NLCS_CHECK(!committed_ && file_, "Append after Commit");
   const int nx = header_.detector_nx;
   const size_t pixels = static_cast<size_t>(nx) * header_.detector_ny;
   std::vector<float> as_float;
@@ -224,13 +276,14 @@ void RunWriter::Append(const RunFrame& frame) {
 }
 
 void RunWriter::Commit() {
-  NLCS_CHECK(!committed_, "Commit twice");
+  NLCS_CHECK(!committed_ && file_, "Commit twice");
   file_->OpenGroup("entry").SetAttribute("num_frames", num_frames_);
-  file_->Flush();
   frames_.reset();
   phase_.reset();
   channel_data_.clear();
-  file_.reset();  // closes the file before it gets its final name
+  file_->Flush();  // a full disk shows here (the destructor then discards the file)
+  file_->Close();  // before the file gets its final name
+  file_.reset();
   output_.Commit();
   committed_ = true;
 }
@@ -258,6 +311,13 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
   const h5::Group detector = entry.OpenGroup("detector");
   header_.bias = detector.DoubleAttribute("bias_adu");
   header_.gain = detector.DoubleAttribute("gain_e_per_adu");
+  // Files written before max_adu was stored: the scene's bit depth.
+  header_.max_adu = detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu")
+                                                     : SceneMaxAdu(header_.scene_toml, path + ":/entry/scene");
+  if (!(header_.max_adu > 0.0) || !std::isfinite(header_.max_adu)) {
+    throw IoError(Concat(detector.Where(), ": attribute max_adu = ", header_.max_adu,
+                         ": must be finite and > 0; the file is damaged"));
+  }
 
   const h5::Group channels = entry.OpenGroup("channels");
   // The layout's channel order (HDF5 itself lists children by name).
@@ -314,6 +374,7 @@ RealArray<double> RunReader::ChannelImage(int channel, int frame) const {
   const ChannelRecord& c = header_.channels[channel];
   const h5::Dataset d = file_.OpenGroup("entry").OpenGroup("channels").OpenGroup(c.name).OpenDataset("data");
   const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
+  CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(), Concat("frame ", frame));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
   return image;
@@ -323,6 +384,7 @@ RealArray<double> RunReader::TruthPhase(int frame) const {
   if (!has_truth_) throw IoError(Concat(path_, ":/entry/truth/pupil_phase: the dataset holds no truth"));
   const h5::Dataset d = file_.OpenGroup("entry").OpenGroup("truth").OpenDataset("pupil_phase");
   const std::vector<double> v = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
+  CheckFinite(v, header_.pupil_grid.nx, d.Where(), Concat("frame ", frame), "rad");
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
   return out;
@@ -333,6 +395,15 @@ RealArray<double> RunReader::PupilAmplitude() const {
   const h5::Dims expect = {static_cast<std::uint64_t>(header_.pupil_grid.ny),
                            static_cast<std::uint64_t>(header_.pupil_grid.nx)};
   const std::vector<double> v = d.Read<double>(&expect);
+  CheckFinite(v, header_.pupil_grid.nx, d.Where(), "the amplitude", "");
+  for (size_t k = 0; k < v.size(); ++k) {
+    // A transmission: 0 (opaque) .. 1 (clear); the anti-aliased edge stays inside.
+    if (v[k] < 0.0 || v[k] > 1.0) {
+      throw IoError(Concat(d.Where(), ": the amplitude at (x ", k % header_.pupil_grid.nx, ", y ",
+                           k / header_.pupil_grid.nx, ") = ", v[k], " is outside [0, 1]; the file is "
+                           "damaged: restore it from a copy or make it again"));
+    }
+  }
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
   return out;

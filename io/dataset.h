@@ -71,8 +71,29 @@ struct RunHeader {
   Grid pupil_grid;
   bool noiseless = false;
   double bias = 0.0, gain = 1.0;  // ADU -> electrons
+  // The detector's largest ADU code, 2^bit_depth - 1 (stored as
+  // /entry/detector max_adu). 0 when writing: taken from scene_toml's
+  // detector.bit_depth. Readers refuse frames outside [0, max_adu].
+  double max_adu = 0.0;
   Provenance provenance;
 };
+
+// The largest ADU code of the detector in `scene_toml` (a fully resolved
+// scene): 2^detector.bit_depth - 1. Throws IoError naming `where` if the
+// scene does not parse.
+double SceneMaxAdu(const std::string& scene_toml, const std::string& where);
+
+// Throws IoError "<where>: <what> ... value v at pixel (x, y) ..." unless
+// every one of the ny x nx row-major `values` is finite and, when
+// `max_adu` > 0, within [0, max_adu]: the ADC's range. `what` names the
+// image ("frame 3", "poke 7"); the message says the file is damaged.
+void CheckAduImage(const std::vector<double>& values, int nx, double max_adu, const std::string& where,
+                   const std::string& what);
+
+// Throws IoError "<where>: <what>: the value at (x, y) is nan ..." unless
+// every one of the row-major `values` (nx per row) is finite.
+void CheckFinite(const std::vector<double>& values, int nx, const std::string& where,
+                 const std::string& what, const std::string& units);
 
 struct RunFrame {
   std::vector<std::uint16_t> adu;        // detector frame (noisy), ny * nx
@@ -82,7 +103,8 @@ struct RunFrame {
 
 // Streams a run to "<path>.tmp.<pid>" and renames it to `path` in Commit()
 // (an AtomicFile); destroyed without Commit (an error, a signal) it removes
-// the temporary, so `path` is either absent, the old file, or a complete new one.
+// the temporary, so `path` is either absent, the old file, or a complete new
+// one. A write that fails (a full disk) throws IoError naming `path`.
 class RunWriter {
  public:
   RunWriter(const OutputTarget& target, const RunHeader& header);
@@ -98,6 +120,8 @@ class RunWriter {
   const std::string& temporary_path() const { return output_.temporary_path(); }
 
  private:
+  void WriteHeader(const std::string& name);
+  void Discard() noexcept;
   AtomicFile output_;
   RunHeader header_;
   std::optional<h5::File> file_;
@@ -109,7 +133,9 @@ class RunWriter {
 
 // A run opened for reading; the constructor checks the schema and every
 // required dataset and attribute, and refuses a file that lacks one with its
-// HDF5 path in the message (IoError).
+// HDF5 path in the message (IoError). The images it returns are checked:
+// ADU finite and within [0, max_adu], truth finite (IoError naming the HDF5
+// path and the frame); HDF5 verifies each chunk's checksum as it reads.
 class RunReader {
  public:
   explicit RunReader(const std::string& path);

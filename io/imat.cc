@@ -122,8 +122,7 @@ InteractionMatrix ReadSpace(const h5::Group& entry, const std::string& space, in
   return m;
 }
 
-void WriteAll(const std::string& path, const ImatRecord& r) {
-  const h5::File f = h5::File::Create(path);
+void WriteAll(const h5::File& f, const ImatRecord& r) {
   const h5::Group entry = CreateNlcsEntry(f, kImatSchema, kImatSchemaVersion, r.provenance.nlcs_version);
   std::vector<std::string> spaces;
   if (r.phase) spaces.push_back("phase");
@@ -194,9 +193,7 @@ void WriteAll(const std::string& path, const ImatRecord& r) {
 void WriteImat(const OutputTarget& target, const ImatRecord& record) {
   NLCS_CHECK(record.pupil_mask.rows() == record.grid.ny && record.pupil_mask.cols() == record.grid.nx,
              "imat pupil mask shape");
-  AtomicFile file(target);
-  WriteAll(file.temporary_path(), record);
-  file.Commit();
+  h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
 }
 
 ImatRecord ReadImat(const std::string& path) {

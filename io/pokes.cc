@@ -10,8 +10,11 @@
 #include <filesystem>
 #include <limits>
 
+#include <zlib.h>
+
 #include "core/error.h"
 #include "core/files.h"
+#include "scene/parse.h"
 
 namespace nlcs {
 namespace {
@@ -20,6 +23,11 @@ namespace {
 constexpr std::uint64_t kTimeWidth = 32;      // "2026-12-16T13:00:00Z" and room to spare
 constexpr std::uint64_t kKindWidth = 32;
 constexpr std::uint64_t kMessageWidth = 256;  // longer messages are truncated
+
+// The planned command may differ from base + amplitude x pattern by
+// rounding only: 1e-9 of the largest command, far below any DM's resolution
+// (the same bound a resume allows between two builds' plans).
+constexpr double kPlanTolerance = 1e-9;
 
 // Room for faults: enough for every poke to fail a few times.
 std::int64_t FaultCapacity(std::int64_t planned) { return 64 + 4 * planned; }
@@ -90,6 +98,48 @@ void CheckHeader(const std::string& path, const PokeHeader& h) {
   }
 }
 
+// What the stored scene says about the ranges a poke's data must keep.
+struct SceneLimits {
+  double max_adu = 0.0;             // 0: unknown
+  double readback_tolerance = 0.0;  // m; 0: unknown
+  std::vector<int> dead;
+};
+
+// From a fully resolved scene (none from an empty one).
+SceneLimits LimitsOf(const std::string& scene_toml, const std::string& where) {
+  SceneLimits limits;
+  if (scene_toml.empty()) return limits;
+  Scene scene;
+  try {
+    scene = ParseSceneText(scene_toml, where, {}, ".", RoiRule::kReport);
+  } catch (const InputError& e) {
+    throw IoError(Concat(where, ": the stored scene does not parse, so the detector's range and the "
+                         "DM's tolerance are unknown (", OneLine(e.what()), ")"));
+  }
+  limits.max_adu = scene.detector.MaxAdu();
+  if (scene.dm.enabled) {
+    // The sequencer's default read-back tolerance (hw/sequencer.cc).
+    limits.readback_tolerance = 1e-3 * scene.dm.stroke;
+    limits.dead = scene.dm.dead_actuators;
+  }
+  return limits;
+}
+
+// CRC-32 (zlib) of `count` values as they lie in memory, which is how HDF5
+// stores them (native little-endian float).
+std::int64_t Crc32(const float* values, size_t count) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  const auto* bytes = reinterpret_cast<const Bytef*>(values);
+  size_t left = count * sizeof(float);
+  while (left > 0) {  // zlib takes uInt lengths
+    const uInt n = static_cast<uInt>(std::min<size_t>(left, 1u << 30));
+    crc = crc32(crc, bytes, n);
+    bytes += n;
+    left -= n;
+  }
+  return static_cast<std::int64_t>(crc);
+}
+
 void WriteChannelAttributes(const h5::Object& o, const ChannelRecord& c) {
   o.SetAttribute("z_m", c.z);
   o.SetAttribute("physical_length_m", c.physical_length);
@@ -102,14 +152,13 @@ void WriteChannelAttributes(const h5::Object& o, const ChannelRecord& c) {
   if (c.scale) o.SetAttribute("S", *c.scale);
 }
 
-void WriteFile(const std::string& file, const PokeHeader& h) {
+void WriteFile(const h5::File& f, const PokeHeader& h) {
   const std::int64_t planned = h.commands.rows();
   const std::uint64_t np = static_cast<std::uint64_t>(planned);
   const std::uint64_t k = static_cast<std::uint64_t>(h.num_actuators);
   const float nan_f = std::numeric_limits<float>::quiet_NaN();
   const double nan_d = std::numeric_limits<double>::quiet_NaN();
 
-  const h5::File f = h5::File::Create(file);
   const h5::Group entry = CreateNlcsEntry(f, kPokeSchema, kPokeSchemaVersion, h.provenance.nlcs_version);
   entry.SetAttribute("default", "pokes");
   entry.SetAttribute("title", h.scene_name);
@@ -130,8 +179,21 @@ void WriteFile(const std::string& file, const PokeHeader& h) {
       nan_f, /*write_fill=*/false);
   Sampling(data, "ADU", h.pixel_pitch, "detector");
   data.SetAttribute("description", "mean of frames_per_poke detector frames; only pokes [0, completed) hold data");
-  pokes.CreatePreallocated<double>("applied_command", {np, k}, nan_d, true, false).SetAttribute("units", "m");
+  // One checksummed chunk per poke: storing a poke rewrites its chunk in place.
+  const h5::Dataset applied = pokes.CreatePreallocated<double>("applied_command", {np, k}, nan_d);
+  applied.SetAttribute("units", "m");
+  if (h.readback_tolerance > 0.0) applied.SetAttribute("readback_tolerance_m", h.readback_tolerance);
+  if (!h.dead_actuators.empty()) {
+    applied.SetAttribute("dead_actuators",
+                         std::vector<std::int64_t>(h.dead_actuators.begin(), h.dead_actuators.end()));
+  }
   pokes.CreateFixedStrings("utc_time", np, kTimeWidth);
+  // The frames are unfiltered (h5.h, "Checksums"): their CRC-32s, column 0
+  // the whole frame's, column 1 + c channel c's ROI; -1 until acquired.
+  pokes.CreatePreallocated<std::int64_t>("crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())},
+                                         std::int64_t{-1})
+      .SetAttribute("description", "CRC-32 (zlib) of each poke's float32 data as stored: column 0 "
+                                   "/entry/pokes/data, column 1 + c /entry/channels/<order[c]>/data");
 
   const h5::Group plan = entry.CreateGroup("plan", "NXcollection");
   const std::vector<double> commands = RowMajor(h.commands), patterns = RowMajor(h.patterns);
@@ -143,6 +205,7 @@ void WriteFile(const std::string& file, const PokeHeader& h) {
   detector.SetAttribute("size", std::vector<std::int64_t>{h.detector_nx, h.detector_ny});
   detector.SetAttribute("bias_adu", h.bias);
   detector.SetAttribute("gain_e_per_adu", h.gain);
+  if (h.max_adu > 0.0) detector.SetAttribute("max_adu", h.max_adu);
 
   const h5::Group channels = entry.CreateGroup("channels", "NXcollection");
   std::vector<std::string> names;
@@ -170,28 +233,40 @@ void WriteFile(const std::string& file, const PokeHeader& h) {
 
   entry.WriteString("scene", h.scene_toml).SetAttribute("format", "toml");
   WriteProvenance(entry, h.provenance);
-  f.Flush();
 }
 
 // Opens the journal. HDF5 locks a file while it is open (shared for readers,
 // exclusive for a writer), so a viewer holding the file, or a reader meeting
-// the writer's brief per-poke open, sees a lock error: wait up to 10 s for it
-// to go, then explain.
+// the writer's brief per-poke open, finds it locked: wait up to 10 s for the
+// lock to go, then explain. Anything else (missing, truncated, not HDF5)
+// fails at once.
 h5::File OpenJournal(const std::string& path, bool write) {
   constexpr int kTries = 200;
   constexpr auto kWait = std::chrono::milliseconds(50);
   for (int attempt = 1;; ++attempt) {
-    try {
-      return write ? h5::File::OpenReadWrite(path) : h5::File::OpenReadOnly(path);
-    } catch (const IoError& e) {
-      const bool locked = std::string(e.what()).find("lock") != std::string::npos;
-      if (!locked) throw;
-      if (attempt >= kTries) {
-        throw IoError(Concat(path, ": another program keeps the file open (", e.what(),
-                             "); close it (h5py, HDFView, ...)",
-                             write ? " and rerun with --resume" : " and retry"));
-      }
-      std::this_thread::sleep_for(kWait);
+    if (std::optional<h5::File> f = h5::File::TryOpen(path, write)) return *std::move(f);
+    if (attempt >= kTries) {
+      throw IoError(Concat(path, ": another process has kept the file open for 10 s (HDF5's file "
+                           "lock); close it there (h5py, HDFView, another nlcs)",
+                           write ? " and rerun with --resume" : " and retry"));
+    }
+    std::this_thread::sleep_for(kWait);
+  }
+}
+
+// Row p of the plan must be row 0 (the flat) + amplitude x pattern p: a
+// damaged row would calibrate against commands the DM never had.
+void CheckPlan(const std::string& path, const PokeHeader& h) {
+  const double scale = std::max({h.commands.cwiseAbs().maxCoeff(),
+                                  std::abs(h.amplitude) * h.patterns.cwiseAbs().maxCoeff(), 1e-12});
+  for (Eigen::Index p = 0; p < h.commands.rows(); ++p) {
+    for (Eigen::Index a = 0; a < h.commands.cols(); ++a) {
+      const double expected = h.commands(0, a) + h.amplitude * h.patterns(p, a);
+      if (std::abs(h.commands(p, a) - expected) <= kPlanTolerance * scale) continue;
+      throw IoError(Concat(path, ":/entry/plan/commands: poke ", p, ", actuator ", a, ": ",
+                           h.commands(p, a) * 1e9, " nm, but the flat + amplitude x pattern (",
+                           "/entry/plan/patterns) gives ", expected * 1e9, " nm; the plan is damaged: "
+                           "restore the file from a copy or acquire again"));
     }
   }
 }
@@ -212,12 +287,18 @@ PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header)
                          "--resume, or choose another name)"));
   }
   CheckHeader(path, header);
-  AtomicFile file(OutputTarget{path, false, {}, "poke file"});
-  WriteFile(file.temporary_path(), header);
-  file.CommitNew();  // a file that appeared meanwhile is never replaced
+  PokeHeader h = header;
+  const SceneLimits limits = LimitsOf(h.scene_toml, path + ":/entry/scene");
+  if (!(h.max_adu > 0.0)) h.max_adu = limits.max_adu;
+  if (!(h.readback_tolerance > 0.0)) h.readback_tolerance = limits.readback_tolerance;
+  if (h.dead_actuators.empty()) h.dead_actuators = limits.dead;
+  // A file that appeared meanwhile is never replaced.
+  h5::WriteAtomically(OutputTarget{path, false, {}, "poke file"},
+                      [&](const h5::File& f) { WriteFile(f, h); }, /*never_replace=*/true);
   PokeWriter w(path);
-  w.planned_ = static_cast<int>(header.commands.rows());
+  w.planned_ = static_cast<int>(h.commands.rows());
   w.completed_ = 0;
+  w.max_adu_ = h.max_adu;
   return w;
 }
 
@@ -245,6 +326,7 @@ PokeWriter PokeWriter::Resume(const std::string& path, const Eigen::MatrixXd& ex
   PokeWriter w(path);
   w.planned_ = reader.num_planned();
   w.completed_ = reader.num_completed();
+  w.max_adu_ = reader.header().max_adu;
   return w;
 }
 
@@ -255,16 +337,36 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
                         const std::string& utc_time) {
   NLCS_CHECK(completed_ < planned_, "Append beyond the plan: ", completed_, " of ", planned_);
   const int p = completed_;
-  for (float v : mean_adu) {
+  for (size_t i = 0; i < mean_adu.size(); ++i) {
+    const float v = mean_adu[i];
     if (!std::isfinite(v)) {
       throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds a non-finite value; "
                                    "it was not stored"));
+    }
+    if (max_adu_ > 0.0 && (v < 0.0f || v > max_adu_)) {
+      throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds ", v, " ADU (pixel ", i,
+                                   "), outside the detector's range [0, ", max_adu_, "] (the scene's "
+                                   "detector.bit_depth); it was not stored: check the camera or the scene"));
     }
   }
   if (!applied_command.allFinite()) {
     throw InvalidArgument(Concat(path_, ": poke ", p, ": the DM command holds a non-finite value"));
   }
-  const h5::File f = OpenJournal(path_, true);
+  try {
+    h5::File f = OpenJournal(path_, true);
+    StorePoke(f, p, mean_adu, applied_command, utc_time);
+    f.Close();  // every byte on disk, or an IoError (a full disk)
+  } catch (const IoError& e) {
+    // `completed` is written last: the journal still ends at poke p - 1.
+    throw IoError(Concat(e.what(), "; poke ", p, " was not stored, the journal keeps ",
+                         p == 0 ? std::string("no poke") : Concat("pokes 0..", p - 1),
+                         ": nlcs acquire --resume finishes it"));
+  }
+  completed_ = p + 1;
+}
+
+void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<float>& mean_adu,
+                           const Eigen::VectorXd& applied_command, const std::string& utc_time) const {
   const h5::Group entry = f.OpenGroup("entry");
   const h5::Group pokes = entry.OpenGroup("pokes");
   h5::Dataset data = pokes.OpenDataset("data");
@@ -280,6 +382,7 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
   data.WriteSlice(index, mean_adu.data());
   applied.WriteSlice(index, applied_command.data());
   pokes.OpenDataset("utc_time").WriteStringAt(index, utc_time);
+  std::vector<std::int64_t> crc = {Crc32(mean_adu.data(), mean_adu.size())};
 
   const h5::Group channels = entry.OpenGroup("channels");
   for (const std::string& name : channels.StringsAttribute("order")) {
@@ -292,7 +395,10 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
       for (int j = 0; j < size; ++j)
         roi[static_cast<size_t>(i) * size + j] = mean_adu[static_cast<size_t>(y0 + i) * nx + x0 + j];
     d.WriteSlice(index, roi.data());
+    crc.push_back(Crc32(roi.data(), roi.size()));
   }
+  // Files written before the checksums were added have no table.
+  if (pokes.Has("crc32")) pokes.OpenDataset("crc32").WriteSlice(index, crc.data());
 
   // Faults met on this poke were recovered from, now that it is in.
   const h5::Group faults = entry.OpenGroup("faults");
@@ -309,25 +415,26 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
   entry.UpdateAttribute("completed", p + 1);
   if (p + 1 == planned_) entry.UpdateAttribute("complete", 1);
   f.Flush();
-  completed_ = p + 1;
 }
 
 void PokeWriter::RecordFault(const PokeFault& fault) {
-  const h5::File f = OpenJournal(path_, true);
-  const h5::Group faults = f.OpenGroup("entry").OpenGroup("faults");
-  const std::int64_t n = faults.IntAttribute("num_faults");
-  if (n < faults.IntAttribute("capacity")) {
-    const std::uint64_t i = static_cast<std::uint64_t>(n);
-    const std::int64_t poke = fault.poke, attempt = fault.attempt, recovered = fault.recovered ? 1 : 0;
-    faults.OpenDataset("poke").WriteSlice(i, &poke);
-    faults.OpenDataset("attempt").WriteSlice(i, &attempt);
-    faults.OpenDataset("recovered").WriteSlice(i, &recovered);
-    faults.OpenDataset("kind").WriteStringAt(i, fault.kind);
-    faults.OpenDataset("message").WriteStringAt(i, fault.message);
-    f.Flush();
+  h5::File f = OpenJournal(path_, true);
+  {
+    const h5::Group faults = f.OpenGroup("entry").OpenGroup("faults");
+    const std::int64_t n = faults.IntAttribute("num_faults");
+    if (n < faults.IntAttribute("capacity")) {
+      const std::uint64_t i = static_cast<std::uint64_t>(n);
+      const std::int64_t poke = fault.poke, attempt = fault.attempt, recovered = fault.recovered ? 1 : 0;
+      faults.OpenDataset("poke").WriteSlice(i, &poke);
+      faults.OpenDataset("attempt").WriteSlice(i, &attempt);
+      faults.OpenDataset("recovered").WriteSlice(i, &recovered);
+      faults.OpenDataset("kind").WriteStringAt(i, fault.kind);
+      faults.OpenDataset("message").WriteStringAt(i, fault.message);
+      f.Flush();
+    }
+    faults.UpdateAttribute("num_faults", n + 1);
   }
-  faults.UpdateAttribute("num_faults", n + 1);
-  f.Flush();
+  f.Close();
 }
 
 // ------------------------------------------------------------------ reader
@@ -381,6 +488,27 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group detector = entry.OpenGroup("detector");
   h.bias = detector.DoubleAttribute("bias_adu");
   h.gain = detector.DoubleAttribute("gain_e_per_adu");
+  // Limits the file states win; files that lack them: the stored scene's.
+  const SceneLimits limits = LimitsOf(h.scene_toml, path + ":/entry/scene");
+  h.max_adu = detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu") : limits.max_adu;
+  if (!(h.max_adu >= 0.0) || !std::isfinite(h.max_adu)) {
+    throw IoError(Concat(detector.Where(), ": attribute max_adu = ", h.max_adu, ": must be finite and "
+                         "> 0; the file is damaged"));
+  }
+  const h5::Dataset applied = pokes.OpenDataset("applied_command");
+  h.readback_tolerance = applied.HasAttribute("readback_tolerance_m")
+                             ? applied.DoubleAttribute("readback_tolerance_m")
+                             : limits.readback_tolerance;
+  if (!(h.readback_tolerance >= 0.0) || !std::isfinite(h.readback_tolerance)) {
+    throw IoError(Concat(applied.Where(), ": attribute readback_tolerance_m = ", h.readback_tolerance,
+                         ": must be finite and >= 0; the file is damaged"));
+  }
+  if (applied.HasAttribute("dead_actuators")) {
+    for (double a : applied.DoublesAttribute("dead_actuators")) h.dead_actuators.push_back(static_cast<int>(a));
+  } else {
+    h.dead_actuators = limits.dead;
+  }
+  CheckPlan(path, h);
 
   const h5::Group channels = entry.OpenGroup("channels");
   for (const std::string& name : channels.StringsAttribute("order")) {
@@ -418,6 +546,27 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   h.provenance = ReadProvenance(entry);
 }
 
+namespace {
+// Poke `poke` of `d` (float32, one poke per entry of axis 0) as stored,
+// checked against column `column` of /entry/pokes/crc32 when the file has it.
+std::vector<float> ReadPokeData(const h5::File& f, const h5::Dataset& d, int poke, int column) {
+  std::vector<float> v = d.ReadSlice<float>(static_cast<std::uint64_t>(poke));
+  const h5::Group pokes = f.OpenGroup("entry").OpenGroup("pokes");
+  if (!pokes.Has("crc32")) return v;
+  const std::vector<std::int64_t> crc =
+      pokes.OpenDataset("crc32").ReadSlice<std::int64_t>(static_cast<std::uint64_t>(poke));
+  if (column < 0 || static_cast<size_t>(column) >= crc.size()) {
+    throw IoError(Concat(f.Where(), "entry/pokes/crc32: ", crc.size(), " columns, the file has more "
+                         "channels; the file is damaged"));
+  }
+  if (crc[static_cast<size_t>(column)] != Crc32(v.data(), v.size())) {
+    throw IoError(Concat(d.Where(), ": poke ", poke, ": checksum mismatch (CRC-32 /entry/pokes/crc32): "
+                         "the stored bytes are damaged; restore the file from a copy or acquire again"));
+  }
+  return v;
+}
+}  // namespace
+
 RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
   NLCS_CHECK(channel >= 0 && channel < static_cast<int>(header_.channels.size()), "channel ", channel);
   if (poke < 0 || poke >= completed_) {
@@ -428,15 +577,11 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
   const h5::File f = OpenJournal(path_, false);
   const h5::Dataset d =
       f.OpenGroup("entry").OpenGroup("channels").OpenGroup(c.name).OpenDataset("data");
-  const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(poke));
+  const std::vector<float> stored = ReadPokeData(f, d, poke, 1 + channel);
+  const std::vector<double> adu(stored.begin(), stored.end());
+  CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(), Concat("poke ", poke, " (channel ", c.name, ")"));
   RealArray<double> image(c.roi.size, c.roi.size);
-  for (Eigen::Index k = 0; k < image.size(); ++k) {
-    if (!std::isfinite(adu[k])) {
-      throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite value although it is "
-                           "counted as completed; the file is damaged"));
-    }
-    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
-  }
+  for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
   return image;
 }
 
@@ -446,9 +591,26 @@ Eigen::VectorXd PokeReader::AppliedCommand(int poke) const {
                          num_planned(), " completed)"));
   }
   const h5::File f = OpenJournal(path_, false);
-  const std::vector<double> v = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("applied_command")
-                                    .ReadSlice<double>(static_cast<std::uint64_t>(poke));
-  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+  const h5::Dataset d = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("applied_command");
+  const std::vector<double> v = d.ReadSlice<double>(static_cast<std::uint64_t>(poke));
+  const Eigen::Map<const Eigen::VectorXd> applied(v.data(), static_cast<Eigen::Index>(v.size()));
+  std::vector<bool> dead(v.size(), false);
+  for (int a : header_.dead_actuators) {
+    if (a >= 0 && static_cast<size_t>(a) < dead.size()) dead[static_cast<size_t>(a)] = true;
+  }
+  const double tolerance = header_.readback_tolerance;
+  for (Eigen::Index a = 0; a < applied.size(); ++a) {
+    const double planned = header_.commands(poke, a);
+    if (std::isfinite(applied[a]) && (dead[static_cast<size_t>(a)] || !(tolerance > 0.0) ||
+                                      std::abs(applied[a] - planned) <= tolerance)) {
+      continue;
+    }
+    throw IoError(Concat(d.Where(), ": poke ", poke, ", actuator ", a, ": the DM read back ",
+                         applied[a] * 1e9, " nm, the plan says ", planned * 1e9, " nm (tolerance ",
+                         tolerance * 1e9, " nm); the file is damaged or the DM did not follow the "
+                         "plan: restore the file from a copy or acquire again"));
+  }
+  return applied;
 }
 
 std::vector<float> PokeReader::MeanFrame(int poke) const {
@@ -457,8 +619,11 @@ std::vector<float> PokeReader::MeanFrame(int poke) const {
                          num_planned(), " completed)"));
   }
   const h5::File f = OpenJournal(path_, false);
-  return f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("data").ReadSlice<float>(
-      static_cast<std::uint64_t>(poke));
+  const h5::Dataset d = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("data");
+  std::vector<float> frame = ReadPokeData(f, d, poke, 0);
+  CheckAduImage(std::vector<double>(frame.begin(), frame.end()), header_.detector_nx, header_.max_adu,
+                d.Where(), Concat("poke ", poke));
+  return frame;
 }
 
 std::vector<PokeFault> PokeReader::Faults() const {
@@ -493,6 +658,7 @@ PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete) {
   set.commands = h.commands.topRows(n);
   set.patterns = h.patterns.topRows(n);
   for (int p = 0; p < n; ++p) {
+    reader.AppliedCommand(p);  // the DM did what the plan (set.commands) says
     std::vector<RealArray<double>> images;
     for (int c = 0; c < static_cast<int>(h.channels.size()); ++c) images.push_back(reader.ChannelImage(c, p));
     set.images.push_back(std::move(images));

@@ -41,6 +41,18 @@ struct PokeHeader {
   int detector_nx = 0, detector_ny = 0;
   double pixel_pitch = 0.0;
   double bias = 0.0, gain = 1.0;  // ADU -> electrons
+  // The detector's largest ADU code (/entry/detector max_adu). 0 when
+  // writing: 2^bit_depth - 1 of scene_toml's detector. Frames outside
+  // [0, max_adu] are neither stored nor read. 0 after reading: unknown (a
+  // file without a scene), and only finiteness is checked.
+  double max_adu = 0.0;
+  // How far a read-back command may stray from the planned one, m
+  // (/entry/pokes/applied_command readback_tolerance_m). 0 when writing: the
+  // sequencer's default, 1e-3 x scene_toml's DM stroke. 0 after reading: unknown.
+  double readback_tolerance = 0.0;
+  // Actuators the stored scene marks dead (held at 0, so their read-back is
+  // not compared with the plan), indices in the active list.
+  std::vector<int> dead_actuators;
   std::string pattern;            // "pushpull", "hadamard", "zernike", "replay"
   // Where the frames came from: "simulation", a camera's description, or
   // "replay of PATH" (added for hw/; empty in files that lack it).
@@ -83,13 +95,22 @@ class PokeWriter {
 
  private:
   explicit PokeWriter(std::string path);
+  void StorePoke(const h5::File& f, int p, const std::vector<float>& mean_adu,
+                 const Eigen::VectorXd& applied_command, const std::string& utc_time) const;
   std::string path_;
   int planned_ = 0;
   int completed_ = 0;
+  double max_adu_ = 0.0;  // 0: unknown (only finiteness is checked)
 };
 
 // A poke file opened for reading; checks the schema, every required dataset
 // and attribute, and refuses a bad file with its HDF5 path in the message.
+// The plan must be consistent (row p = row 0 + amplitude x pattern p, to
+// 1e-9 of the largest command). Each poke's data is checked as it is read:
+// its frame checksums (CRC-32, /entry/pokes/crc32), every ADU finite and
+// within [0, max_adu], the read-back command within readback_tolerance of the
+// planned one (dead actuators aside); an IoError names the poke, the channel
+// or actuator, and the HDF5 path.
 class PokeReader {
  public:
   explicit PokeReader(const std::string& path);
@@ -123,7 +144,8 @@ struct PokeSet {
   // images[p][c]: channel c's ROI image for poke p, electrons above bias.
   std::vector<std::vector<RealArray<double>>> images;
 };
-// Loads every completed poke; throws IoError naming the file if it is
+// Loads every completed poke, each checked as PokeReader reads it (images
+// and the read-back commands); throws IoError naming the file if it is
 // incomplete and `allow_incomplete` is false.
 PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete = false);
 

@@ -20,8 +20,7 @@ void WriteImage(const h5::Group& g, const std::string& name, const RealArray<dou
   d.SetAttribute("z_m", 0.0);
 }
 
-void WriteAll(const std::string& path, const ResultRecord& r) {
-  const h5::File f = h5::File::Create(path);
+void WriteAll(const h5::File& f, const ResultRecord& r) {
   const h5::Group entry = CreateNlcsEntry(f, kResultSchema, kResultSchemaVersion, r.provenance.nlcs_version);
   entry.SetAttribute("default", "phase");
   entry.SetAttribute("title", r.scene_name);
@@ -88,9 +87,7 @@ void WriteAll(const std::string& path, const ResultRecord& r) {
 }  // namespace
 
 void WriteResult(const OutputTarget& target, const ResultRecord& record) {
-  AtomicFile file(target);
-  WriteAll(file.temporary_path(), record);
-  file.Commit();
+  h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
 }
 
 }  // namespace nlcs

@@ -48,6 +48,9 @@ nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
 nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw)
 nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw)
+# Damaged files: checksums, ADC ranges, NaN truth, plan vs read-back (issue 16).
+find_package(ZLIB REQUIRED)
+nlcs_add_test(io_badinput_tests LABEL badinput SOURCES badinput/io_input_test.cc LIBS nlcs::io ZLIB::ZLIB)
 
 # CLI end-to-end: run the real binary and check its output and exit status.
 add_test(NAME cli:channels-default
@@ -90,6 +93,14 @@ add_test(NAME cli:calibrate
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/calibrate.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-calibrate)
 set_tests_properties(cli:calibrate PROPERTIES LABELS cli)
+
+# Every writer onto a full file system (issue 16): mounts its own tmpfs
+# (root); exit 77 = skipped when it cannot.
+add_test(NAME cli:enospc
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/enospc.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-enospc
+                 $<TARGET_FILE:nlcs_run_to_fits>)
+set_tests_properties(cli:enospc PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 30)
 
 # Closed-loop CLI (issue 7).
 add_test(NAME cli:loop
