@@ -6,11 +6,18 @@
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
+#include <new>
+#include <string_view>
 
 #include "core/error.h"
 
 namespace nlcs {
 namespace {
+
+// The largest frame ReadFitsImage accepts: 65536 pixels a side (above any
+// sensor made), 2^28 pixels in all (2 GiB as doubles).
+constexpr LONGLONG kMaxFitsAxis = 65536;
+constexpr LONGLONG kMaxFitsPixels = LONGLONG{1} << 28;
 
 // cfitsio's text for a status code, e.g. "could not open the named file".
 std::string Message(int status) {
@@ -53,10 +60,23 @@ bool Structural(const std::string& key) {
 
 }  // namespace
 
-FitsImage ReadFitsImage(const std::string& path) {
+FitsImage ReadFitsImage(const std::string& path, int expected_nx, int expected_ny) {
+  std::uintmax_t file_size = 0;
+  try {
+    file_size = RequireRegularFile(path, "the FITS file");
+  } catch (const IoError& e) {
+    // cfitsio's "file.fits[1]" / "[1:100,1:100]" syntax is not read: nlcs
+    // opens the name as written, always the whole file.
+    if (path.find('[') != std::string::npos) {
+      throw IoError(Concat(e.what(), " (nlcs reads whole FITS files: an extension or section in "
+                           "brackets is not supported; give the file name alone)"));
+    }
+    throw IoError(Concat(e.what(), "; check that the file exists and is a FITS image"));
+  }
   int status = 0;
   Closer f;
-  if (fits_open_file(&f.file, path.c_str(), READONLY, &status)) {
+  // The disk-file entry point takes the name literally (no cfitsio filename syntax).
+  if (fits_open_diskfile(&f.file, path.c_str(), READONLY, &status)) {
     f.file = nullptr;
     throw IoError(Concat(path, ": ", Message(status),
                          "; check that the file exists and is a FITS image"));
@@ -64,7 +84,7 @@ FitsImage ReadFitsImage(const std::string& path) {
   int num_hdus = 0;
   fits_get_num_hdus(f.file, &num_hdus, &status);
   std::string seen;  // what the HDUs held, for the message if none is a 2-D image
-  long naxes[2] = {0, 0};
+  LONGLONG naxes[2] = {0, 0};
   bool found = false;
   for (int h = 1; h <= num_hdus && status == 0 && !found; ++h) {
     int type = 0, naxis = 0;
@@ -76,7 +96,7 @@ FitsImage ReadFitsImage(const std::string& path) {
       seen = Concat(seen, seen.empty() ? "" : ", ", "HDU ", h, " is a ", naxis, "-D image");
       continue;
     }
-    fits_get_img_size(f.file, 2, naxes, &status);
+    fits_get_img_sizell(f.file, 2, naxes, &status);
     found = true;
   }
   if (status != 0) {
@@ -90,8 +110,35 @@ FitsImage ReadFitsImage(const std::string& path) {
     throw IoError(Concat(path, ": the image is empty (", naxes[0], " x ", naxes[1],
                          " pixels); give a frame with pixels"));
   }
+  // Checked before anything is allocated: a damaged header may claim any size.
+  if (naxes[0] > kMaxFitsAxis || naxes[1] > kMaxFitsAxis || naxes[0] * naxes[1] > kMaxFitsPixels) {
+    throw IoError(Concat(path, ": the header declares a ", naxes[0], " x ", naxes[1], " image, beyond "
+                         "what nlcs reads as one detector frame (at most ", kMaxFitsAxis, " pixels a "
+                         "side and ", kMaxFitsPixels, " in all); the file is damaged or not a frame"));
+  }
+  if (expected_nx > 0 && expected_ny > 0 && (naxes[0] != expected_nx || naxes[1] != expected_ny)) {
+    throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1], " pixels, the detector ",
+                         expected_nx, " x ", expected_ny, "; give frames of the whole detector (or fix "
+                         "the scene's detector.size)"));
+  }
+  int bitpix = 0;
+  fits_get_img_type(f.file, &bitpix, &status);
+  LONGLONG head_start = 0, data_start = 0, data_end = 0;
+  fits_get_hduaddrll(f.file, &head_start, &data_start, &data_end, &status);
+  const bool compressed = fits_is_compressed_image(f.file, &status) != 0;
+  if (status != 0) {
+    throw IoError(Concat(path, ": ", Message(status), "; check that the file is a complete FITS file"));
+  }
+  // An uncompressed image's pixels lie in the file: a header claiming more is damaged or cut short.
+  const std::uintmax_t data_bytes = static_cast<std::uintmax_t>(std::abs(bitpix) / 8) *
+                                    static_cast<std::uintmax_t>(naxes[0]) * static_cast<std::uintmax_t>(naxes[1]);
+  if (!compressed && static_cast<std::uintmax_t>(data_start) + data_bytes > file_size) {
+    throw IoError(Concat(path, ": truncated or damaged (", file_size, " bytes, the header's ", naxes[0],
+                         " x ", naxes[1], " image of BITPIX ", bitpix, " needs ", data_start + data_bytes,
+                         "); copy the file again"));
+  }
   FitsImage image;
-  image.data.resize(naxes[1], naxes[0]);
+  image.data.resize(static_cast<Eigen::Index>(naxes[1]), static_cast<Eigen::Index>(naxes[0]));
   double null_value = std::numeric_limits<double>::quiet_NaN();  // BLANK pixels become NaN
   int any_null = 0;
   if (fits_read_img(f.file, TDOUBLE, 1, static_cast<LONGLONG>(image.data.size()), &null_value,
@@ -141,16 +188,25 @@ void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, i
     throw InvalidArgument(Concat(path, ": values ", data.minCoeff(), " .. ", data.maxCoeff(),
                                  " do not fit unsigned 16-bit FITS (0 .. 65535); use bitpix -32"));
   }
-  AtomicFile file(target);
-  const std::string& temporary = file.temporary_path();
+  // Built in memory and written through WriteFileAtomically, so a failed
+  // write (a full disk) is one line and never a partial file, and cfitsio
+  // never replaces the locked temporary file.
+  struct Buffer {
+    void* data = nullptr;
+    size_t size = 0;
+    ~Buffer() { std::free(data); }
+  } memory;
+  memory.size = 2880 * 4;
+  memory.data = std::malloc(memory.size);
+  if (memory.data == nullptr) throw std::bad_alloc();
   int status = 0;
+  LONGLONG head_start = 0, data_start = 0, data_end = 0;
   {
     Closer f;
-    // "!": cfitsio replaces the (empty) temporary the AtomicFile made.
-    if (fits_create_file(&f.file, ("!" + temporary).c_str(), &status)) {
+    void* (*grow)(void*, size_t) = [](void* p, size_t n) { return std::realloc(p, n); };
+    if (fits_create_memfile(&f.file, &memory.data, &memory.size, 2880 * 64, grow, &status)) {
       f.file = nullptr;
-      throw IoError(Concat(path, ": ", Message(status),
-                           "; check the folder exists and is writable"));
+      throw IoError(Concat(path, ": ", Message(status), " (building the FITS file in memory)"));
     }
     long naxes[2] = {static_cast<long>(data.cols()), static_cast<long>(data.rows())};
     fits_create_img(f.file, bitpix == 16 ? USHORT_IMG : FLOAT_IMG, 2, naxes, &status);
@@ -191,15 +247,20 @@ void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, i
       fits_write_img(f.file, TDOUBLE, 1, static_cast<LONGLONG>(data.size()),
                      const_cast<double*>(data.data()), &status);
     }
+    // The file ends where the (2880-byte padded) data unit ends.
+    if (status == 0) fits_get_hduaddrll(f.file, &head_start, &data_start, &data_end, &status);
     if (status == 0) {
       fits_close_file(f.file, &status);
       f.file = nullptr;
     }
   }
   if (status != 0) {
-    throw IoError(Concat(path, ": ", Message(status), "; check free space and the keywords"));
+    throw IoError(Concat(path, ": ", Message(status), "; check the keywords"));
   }
-  file.Commit();
+  NLCS_CHECK(data_end > 0 && static_cast<size_t>(data_end) <= memory.size && data_end % 2880 == 0,
+             "FITS memory file of ", memory.size, " bytes ends at ", data_end);
+  WriteFileAtomically(target, std::string_view(static_cast<const char*>(memory.data),
+                                               static_cast<size_t>(data_end)));
 }
 
 }  // namespace nlcs

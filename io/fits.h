@@ -25,15 +25,21 @@ struct FitsImage {
 };
 
 // Reads the first HDU holding a 2-D image (an empty primary HDU before an
-// image extension is skipped; tile-compressed images work). Throws IoError
-// "path: <cfitsio message or what is wrong>; <what to do>" for a missing or
-// non-FITS file, no 2-D image (e.g. a 3-D cube), an empty image, or NaN /
+// image extension is skipped; tile-compressed images work). `path` is a file
+// name taken as written (cfitsio's "[ext]" / "[section]" syntax is refused,
+// a FIFO or device is never opened). Throws IoError "path: <cfitsio message
+// or what is wrong>; <what to do>" for a missing, non-regular or non-FITS
+// file, no 2-D image (e.g. a 3-D cube), an empty image, a header declaring
+// more pixels than the file holds (truncated) or than a frame can be
+// (beyond 65536 a side or 2^28 in all: checked before any allocation), an
+// image other than expected_nx x expected_ny (when both are > 0), or NaN /
 // BLANK pixels.
-FitsImage ReadFitsImage(const std::string& path);
+FitsImage ReadFitsImage(const std::string& path, int expected_nx = 0, int expected_ny = 0);
 
-// Writes `data` (ny x nx) as the primary image of a new FITS file, under a
-// temporary name and then renamed into place (no partial file is ever left
-// at `path`). bitpix 16: unsigned 16-bit (BITPIX = 16, BZERO = 32768), values
+// Writes `data` (ny x nx) as the primary image of a new FITS file, built in
+// memory and written through WriteFileAtomically (core/files.h: a temporary
+// renamed into place, so no partial file is ever left at `path`, and a full
+// disk is one IoError). bitpix 16: unsigned 16-bit (BITPIX = 16, BZERO = 32768), values
 // must be finite and in [0, 65535] and are rounded to the nearest integer;
 // bitpix -32: IEEE float. `keywords` become header cards (integers, reals,
 // T/F as such, anything else a string; COMMENT / HISTORY as comment cards);
