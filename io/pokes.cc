@@ -488,14 +488,16 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group detector = entry.OpenGroup("detector");
   h.bias = detector.DoubleAttribute("bias_adu");
   h.gain = detector.DoubleAttribute("gain_e_per_adu");
-  // Limits the file states win; files that lack them: the stored scene's.
-  const SceneLimits limits = LimitsOf(h.scene_toml, path + ":/entry/scene");
+  // Limits the file states win; files written before they were stored: the
+  // stored scene's (parsed only then).
+  const h5::Dataset applied = pokes.OpenDataset("applied_command");
+  const bool stated = detector.HasAttribute("max_adu") && applied.HasAttribute("readback_tolerance_m");
+  const SceneLimits limits = stated ? SceneLimits{} : LimitsOf(h.scene_toml, path + ":/entry/scene");
   h.max_adu = detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu") : limits.max_adu;
   if (!(h.max_adu >= 0.0) || !std::isfinite(h.max_adu)) {
     throw IoError(Concat(detector.Where(), ": attribute max_adu = ", h.max_adu, ": must be finite and "
                          "> 0; the file is damaged"));
   }
-  const h5::Dataset applied = pokes.OpenDataset("applied_command");
   h.readback_tolerance = applied.HasAttribute("readback_tolerance_m")
                              ? applied.DoubleAttribute("readback_tolerance_m")
                              : limits.readback_tolerance;
@@ -503,9 +505,10 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
     throw IoError(Concat(applied.Where(), ": attribute readback_tolerance_m = ", h.readback_tolerance,
                          ": must be finite and >= 0; the file is damaged"));
   }
+  // Stored when there are any: absent in a file that states its tolerance means none.
   if (applied.HasAttribute("dead_actuators")) {
     for (double a : applied.DoublesAttribute("dead_actuators")) h.dead_actuators.push_back(static_cast<int>(a));
-  } else {
+  } else if (!applied.HasAttribute("readback_tolerance_m")) {
     h.dead_actuators = limits.dead;
   }
   CheckPlan(path, h);

@@ -101,6 +101,11 @@ add_test(NAME cli:enospc
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-enospc
                  $<TARGET_FILE:nlcs_run_to_fits>)
 set_tests_properties(cli:enospc PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 30)
+# Damaged files: flipped bytes, NaN truth, impossible ADU, read-back off the plan, truncation.
+add_test(NAME cli:damaged
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/damaged.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-damaged)
+set_tests_properties(cli:damaged PROPERTIES LABELS cli COST 20)
 
 # Closed-loop CLI (issue 7).
 add_test(NAME cli:loop
