@@ -102,8 +102,10 @@ double SceneMaxAdu(const std::string& scene_toml, const std::string& where) {
   try {
     return ParseSceneText(scene_toml, where, {}, ".", RoiRule::kReport).detector.MaxAdu();
   } catch (const InputError& e) {
-    throw IoError(Concat(where, ": the stored scene does not parse, so the detector's ADC range is "
-                         "unknown (", OneLine(e.what()), ")"));
+    throw IoError(Concat(where,
+                         ": the stored scene does not parse, so the detector's ADC range is "
+                         "unknown (",
+                         OneLine(e.what()), ")"));
   }
 }
 
@@ -111,20 +113,23 @@ void CheckFinite(const std::vector<double>& values, int nx, const std::string& w
                  const std::string& what, const std::string& units) {
   for (size_t k = 0; k < values.size(); ++k) {
     if (std::isfinite(values[k])) continue;
-    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k, y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
+    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k,
+                 y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
     throw IoError(Concat(where, ": ", what, ": the value at (x ", x, ", y ", y, ") is ", values[k],
-                         units.empty() ? "" : " ", units, "; the file is damaged: restore it from a "
+                         units.empty() ? "" : " ", units,
+                         "; the file is damaged: restore it from a "
                          "copy or make it again"));
   }
 }
 
-void CheckAduImage(const std::vector<double>& values, int nx, double max_adu, const std::string& where,
-                   const std::string& what) {
+void CheckAduImage(const std::vector<double>& values, int nx, double max_adu,
+                   const std::string& where, const std::string& what) {
   for (size_t k = 0; k < values.size(); ++k) {
     const double v = values[k];
     const bool finite = std::isfinite(v);
     if (finite && (max_adu <= 0.0 || (v >= 0.0 && v <= max_adu))) continue;
-    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k, y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
+    const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k,
+                 y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
     throw IoError(Concat(where, ": ", what, ": pixel (x ", x, ", y ", y, ") = ", v, " ADU",
                          finite ? Concat(" is outside the detector's range [0, ", max_adu, "]")
                                 : std::string(" is not a number"),
@@ -147,7 +152,8 @@ std::vector<ChannelRecord> ChannelRecords(const SensorLayout& layout, double pix
 
 RunWriter::RunWriter(const OutputTarget& target, const RunHeader& header)
     : output_(target), header_(header) {
-  if (!(header_.max_adu > 0.0)) header_.max_adu = SceneMaxAdu(header_.scene_toml, target.path + ":/entry/scene");
+  if (!(header_.max_adu > 0.0))
+    header_.max_adu = SceneMaxAdu(header_.scene_toml, target.path + ":/entry/scene");
   try {
     WriteHeader(target.path);
   } catch (...) {
@@ -312,8 +318,9 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
   header_.bias = detector.DoubleAttribute("bias_adu");
   header_.gain = detector.DoubleAttribute("gain_e_per_adu");
   // Files written before max_adu was stored: the scene's bit depth.
-  header_.max_adu = detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu")
-                                                     : SceneMaxAdu(header_.scene_toml, path + ":/entry/scene");
+  header_.max_adu = detector.HasAttribute("max_adu")
+                        ? detector.DoubleAttribute("max_adu")
+                        : SceneMaxAdu(header_.scene_toml, path + ":/entry/scene");
   if (!(header_.max_adu > 0.0) || !std::isfinite(header_.max_adu)) {
     throw IoError(Concat(detector.Where(), ": attribute max_adu = ", header_.max_adu,
                          ": must be finite and > 0; the file is damaged"));
@@ -400,7 +407,8 @@ RealArray<double> RunReader::PupilAmplitude() const {
     // A transmission: 0 (opaque) .. 1 (clear); the anti-aliased edge stays inside.
     if (v[k] < 0.0 || v[k] > 1.0) {
       throw IoError(Concat(d.Where(), ": the amplitude at (x ", k % header_.pupil_grid.nx, ", y ",
-                           k / header_.pupil_grid.nx, ") = ", v[k], " is outside [0, 1]; the file is "
+                           k / header_.pupil_grid.nx, ") = ", v[k],
+                           " is outside [0, 1]; the file is "
                            "damaged: restore it from a copy or make it again"));
     }
   }

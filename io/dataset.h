@@ -87,8 +87,8 @@ double SceneMaxAdu(const std::string& scene_toml, const std::string& where);
 // every one of the ny x nx row-major `values` is finite and, when
 // `max_adu` > 0, within [0, max_adu]: the ADC's range. `what` names the
 // image ("frame 3", "poke 7"); the message says the file is damaged.
-void CheckAduImage(const std::vector<double>& values, int nx, double max_adu, const std::string& where,
-                   const std::string& what);
+void CheckAduImage(const std::vector<double>& values, int nx, double max_adu,
+                   const std::string& where, const std::string& what);
 
 // Throws IoError "<where>: <what>: the value at (x, y) is nan ..." unless
 // every one of the row-major `values` (nx per row) is finite.

@@ -68,7 +68,8 @@ FitsImage ReadFitsImage(const std::string& path, int expected_nx, int expected_n
     // cfitsio's "file.fits[1]" / "[1:100,1:100]" syntax is not read: nlcs
     // opens the name as written, always the whole file.
     if (path.find('[') != std::string::npos) {
-      throw IoError(Concat(e.what(), " (nlcs reads whole FITS files: an extension or section in "
+      throw IoError(Concat(e.what(),
+                           " (nlcs reads whole FITS files: an extension or section in "
                            "brackets is not supported; give the file name alone)"));
     }
     throw IoError(Concat(e.what(), "; check that the file exists and is a FITS image"));
@@ -112,13 +113,18 @@ FitsImage ReadFitsImage(const std::string& path, int expected_nx, int expected_n
   }
   // Checked before anything is allocated: a damaged header may claim any size.
   if (naxes[0] > kMaxFitsAxis || naxes[1] > kMaxFitsAxis || naxes[0] * naxes[1] > kMaxFitsPixels) {
-    throw IoError(Concat(path, ": the header declares a ", naxes[0], " x ", naxes[1], " image, beyond "
-                         "what nlcs reads as one detector frame (at most ", kMaxFitsAxis, " pixels a "
-                         "side and ", kMaxFitsPixels, " in all); the file is damaged or not a frame"));
+    throw IoError(Concat(path, ": the header declares a ", naxes[0], " x ", naxes[1],
+                         " image, beyond "
+                         "what nlcs reads as one detector frame (at most ",
+                         kMaxFitsAxis,
+                         " pixels a "
+                         "side and ",
+                         kMaxFitsPixels, " in all); the file is damaged or not a frame"));
   }
   if (expected_nx > 0 && expected_ny > 0 && (naxes[0] != expected_nx || naxes[1] != expected_ny)) {
-    throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1], " pixels, the detector ",
-                         expected_nx, " x ", expected_ny, "; give frames of the whole detector (or fix "
+    throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1],
+                         " pixels, the detector ", expected_nx, " x ", expected_ny,
+                         "; give frames of the whole detector (or fix "
                          "the scene's detector.size)"));
   }
   int bitpix = 0;
@@ -127,15 +133,17 @@ FitsImage ReadFitsImage(const std::string& path, int expected_nx, int expected_n
   fits_get_hduaddrll(f.file, &head_start, &data_start, &data_end, &status);
   const bool compressed = fits_is_compressed_image(f.file, &status) != 0;
   if (status != 0) {
-    throw IoError(Concat(path, ": ", Message(status), "; check that the file is a complete FITS file"));
+    throw IoError(
+        Concat(path, ": ", Message(status), "; check that the file is a complete FITS file"));
   }
   // An uncompressed image's pixels lie in the file: a header claiming more is damaged or cut short.
   const std::uintmax_t data_bytes = static_cast<std::uintmax_t>(std::abs(bitpix) / 8) *
-                                    static_cast<std::uintmax_t>(naxes[0]) * static_cast<std::uintmax_t>(naxes[1]);
+                                    static_cast<std::uintmax_t>(naxes[0]) *
+                                    static_cast<std::uintmax_t>(naxes[1]);
   if (!compressed && static_cast<std::uintmax_t>(data_start) + data_bytes > file_size) {
-    throw IoError(Concat(path, ": truncated or damaged (", file_size, " bytes, the header's ", naxes[0],
-                         " x ", naxes[1], " image of BITPIX ", bitpix, " needs ", data_start + data_bytes,
-                         "); copy the file again"));
+    throw IoError(Concat(path, ": truncated or damaged (", file_size, " bytes, the header's ",
+                         naxes[0], " x ", naxes[1], " image of BITPIX ", bitpix, " needs ",
+                         data_start + data_bytes, "); copy the file again"));
   }
   FitsImage image;
   image.data.resize(static_cast<Eigen::Index>(naxes[1]), static_cast<Eigen::Index>(naxes[0]));

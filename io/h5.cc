@@ -62,7 +62,7 @@ struct Cause {
   bool not_hdf5 = false;  // no HDF5 signature
   bool truncated = false;
   unsigned long long size = 0, expected_size = 0;  // when truncated
-  bool locked = false;    // HDF5's file lock is held by another process
+  bool locked = false;                             // HDF5's file lock is held by another process
 };
 
 // Takes (and clears) the current HDF5 error stack.
@@ -82,7 +82,8 @@ Cause TakeHdf5Error() {
         if (e->min_num == H5E_CANTLOCKFILE) c.locked = true;
         if (e->min_num == H5E_TRUNCATED) {
           c.truncated = true;
-          std::sscanf(desc.c_str(), "truncated file: eof = %llu, sblock->base_addr = %*u, stored_eof = %llu",
+          std::sscanf(desc.c_str(),
+                      "truncated file: eof = %llu, sblock->base_addr = %*u, stored_eof = %llu",
                       &c.size, &c.expected_size);
         }
         // The Fletcher-32 filter's own words; a filter failing on read is damage too.
@@ -92,7 +93,8 @@ Cause TakeHdf5Error() {
         }
         // A failed system call: "..., errno = 28, error message = 'No space left on device', ...".
         const size_t at = desc.find("errno = ");
-        if (at != std::string::npos && c.system_error == 0) c.system_error = std::atoi(desc.c_str() + at + 8);
+        if (at != std::string::npos && c.system_error == 0)
+          c.system_error = std::atoi(desc.c_str() + at + 8);
         return 0;
       },
       &walk);
@@ -600,7 +602,8 @@ Dataset Group::Write(const std::string& name, const T* data, const Dims& shape, 
   H5Pset_obj_track_times(plist->id, 0);  // same inputs, same bytes
   std::uint64_t count = 1;
   for (auto d : shape) count *= d;
-  if (count > 0 && !shape.empty()) {  // an empty array has nothing to check (and HDF5 no chunk for it)
+  if (count > 0 &&
+      !shape.empty()) {  // an empty array has nothing to check (and HDF5 no chunk for it)
     const bool planes = compress && shape.size() >= 2;
     const std::vector<hsize_t> chunk = WriteChunk(shape, sizeof(T), planes);
     H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
@@ -725,7 +728,8 @@ hid_t OpenHandle(const std::string& path, bool write) {
   PrepareHdf5();
   const std::uintmax_t size = RequireRegularFile(path, "the HDF5 file");
   if (!HasSignature(path, size)) {
-    throw IoError(Concat(path, ": not an HDF5 file (", size, " bytes without the HDF5 signature); "
+    throw IoError(Concat(path, ": not an HDF5 file (", size,
+                         " bytes without the HDF5 signature); "
                          "give a file nlcs wrote"));
   }
   const hid_t handle = H5Fopen(path.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT);
@@ -734,20 +738,23 @@ hid_t OpenHandle(const std::string& path, bool write) {
   if (cause.locked) return H5I_INVALID_HID;
   if (cause.truncated) {
     throw IoError(Concat(path, ": truncated or damaged (", cause.size, " bytes, HDF5 expects ",
-                         cause.expected_size, "); it was cut short (a full disk, an interrupted "
+                         cause.expected_size,
+                         "); it was cut short (a full disk, an interrupted "
                          "copy): copy it again or make it again"));
   }
   if (cause.system_error == EACCES || cause.system_error == EPERM || cause.system_error == EROFS) {
     throw IoError(Concat(path, ": cannot be opened", write ? " for writing" : "", " (", cause.text,
                          "); check its permissions"));
   }
-  throw IoError(Concat(path, ": HDF5 cannot open it (", cause.text, "); if it is damaged, copy it "
+  throw IoError(Concat(path, ": HDF5 cannot open it (", cause.text,
+                       "); if it is damaged, copy it "
                        "again or make it again"));
 }
 
 std::string LockedMessage(const std::string& path) {
-  return Concat(path, ": is in use by another process (it holds HDF5's lock on the file: h5py, "
-                      "HDFView, another nlcs); close it there and retry");
+  return Concat(path,
+                ": is in use by another process (it holds HDF5's lock on the file: h5py, "
+                "HDFView, another nlcs); close it there and retry");
 }
 }  // namespace
 

@@ -1,16 +1,15 @@
 #include "io/pokes.h"
 
 #include <unistd.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <chrono>
-#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
-
-#include <zlib.h>
+#include <thread>
 
 #include "core/error.h"
 #include "core/files.h"
@@ -113,8 +112,10 @@ SceneLimits LimitsOf(const std::string& scene_toml, const std::string& where) {
   try {
     scene = ParseSceneText(scene_toml, where, {}, ".", RoiRule::kReport);
   } catch (const InputError& e) {
-    throw IoError(Concat(where, ": the stored scene does not parse, so the detector's range and the "
-                         "DM's tolerance are unknown (", OneLine(e.what()), ")"));
+    throw IoError(Concat(where,
+                         ": the stored scene does not parse, so the detector's range and the "
+                         "DM's tolerance are unknown (",
+                         OneLine(e.what()), ")"));
   }
   limits.max_adu = scene.detector.MaxAdu();
   if (scene.dm.enabled) {
@@ -182,18 +183,21 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   // One checksummed chunk per poke: storing a poke rewrites its chunk in place.
   const h5::Dataset applied = pokes.CreatePreallocated<double>("applied_command", {np, k}, nan_d);
   applied.SetAttribute("units", "m");
-  if (h.readback_tolerance > 0.0) applied.SetAttribute("readback_tolerance_m", h.readback_tolerance);
+  if (h.readback_tolerance > 0.0)
+    applied.SetAttribute("readback_tolerance_m", h.readback_tolerance);
   if (!h.dead_actuators.empty()) {
-    applied.SetAttribute("dead_actuators",
-                         std::vector<std::int64_t>(h.dead_actuators.begin(), h.dead_actuators.end()));
+    applied.SetAttribute("dead_actuators", std::vector<std::int64_t>(h.dead_actuators.begin(),
+                                                                     h.dead_actuators.end()));
   }
   pokes.CreateFixedStrings("utc_time", np, kTimeWidth);
   // The frames are unfiltered (h5.h, "Checksums"): their CRC-32s, column 0
   // the whole frame's, column 1 + c channel c's ROI; -1 until acquired.
-  pokes.CreatePreallocated<std::int64_t>("crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())},
-                                         std::int64_t{-1})
-      .SetAttribute("description", "CRC-32 (zlib) of each poke's float32 data as stored: column 0 "
-                                   "/entry/pokes/data, column 1 + c /entry/channels/<order[c]>/data");
+  pokes
+      .CreatePreallocated<std::int64_t>(
+          "crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())}, std::int64_t{-1})
+      .SetAttribute("description",
+                    "CRC-32 (zlib) of each poke's float32 data as stored: column 0 "
+                    "/entry/pokes/data, column 1 + c /entry/channels/<order[c]>/data");
 
   const h5::Group plan = entry.CreateGroup("plan", "NXcollection");
   const std::vector<double> commands = RowMajor(h.commands), patterns = RowMajor(h.patterns);
@@ -246,7 +250,8 @@ h5::File OpenJournal(const std::string& path, bool write) {
   for (int attempt = 1;; ++attempt) {
     if (std::optional<h5::File> f = h5::File::TryOpen(path, write)) return *std::move(f);
     if (attempt >= kTries) {
-      throw IoError(Concat(path, ": another process has kept the file open for 10 s (HDF5's file "
+      throw IoError(Concat(path,
+                           ": another process has kept the file open for 10 s (HDF5's file "
                            "lock); close it there (h5py, HDFView, another nlcs)",
                            write ? " and rerun with --resume" : " and retry"));
     }
@@ -258,14 +263,15 @@ h5::File OpenJournal(const std::string& path, bool write) {
 // damaged row would calibrate against commands the DM never had.
 void CheckPlan(const std::string& path, const PokeHeader& h) {
   const double scale = std::max({h.commands.cwiseAbs().maxCoeff(),
-                                  std::abs(h.amplitude) * h.patterns.cwiseAbs().maxCoeff(), 1e-12});
+                                 std::abs(h.amplitude) * h.patterns.cwiseAbs().maxCoeff(), 1e-12});
   for (Eigen::Index p = 0; p < h.commands.rows(); ++p) {
     for (Eigen::Index a = 0; a < h.commands.cols(); ++a) {
       const double expected = h.commands(0, a) + h.amplitude * h.patterns(p, a);
       if (std::abs(h.commands(p, a) - expected) <= kPlanTolerance * scale) continue;
       throw IoError(Concat(path, ":/entry/plan/commands: poke ", p, ", actuator ", a, ": ",
                            h.commands(p, a) * 1e9, " nm, but the flat + amplitude x pattern (",
-                           "/entry/plan/patterns) gives ", expected * 1e9, " nm; the plan is damaged: "
+                           "/entry/plan/patterns) gives ", expected * 1e9,
+                           " nm; the plan is damaged: "
                            "restore the file from a copy or acquire again"));
     }
   }
@@ -293,8 +299,9 @@ PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header)
   if (!(h.readback_tolerance > 0.0)) h.readback_tolerance = limits.readback_tolerance;
   if (h.dead_actuators.empty()) h.dead_actuators = limits.dead;
   // A file that appeared meanwhile is never replaced.
-  h5::WriteAtomically(OutputTarget{path, false, {}, "poke file"},
-                      [&](const h5::File& f) { WriteFile(f, h); }, /*never_replace=*/true);
+  h5::WriteAtomically(
+      OutputTarget{path, false, {}, "poke file"}, [&](const h5::File& f) { WriteFile(f, h); },
+      /*never_replace=*/true);
   PokeWriter w(path);
   w.planned_ = static_cast<int>(h.commands.rows());
   w.completed_ = 0;
@@ -344,9 +351,11 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
                                    "it was not stored"));
     }
     if (max_adu_ > 0.0 && (v < 0.0f || v > max_adu_)) {
-      throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds ", v, " ADU (pixel ", i,
-                                   "), outside the detector's range [0, ", max_adu_, "] (the scene's "
-                                   "detector.bit_depth); it was not stored: check the camera or the scene"));
+      throw InvalidArgument(
+          Concat(path_, ": poke ", p, ": the frame holds ", v, " ADU (pixel ", i,
+                 "), outside the detector's range [0, ", max_adu_,
+                 "] (the scene's "
+                 "detector.bit_depth); it was not stored: check the camera or the scene"));
     }
   }
   if (!applied_command.allFinite()) {
@@ -366,7 +375,8 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
 }
 
 void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<float>& mean_adu,
-                           const Eigen::VectorXd& applied_command, const std::string& utc_time) const {
+                           const Eigen::VectorXd& applied_command,
+                           const std::string& utc_time) const {
   const h5::Group entry = f.OpenGroup("entry");
   const h5::Group pokes = entry.OpenGroup("pokes");
   h5::Dataset data = pokes.OpenDataset("data");
@@ -424,7 +434,8 @@ void PokeWriter::RecordFault(const PokeFault& fault) {
     const std::int64_t n = faults.IntAttribute("num_faults");
     if (n < faults.IntAttribute("capacity")) {
       const std::uint64_t i = static_cast<std::uint64_t>(n);
-      const std::int64_t poke = fault.poke, attempt = fault.attempt, recovered = fault.recovered ? 1 : 0;
+      const std::int64_t poke = fault.poke, attempt = fault.attempt,
+                         recovered = fault.recovered ? 1 : 0;
       faults.OpenDataset("poke").WriteSlice(i, &poke);
       faults.OpenDataset("attempt").WriteSlice(i, &attempt);
       faults.OpenDataset("recovered").WriteSlice(i, &recovered);
@@ -491,23 +502,28 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   // Limits the file states win; files written before they were stored: the
   // stored scene's (parsed only then).
   const h5::Dataset applied = pokes.OpenDataset("applied_command");
-  const bool stated = detector.HasAttribute("max_adu") && applied.HasAttribute("readback_tolerance_m");
-  const SceneLimits limits = stated ? SceneLimits{} : LimitsOf(h.scene_toml, path + ":/entry/scene");
-  h.max_adu = detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu") : limits.max_adu;
+  const bool stated =
+      detector.HasAttribute("max_adu") && applied.HasAttribute("readback_tolerance_m");
+  const SceneLimits limits =
+      stated ? SceneLimits{} : LimitsOf(h.scene_toml, path + ":/entry/scene");
+  h.max_adu =
+      detector.HasAttribute("max_adu") ? detector.DoubleAttribute("max_adu") : limits.max_adu;
   if (!(h.max_adu >= 0.0) || !std::isfinite(h.max_adu)) {
-    throw IoError(Concat(detector.Where(), ": attribute max_adu = ", h.max_adu, ": must be finite and "
+    throw IoError(Concat(detector.Where(), ": attribute max_adu = ", h.max_adu,
+                         ": must be finite and "
                          "> 0; the file is damaged"));
   }
   h.readback_tolerance = applied.HasAttribute("readback_tolerance_m")
                              ? applied.DoubleAttribute("readback_tolerance_m")
                              : limits.readback_tolerance;
   if (!(h.readback_tolerance >= 0.0) || !std::isfinite(h.readback_tolerance)) {
-    throw IoError(Concat(applied.Where(), ": attribute readback_tolerance_m = ", h.readback_tolerance,
-                         ": must be finite and >= 0; the file is damaged"));
+    throw IoError(Concat(applied.Where(), ": attribute readback_tolerance_m = ",
+                         h.readback_tolerance, ": must be finite and >= 0; the file is damaged"));
   }
   // Stored when there are any: absent in a file that states its tolerance means none.
   if (applied.HasAttribute("dead_actuators")) {
-    for (double a : applied.DoublesAttribute("dead_actuators")) h.dead_actuators.push_back(static_cast<int>(a));
+    for (double a : applied.DoublesAttribute("dead_actuators"))
+      h.dead_actuators.push_back(static_cast<int>(a));
   } else if (!applied.HasAttribute("readback_tolerance_m")) {
     h.dead_actuators = limits.dead;
   }
@@ -559,12 +575,15 @@ std::vector<float> ReadPokeData(const h5::File& f, const h5::Dataset& d, int pok
   const std::vector<std::int64_t> crc =
       pokes.OpenDataset("crc32").ReadSlice<std::int64_t>(static_cast<std::uint64_t>(poke));
   if (column < 0 || static_cast<size_t>(column) >= crc.size()) {
-    throw IoError(Concat(f.Where(), "entry/pokes/crc32: ", crc.size(), " columns, the file has more "
+    throw IoError(Concat(f.Where(), "entry/pokes/crc32: ", crc.size(),
+                         " columns, the file has more "
                          "channels; the file is damaged"));
   }
   if (crc[static_cast<size_t>(column)] != Crc32(v.data(), v.size())) {
-    throw IoError(Concat(d.Where(), ": poke ", poke, ": checksum mismatch (CRC-32 /entry/pokes/crc32): "
-                         "the stored bytes are damaged; restore the file from a copy or acquire again"));
+    throw IoError(
+        Concat(d.Where(), ": poke ", poke,
+               ": checksum mismatch (CRC-32 /entry/pokes/crc32): "
+               "the stored bytes are damaged; restore the file from a copy or acquire again"));
   }
   return v;
 }
@@ -582,9 +601,11 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
       f.OpenGroup("entry").OpenGroup("channels").OpenGroup(c.name).OpenDataset("data");
   const std::vector<float> stored = ReadPokeData(f, d, poke, 1 + channel);
   const std::vector<double> adu(stored.begin(), stored.end());
-  CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(), Concat("poke ", poke, " (channel ", c.name, ")"));
+  CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(),
+                Concat("poke ", poke, " (channel ", c.name, ")"));
   RealArray<double> image(c.roi.size, c.roi.size);
-  for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+  for (Eigen::Index k = 0; k < image.size(); ++k)
+    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
   return image;
 }
 
@@ -610,7 +631,8 @@ Eigen::VectorXd PokeReader::AppliedCommand(int poke) const {
     }
     throw IoError(Concat(d.Where(), ": poke ", poke, ", actuator ", a, ": the DM read back ",
                          applied[a] * 1e9, " nm, the plan says ", planned * 1e9, " nm (tolerance ",
-                         tolerance * 1e9, " nm); the file is damaged or the DM did not follow the "
+                         tolerance * 1e9,
+                         " nm); the file is damaged or the DM did not follow the "
                          "plan: restore the file from a copy or acquire again"));
   }
   return applied;
@@ -624,8 +646,8 @@ std::vector<float> PokeReader::MeanFrame(int poke) const {
   const h5::File f = OpenJournal(path_, false);
   const h5::Dataset d = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("data");
   std::vector<float> frame = ReadPokeData(f, d, poke, 0);
-  CheckAduImage(std::vector<double>(frame.begin(), frame.end()), header_.detector_nx, header_.max_adu,
-                d.Where(), Concat("poke ", poke));
+  CheckAduImage(std::vector<double>(frame.begin(), frame.end()), header_.detector_nx,
+                header_.max_adu, d.Where(), Concat("poke ", poke));
   return frame;
 }
 

@@ -45,7 +45,9 @@ class Checker {
   }
 
   // Datasets whose axis 0 counts pokes: only rows [0, limit) hold data.
-  void LimitRows(const std::string& hdf5_path, std::uint64_t limit) { row_limit_[hdf5_path] = limit; }
+  void LimitRows(const std::string& hdf5_path, std::uint64_t limit) {
+    row_limit_[hdf5_path] = limit;
+  }
   // Datasets another check has read (and reported on): the walk only counts
   // them; `crc` when nlcs verified their CRC-32s.
   void Skip(const std::string& hdf5_path, bool crc = false) { skip_[hdf5_path] = crc; }
@@ -74,7 +76,9 @@ class Checker {
     const h5::Dims shape = d.Shape();
     const auto limit = row_limit_.find(d.path());
     const std::uint64_t rows =
-        shape.empty() ? 1 : std::min<std::uint64_t>(shape[0], limit == row_limit_.end() ? shape[0] : limit->second);
+        shape.empty() ? 1
+                      : std::min<std::uint64_t>(
+                            shape[0], limit == row_limit_.end() ? shape[0] : limit->second);
     if (skip != skip_.end()) {
       std::uint64_t per_row = 1;
       for (size_t i = 1; i < shape.size(); ++i) per_row *= shape[i];
@@ -99,7 +103,8 @@ class Checker {
       const std::vector<double> v = sliced ? d.ReadSlice<double>(row) : d.Read<double>();
       out_->values += v.size();
       for (size_t k = 0; k < v.size(); ++k) {
-        const bool ok = std::isfinite(v[k]) && (!adu || max_adu_ <= 0.0 || (v[k] >= 0.0 && v[k] <= max_adu_));
+        const bool ok =
+            std::isfinite(v[k]) && (!adu || max_adu_ <= 0.0 || (v[k] >= 0.0 && v[k] <= max_adu_));
         if (ok) continue;
         if (bad++ == 0) {
           first_row = row;
@@ -109,10 +114,14 @@ class Checker {
       }
     }
     if (bad > 0) {
-      Problem(Concat(d.Where(), ": ", bad, " value(s) ", adu ? Concat("not finite or outside the "
-                     "detector's range [0, ", max_adu_, "] ADU") : std::string("not finite"),
-                     " (first ", first_value, " at ", sliced ? Concat("entry ", first_row, ", ") : "",
-                     "element ", first_index, "); the file is damaged: restore it from a copy or make it again"));
+      Problem(Concat(d.Where(), ": ", bad, " value(s) ",
+                     adu ? Concat("not finite or outside the "
+                                  "detector's range [0, ",
+                                  max_adu_, "] ADU")
+                         : std::string("not finite"),
+                     " (first ", first_value, " at ",
+                     sliced ? Concat("entry ", first_row, ", ") : "", "element ", first_index,
+                     "); the file is damaged: restore it from a copy or make it again"));
     }
   }
 
@@ -147,13 +156,15 @@ void CheckPokes(const std::string& path, Checker& c, DataCheck* out) {
   {
     const h5::File f = h5::File::OpenReadOnly(path);
     const h5::Group entry = f.OpenGroup("entry");
-    const std::uint64_t completed = static_cast<std::uint64_t>(std::max<std::int64_t>(0, entry.IntAttribute("completed")));
+    const std::uint64_t completed =
+        static_cast<std::uint64_t>(std::max<std::int64_t>(0, entry.IntAttribute("completed")));
     for (const char* d : {"/entry/pokes/data", "/entry/pokes/applied_command", "/entry/pokes/crc32",
                           "/entry/pokes/utc_time"}) {
       c.LimitRows(d, completed);
     }
     const h5::Group channels = entry.OpenGroup("channels");
-    for (const std::string& name : channels.Children()) c.LimitRows("/entry/channels/" + name + "/data", completed);
+    for (const std::string& name : channels.Children())
+      c.LimitRows("/entry/channels/" + name + "/data", completed);
   }
   const PokeReader reader(path);
   const PokeHeader& h = reader.header();
@@ -185,7 +196,8 @@ DataCheck CheckFileData(const std::string& path) {
   DataCheck out;
   const h5::File f = h5::File::OpenReadOnly(path);
   if (!f.HasAttribute("nlcs_schema")) {
-    throw IoError(Concat(path, ":/: not an nlcs file (no attribute nlcs_schema); nlcs info reads the "
+    throw IoError(Concat(path,
+                         ":/: not an nlcs file (no attribute nlcs_schema); nlcs info reads the "
                          "files nlcs writes"));
   }
   out.schema = f.StringAttribute("nlcs_schema");
@@ -198,7 +210,8 @@ DataCheck CheckFileData(const std::string& path) {
     c.Try([&] { ReadImat(path); });
   } else if (out.schema != "nlcs.result" && out.schema != "nlcs.loop") {
     throw IoError(Concat(path, ":/: nlcs_schema \"", out.schema, "\" is not one this nlcs reads (",
-                         kRunSchema, ", ", kPokeSchema, ", ", kImatSchema, ", nlcs.result, nlcs.loop)"));
+                         kRunSchema, ", ", kPokeSchema, ", ", kImatSchema,
+                         ", nlcs.result, nlcs.loop)"));
   }
   // The stored scene must parse back (every file nlcs commands write carries
   // one; files made by other programs may leave it empty).

@@ -13,11 +13,11 @@
 namespace nlcs {
 
 struct DataCheck {
-  std::string schema;          // the root's nlcs_schema: "nlcs.run", "nlcs.pokes", ...
-  int datasets = 0;            // datasets read
-  int checksummed = 0;         // of which verified by a checksum (Fletcher-32 or CRC-32)
-  std::uint64_t values = 0;    // numbers read
-  double max_adu = 0.0;        // the detector's range checked (0: the file has no ADU data)
+  std::string schema;        // the root's nlcs_schema: "nlcs.run", "nlcs.pokes", ...
+  int datasets = 0;          // datasets read
+  int checksummed = 0;       // of which verified by a checksum (Fletcher-32 or CRC-32)
+  std::uint64_t values = 0;  // numbers read
+  double max_adu = 0.0;      // the detector's range checked (0: the file has no ADU data)
   // One line each, "file:/hdf5/path: what is wrong; what to do"; empty when
   // the file is whole. At most kMaxProblems, the last one counting the rest.
   std::vector<std::string> problems;

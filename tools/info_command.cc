@@ -47,10 +47,12 @@ void SummariseRun(const std::string& path) {
 void SummarisePokes(const std::string& path) {
   const PokeReader reader(path);
   const PokeHeader& h = reader.header();
-  std::printf("%s: nlcs poke file, scene %s, %d of %d poke(s)%s, %s, %.4g nm, %d actuator(s), %d "
-              "frame(s) each\n", path.c_str(), h.scene_name.c_str(), reader.num_completed(),
-              reader.num_planned(), reader.complete() ? "" : " (unfinished: nlcs acquire --resume)",
-              h.pattern.c_str(), h.amplitude * 1e9, h.num_actuators, h.frames_per_poke);
+  std::printf(
+      "%s: nlcs poke file, scene %s, %d of %d poke(s)%s, %s, %.4g nm, %d actuator(s), %d "
+      "frame(s) each\n",
+      path.c_str(), h.scene_name.c_str(), reader.num_completed(), reader.num_planned(),
+      reader.complete() ? "" : " (unfinished: nlcs acquire --resume)", h.pattern.c_str(),
+      h.amplitude * 1e9, h.num_actuators, h.frames_per_poke);
   std::printf("detector %dx%d at %.3g um, ADU 0..%.0f; source %s\n", h.detector_nx, h.detector_ny,
               h.pixel_pitch * 1e6, h.max_adu, h.source.c_str());
   PrintChannels(h.channels);
@@ -59,9 +61,10 @@ void SummarisePokes(const std::string& path) {
 
 void SummariseImat(const std::string& path) {
   const ImatRecord r = ReadImat(path);
-  std::printf("%s: nlcs interaction-matrix file, scene %s, %d actuator(s), %d poke(s) (%s) from %s\n",
-              path.c_str(), r.scene_name.c_str(), r.num_actuators, r.num_pokes, r.pattern.c_str(),
-              r.input_path.c_str());
+  std::printf(
+      "%s: nlcs interaction-matrix file, scene %s, %d actuator(s), %d poke(s) (%s) from %s\n",
+      path.c_str(), r.scene_name.c_str(), r.num_actuators, r.num_pokes, r.pattern.c_str(),
+      r.input_path.c_str());
   for (const auto* m : {&r.phase, &r.intensity}) {
     if (!*m) continue;
     std::printf("  %-9s %ld measurements, condition number %.4g, %s %.4g, %d mode(s) kept\n",
@@ -75,8 +78,10 @@ void SummariseImat(const std::string& path) {
 void SummariseOther(const std::string& path, const std::string& schema) {
   const h5::File f = h5::File::OpenReadOnly(path);
   const h5::Group entry = f.OpenGroup("entry");
-  std::printf("%s: nlcs %s file", path.c_str(), schema == "nlcs.result" ? "retrieval result" : "loop telemetry");
-  if (entry.HasAttribute("title")) std::printf(", scene %s", entry.StringAttribute("title").c_str());
+  std::printf("%s: nlcs %s file", path.c_str(),
+              schema == "nlcs.result" ? "retrieval result" : "loop telemetry");
+  if (entry.HasAttribute("title"))
+    std::printf(", scene %s", entry.StringAttribute("title").c_str());
   if (entry.HasAttribute("frames_run")) {
     std::printf(", %lld frame(s)", static_cast<long long>(entry.IntAttribute("frames_run")));
   }
@@ -117,15 +122,17 @@ int RunInfo(const std::vector<std::string>& args) {
   std::printf("data: %d dataset(s), %d with checksums, %llu value(s) read", check.datasets,
               check.checksummed, static_cast<unsigned long long>(check.values));
   if (check.problems.empty()) {
-    std::printf(": all finite%s\n", check.max_adu > 0 ? Concat(", ADU within [0, ", check.max_adu, "]").c_str() : "");
+    std::printf(": all finite%s\n",
+                check.max_adu > 0 ? Concat(", ADU within [0, ", check.max_adu, "]").c_str() : "");
     return kExitOk;
   }
   std::printf("\n");
   for (const std::string& problem : check.problems) std::printf("problem: %s\n", problem.c_str());
   std::fflush(stdout);
-  throw IoError(Concat(path, ": damaged: ", check.problems.size() < DataCheck::kMaxProblems
-                                                 ? Concat(check.problems.size(), " problem(s)")
-                                                 : std::string("many problems"),
+  throw IoError(Concat(path, ": damaged: ",
+                       check.problems.size() < DataCheck::kMaxProblems
+                           ? Concat(check.problems.size(), " problem(s)")
+                           : std::string("many problems"),
                        " (listed above), the first: ", check.problems.front()));
 }
 

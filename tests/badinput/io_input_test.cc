@@ -32,7 +32,8 @@ namespace {
 struct Folder {
   fs::path path;
   explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() / ("nlcs-io-bad-" + std::to_string(::getpid()) + "-" + name)) {
+      : path(fs::temp_directory_path() /
+             ("nlcs-io-bad-" + std::to_string(::getpid()) + "-" + name)) {
     fs::remove_all(path);
     fs::create_directories(path);
   }
@@ -92,8 +93,8 @@ void WriteRun(const std::string& path) {
 }
 
 // Overwrites frame / poke `index` of the float dataset `hdf5_path` with `values`.
-void Overwrite(const std::string& path, const std::string& group, const std::string& name, std::uint64_t index,
-               const std::vector<float>& values) {
+void Overwrite(const std::string& path, const std::string& group, const std::string& name,
+               std::uint64_t index, const std::vector<float>& values) {
   h5::File f = h5::File::OpenReadWrite(path);
   {
     h5::Group g = f;
@@ -143,7 +144,8 @@ PokeHeader SmallPokeHeader() {
 // ROI row sequence of the channel appears in the frame's bytes.
 std::vector<float> PokeFrame(int p) {
   std::vector<float> frame(16 * 12);
-  for (size_t i = 0; i < frame.size(); ++i) frame[i] = 300.0f + static_cast<float>(p) + static_cast<float>(i % 50);
+  for (size_t i = 0; i < frame.size(); ++i)
+    frame[i] = 300.0f + static_cast<float>(p) + static_cast<float>(i % 50);
   return frame;
 }
 
@@ -168,7 +170,9 @@ const std::string kFlippedText = Concat(static_cast<double>(kFlipped));
 
 }  // namespace
 
-TEST_CASE("a run's ADU outside the detector's range, or NaN truth, is refused with the path and the frame") {
+TEST_CASE(
+    "a run's ADU outside the detector's range, or NaN truth, is refused with the path and the "
+    "frame") {
   Folder dir("run");
   const std::string path = dir / "run.h5";
   WriteRun(path);
@@ -187,21 +191,27 @@ TEST_CASE("a run's ADU outside the detector's range, or NaN truth, is refused wi
   {
     const RunReader run(path);
     CHECK(ErrorOf([&] { run.ChannelImage(0, 0); }) ==
-          path + ":/entry/channels/c1/data: frame 0: pixel (x 3, y 2) = " + kFlippedText + " ADU is outside the "
-                 "detector's range [0, 4095]; the file is damaged: restore it from a copy or make it again");
+          path + ":/entry/channels/c1/data: frame 0: pixel (x 3, y 2) = " + kFlippedText +
+              " ADU is outside the "
+              "detector's range [0, 4095]; the file is damaged: restore it from a copy or make it "
+              "again");
     CHECK(ErrorOf([&] { run.ChannelImage(0, 1); }) == "(no IoError)");
     CHECK(ErrorOf([&] { run.TruthPhase(1); }) ==
-          path + ":/entry/truth/pupil_phase: frame 1: the value at (x 5, y 0) is nan rad; the file is damaged: "
-                 "restore it from a copy or make it again");
+          path +
+              ":/entry/truth/pupil_phase: frame 1: the value at (x 5, y 0) is nan rad; the file is "
+              "damaged: "
+              "restore it from a copy or make it again");
   }
   roi[2 * 8 + 3] = -3.0f;
   Overwrite(path, "entry/channels/c1", "data", 0, roi);
-  CHECK(ErrorOf([&] { RunReader(path).ChannelImage(0, 0); }).find("= -3 ADU is outside the detector's range") !=
-        std::string::npos);
+  CHECK(ErrorOf([&] {
+          RunReader(path).ChannelImage(0, 0);
+        }).find("= -3 ADU is outside the detector's range") != std::string::npos);
 
   const DataCheck check = CheckFileData(path);
   REQUIRE(check.problems.size() == 2);
-  CHECK(check.problems[0].find(path + ":/entry/channels/c1/data: frame 0: pixel (x 3, y 2) = -3 ADU") == 0);
+  CHECK(check.problems[0].find(
+            path + ":/entry/channels/c1/data: frame 0: pixel (x 3, y 2) = -3 ADU") == 0);
   CHECK(check.problems[1].find(path + ":/entry/truth/pupil_phase: frame 1") == 0);
 }
 
@@ -223,11 +233,14 @@ TEST_CASE("a run byte-flipped on disk is refused by its checksums, naming the da
   std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
   const DataCheck check = CheckFileData(path);
   REQUIRE(check.problems.size() == 1);
-  CHECK(check.problems[0] == path + ":/entry/frames/x: cannot read (checksum mismatch: the stored bytes are "
-                                    "damaged); the file is damaged: restore it from a copy or make it again");
+  CHECK(check.problems[0] ==
+        path +
+            ":/entry/frames/x: cannot read (checksum mismatch: the stored bytes are "
+            "damaged); the file is damaged: restore it from a copy or make it again");
   const h5::File f = h5::File::OpenReadOnly(path);
-  CHECK(ErrorOf([&] { f.OpenGroup("entry").OpenGroup("frames").OpenDataset("x").Read<double>(); }) ==
-        check.problems[0]);
+  CHECK(ErrorOf([&] {
+          f.OpenGroup("entry").OpenGroup("frames").OpenDataset("x").Read<double>();
+        }) == check.problems[0]);
 }
 
 TEST_CASE("poke data outside the ADC range is never stored, and is refused when read") {
@@ -238,10 +251,12 @@ TEST_CASE("poke data outside the ADC range is never stored, and is refused when 
     PokeWriter w = PokeWriter::Create(path, h);
     std::vector<float> frame = PokeFrame(0);
     frame[7] = kFlipped;
-    CHECK_THROWS_WITH_AS(w.Append(frame, h.commands.row(0).transpose(), "t"),
-                         doctest::Contains(("poke 0: the frame holds " + kFlippedText +
-                                            " ADU (pixel 7), outside the detector's range [0, 4095]").c_str()),
-                         InvalidArgument);
+    CHECK_THROWS_WITH_AS(
+        w.Append(frame, h.commands.row(0).transpose(), "t"),
+        doctest::Contains(("poke 0: the frame holds " + kFlippedText +
+                           " ADU (pixel 7), outside the detector's range [0, 4095]")
+                              .c_str()),
+        InvalidArgument);
     CHECK(w.num_completed() == 0);
   }
   fs::remove(path);
@@ -257,16 +272,17 @@ TEST_CASE("poke data outside the ADC range is never stored, and is refused when 
     {
       h5::Dataset table = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("crc32");
       crc = table.ReadSlice<std::int64_t>(2);
-      crc[1] = static_cast<std::int64_t>(
-          crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(roi.data()), 64 * sizeof(float)));
+      crc[1] = static_cast<std::int64_t>(crc32(
+          crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(roi.data()), 64 * sizeof(float)));
       table.WriteSlice(2, crc.data());
     }
     f.Close();
   }
   const PokeReader reader(path);
   CHECK(reader.ChannelImage(0, 1)(0, 0) == PokeRoi(1)[0]);  // bias 0, gain 1
-  const std::string expected = path + ":/entry/channels/c1/data: poke 2 (channel c1): pixel (x 6, y 1) = " +
-                               kFlippedText + " ADU is outside the detector's range [0, 4095]";
+  const std::string expected =
+      path + ":/entry/channels/c1/data: poke 2 (channel c1): pixel (x 6, y 1) = " + kFlippedText +
+      " ADU is outside the detector's range [0, 4095]";
   CHECK(ErrorOf([&] { reader.ChannelImage(0, 2); }).find(expected) == 0);
   CHECK(ErrorOf([&] { LoadPokeSet(reader); }).find(expected) == 0);
   const DataCheck check = CheckFileData(path);
@@ -289,12 +305,16 @@ TEST_CASE("a poke frame flipped on disk fails its CRC-32, naming the poke and th
   std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
   const PokeReader reader(path);
   CHECK(ErrorOf([&] { reader.ChannelImage(0, 1); }) ==
-        path + ":/entry/channels/c1/data: poke 1: checksum mismatch (CRC-32 /entry/pokes/crc32): the stored "
-               "bytes are damaged; restore the file from a copy or acquire again");
+        path +
+            ":/entry/channels/c1/data: poke 1: checksum mismatch (CRC-32 /entry/pokes/crc32): the "
+            "stored "
+            "bytes are damaged; restore the file from a copy or acquire again");
   CHECK(ErrorOf([&] { reader.ChannelImage(0, 0); }) == "(no IoError)");
 }
 
-TEST_CASE("a read-back command off the plan, and a plan row off its pattern, name the poke and actuator") {
+TEST_CASE(
+    "a read-back command off the plan, and a plan row off its pattern, name the poke and "
+    "actuator") {
   Folder dir("pokes-plan");
   const std::string path = dir / "pokes.h5";
   WritePokes(path);
@@ -302,21 +322,25 @@ TEST_CASE("a read-back command off the plan, and a plan row off its pattern, nam
   // Poke 1's read-back 22 % off on actuator 0.
   Eigen::VectorXd row = h.commands.row(1).transpose();
   row[0] *= 1.22;
-  OverwriteDoubles(path, "pokes", "applied_command", 1, std::vector<double>(row.data(), row.data() + 3));
+  OverwriteDoubles(path, "pokes", "applied_command", 1,
+                   std::vector<double>(row.data(), row.data() + 3));
   {
     const PokeReader reader(path);
-    CHECK(ErrorOf([&] { reader.AppliedCommand(1); }).find(
-              path + ":/entry/pokes/applied_command: poke 1, actuator 0: the DM read back 85.4 nm, the plan "
-                     "says 70 nm (tolerance 1 nm)") == 0);
+    CHECK(ErrorOf([&] { reader.AppliedCommand(1); })
+              .find(path + ":/entry/pokes/applied_command: poke 1, actuator 0: the DM read back "
+                           "85.4 nm, the plan "
+                           "says 70 nm (tolerance 1 nm)") == 0);
     CHECK(ErrorOf([&] { LoadPokeSet(reader); }).find("poke 1, actuator 0") != std::string::npos);
   }
   // The plan's row 2 no longer flat + amplitude x pattern: refused on opening.
   Eigen::MatrixXd commands = h.commands;
   commands(2, 1) += 1e-8;
-  OverwriteDoubles(path, "plan", "commands", 2, std::vector<double>{commands(2, 0), commands(2, 1), commands(2, 2)});
-  CHECK(ErrorOf([&] { PokeReader{path}; }).find(
-            path + ":/entry/plan/commands: poke 2, actuator 1: 30 nm, but the flat + amplitude x pattern "
-                   "(/entry/plan/patterns) gives 20 nm; the plan is damaged") == 0);
+  OverwriteDoubles(path, "plan", "commands", 2,
+                   std::vector<double>{commands(2, 0), commands(2, 1), commands(2, 2)});
+  CHECK(ErrorOf([&] { PokeReader{path}; })
+            .find(path + ":/entry/plan/commands: poke 2, actuator 1: 30 nm, but the flat + "
+                         "amplitude x pattern "
+                         "(/entry/plan/patterns) gives 20 nm; the plan is damaged") == 0);
 }
 
 TEST_CASE("a truncated poke file fails at once, saying so, and a missing one is not 'not HDF5'") {
@@ -330,14 +354,17 @@ TEST_CASE("a truncated poke file fails at once, saying so, and a missing one is 
   const std::string e = ErrorOf([&] { PokeReader{cut}; });
   CHECK(e.find(cut + ": truncated or damaged (") == 0);
   CHECK(e.find("another") == std::string::npos);
-  CHECK(ErrorOf([&] { PokeWriter::Resume(cut, SmallPokeHeader().commands); }).find("truncated") != std::string::npos);
+  CHECK(ErrorOf([&] { PokeWriter::Resume(cut, SmallPokeHeader().commands); }).find("truncated") !=
+        std::string::npos);
   // Before: 10 s of retries, then "another program keeps the file open".
   CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(5));
-  CHECK(ErrorOf([&] { PokeReader{dir / "missing.h5"}; }) == (dir / "missing.h5") + ": the HDF5 file does not exist");
+  CHECK(ErrorOf([&] { PokeReader{dir / "missing.h5"}; }) ==
+        (dir / "missing.h5") + ": the HDF5 file does not exist");
   const std::string text = dir / "text.h5";
   std::ofstream(text) << "not HDF5\n";
   CHECK(ErrorOf([&] { PokeReader{text}; }).find(text + ": not an HDF5 file") == 0);
   const std::string fifo = dir / "fifo.h5";
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
-  CHECK(ErrorOf([&] { PokeReader{fifo}; }).find("is a FIFO (named pipe), not a regular file") != std::string::npos);
+  CHECK(ErrorOf([&] { PokeReader{fifo}; }).find("is a FIFO (named pipe), not a regular file") !=
+        std::string::npos);
 }

@@ -2,8 +2,13 @@
 // and one clear IoError for each kind of bad file. Bad files are written
 // byte by byte here (FITS is 2880-byte blocks of 80-character cards), so the
 // test does not need cfitsio itself.
-#include <doctest/doctest.h>
+#include "io/fits.h"
 
+#include <doctest/doctest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -12,12 +17,6 @@
 #include <string>
 #include <vector>
 
-#include <sys/stat.h>
-#include <unistd.h>
-
-#include <chrono>
-
-#include "io/fits.h"
 #include "core/error.h"
 
 using namespace nlcs;
@@ -203,29 +202,35 @@ TEST_CASE("FITS writer refuses bad values and leaves no file behind") {
 TEST_CASE("FITS headers are checked before any allocation: huge, truncated, the wrong shape") {
   // 1.2e6 x 1.2e6 float pixels would be an 11.5 TB array: refused from the header alone.
   const fs::path huge = Scratch("huge.fits");
-  WriteRaw(huge, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "1200000"),
-                  Card("NAXIS2", "1200000")},
+  WriteRaw(huge,
+           {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"),
+            Card("NAXIS1", "1200000"), Card("NAXIS2", "1200000")},
            BigEndianFloats({1, 2, 3, 4}));
   std::string e = ErrorOf(huge);
-  CHECK(e.find(huge.string() + ": the header declares a 1200000 x 1200000 image, beyond what nlcs reads") == 0);
+  CHECK(e.find(huge.string() +
+               ": the header declares a 1200000 x 1200000 image, beyond what nlcs reads") == 0);
   // 2000 x 2000 is a plausible frame, but the file holds one block of data.
   const fs::path cut = Scratch("cut.fits");
-  WriteRaw(cut, {Card("SIMPLE", "T"), Card("BITPIX", "16"), Card("NAXIS", "2"), Card("NAXIS1", "2000"),
-                 Card("NAXIS2", "2000")},
+  WriteRaw(cut,
+           {Card("SIMPLE", "T"), Card("BITPIX", "16"), Card("NAXIS", "2"), Card("NAXIS1", "2000"),
+            Card("NAXIS2", "2000")},
            std::string(100, '\0'));
   e = ErrorOf(cut);
-  CHECK(e.find(cut.string() + ": truncated or damaged (5760 bytes, the header's 2000 x 2000 image of BITPIX 16 "
-                              "needs 8002880)") == 0);
+  CHECK(e.find(cut.string() +
+               ": truncated or damaged (5760 bytes, the header's 2000 x 2000 image of BITPIX 16 "
+               "needs 8002880)") == 0);
   const fs::path small = Scratch("small.fits");
-  WriteRaw(small, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "2"),
-                   Card("NAXIS2", "2")},
+  WriteRaw(small,
+           {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "2"),
+            Card("NAXIS2", "2")},
            BigEndianFloats({1, 2, 3, 4}));
   CHECK(ReadFitsImage(small.string(), 2, 2).data.size() == 4);
   try {
     ReadFitsImage(small.string(), 640, 160);
     FAIL("a 2 x 2 image was accepted for a 640 x 160 detector");
   } catch (const IoError& error) {
-    CHECK(std::string(error.what()).find(small.string() + ": the image is 2 x 2 pixels, the detector 640 x 160") == 0);
+    CHECK(std::string(error.what())
+              .find(small.string() + ": the image is 2 x 2 pixels, the detector 640 x 160") == 0);
   }
   fs::remove_all(huge.parent_path());
 }
@@ -235,14 +240,17 @@ TEST_CASE("FITS: a FIFO is refused without blocking, and cfitsio's bracket synta
   fs::remove(fifo);
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
   const auto start = std::chrono::steady_clock::now();
-  CHECK(ErrorOf(fifo) == fifo.string() + ": the FITS file is a FIFO (named pipe), not a regular file; give the "
-                                         "path of a file; check that the file exists and is a FITS image");
+  CHECK(ErrorOf(fifo) == fifo.string() +
+                             ": the FITS file is a FIFO (named pipe), not a regular file; give the "
+                             "path of a file; check that the file exists and is a FITS image");
   CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(5));
   const fs::path image = Scratch("image.fits");
-  WriteRaw(image, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "2"),
-                   Card("NAXIS2", "2")},
+  WriteRaw(image,
+           {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "2"),
+            Card("NAXIS2", "2")},
            BigEndianFloats({1, 2, 3, 4}));
   const std::string section = image.string() + "[1:1,1:2]";
-  CHECK(ErrorOf(section).find("an extension or section in brackets is not supported") != std::string::npos);
+  CHECK(ErrorOf(section).find("an extension or section in brackets is not supported") !=
+        std::string::npos);
   fs::remove_all(fifo.parent_path());
 }

@@ -1,4 +1,6 @@
 // The HDF5 layer: round trips, attributes, frames, and errors that name the path.
+#include "io/h5.h"
+
 #include <doctest/doctest.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -12,7 +14,6 @@
 #include <fstream>
 #include <iterator>
 
-#include "io/h5.h"
 #include "core/error.h"
 
 using namespace nlcs;
@@ -76,9 +77,11 @@ TEST_CASE("HDF5 errors name the file and the path") {
   CHECK_THROWS_WITH_AS(f.OpenGroup("nothing"), doctest::Contains(":/nothing: group is missing"), IoError);
   const std::string text = Scratch("not.h5");
   std::ofstream(text) << "plain text";
-  CHECK_THROWS_WITH_AS(h5::File::OpenReadOnly(text),
-                       (text + ": not an HDF5 file (10 bytes without the HDF5 signature); give a file nlcs wrote").c_str(),
-                       IoError);
+  CHECK_THROWS_WITH_AS(
+      h5::File::OpenReadOnly(text),
+      (text + ": not an HDF5 file (10 bytes without the HDF5 signature); give a file nlcs wrote")
+          .c_str(),
+      IoError);
   CHECK_THROWS_AS(h5::File::Create("/nonexistent-dir/x.h5"), IoError);
   fs::remove(path);
   fs::remove(text);
@@ -106,7 +109,8 @@ std::string ErrorOf(auto&& call) {
 
 }  // namespace
 
-TEST_CASE("HDF5 files nlcs writes carry checksums, and a damaged chunk is an IoError naming its path") {
+TEST_CASE(
+    "HDF5 files nlcs writes carry checksums, and a damaged chunk is an IoError naming its path") {
   const std::string path = Scratch("checksum.h5");
   // Values whose bytes occur once in the file, so the test can find them on disk.
   std::vector<double> values(64);
@@ -118,7 +122,7 @@ TEST_CASE("HDF5 files nlcs writes carry checksums, and a damaged chunk is an IoE
       const h5::Dataset v = g.Write("values", values.data(), {values.size()}, false);
       CHECK(v.HasChecksum());
       const std::vector<double> plane(16, 1.0);
-      CHECK(g.Write("plane", plane.data(), {4, 4}).HasChecksum());            // deflate + Fletcher-32
+      CHECK(g.Write("plane", plane.data(), {4, 4}).HasChecksum());  // deflate + Fletcher-32
       CHECK(g.CreateFrames<float>("frames", {2, 2}).HasChecksum());
       CHECK_FALSE(g.Write("empty", values.data(), {0}, false).HasChecksum());  // nothing to check
       CHECK(g.ChildKind("values") == h5::Group::Kind::kDataset);
@@ -128,7 +132,8 @@ TEST_CASE("HDF5 files nlcs writes carry checksums, and a damaged chunk is an IoE
     f.Close();
   }
   std::string bytes = Slurp(path);
-  const std::string pattern(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(double));
+  const std::string pattern(reinterpret_cast<const char*>(values.data()),
+                            values.size() * sizeof(double));
   const size_t at = bytes.find(pattern);
   REQUIRE(at != std::string::npos);
   REQUIRE(bytes.find(pattern, at + 1) == std::string::npos);
@@ -136,12 +141,15 @@ TEST_CASE("HDF5 files nlcs writes carry checksums, and a damaged chunk is an IoE
   Spit(path, bytes);
   const h5::File f = h5::File::OpenReadOnly(path);
   const std::string e = ErrorOf([&] { f.OpenGroup("entry").OpenDataset("values").Read<double>(); });
-  CHECK(e == path + ":/entry/values: cannot read (checksum mismatch: the stored bytes are damaged); the file is "
-                    "damaged: restore it from a copy or make it again");
+  CHECK(e == path +
+                 ":/entry/values: cannot read (checksum mismatch: the stored bytes are damaged); "
+                 "the file is "
+                 "damaged: restore it from a copy or make it again");
   fs::remove(path);
 }
 
-TEST_CASE("opening: a missing file, a FIFO, a folder, not HDF5, truncated: each its own line, at once") {
+TEST_CASE(
+    "opening: a missing file, a FIFO, a folder, not HDF5, truncated: each its own line, at once") {
   const fs::path dir = Scratch("open-dir");
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -155,29 +163,37 @@ TEST_CASE("opening: a missing file, a FIFO, a folder, not HDF5, truncated: each 
     f.Close();
   }
   const std::string missing = (dir / "missing.h5").string();
-  CHECK(ErrorOf([&] { h5::File::OpenReadOnly(missing); }) == missing + ": the HDF5 file does not exist");
+  CHECK(ErrorOf([&] { h5::File::OpenReadOnly(missing); }) ==
+        missing + ": the HDF5 file does not exist");
   const std::string fifo = (dir / "fifo.h5").string();
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
   const auto start = std::chrono::steady_clock::now();
   CHECK(ErrorOf([&] { h5::File::OpenReadOnly(fifo); }) ==
-        fifo + ": the HDF5 file is a FIFO (named pipe), not a regular file; give the path of a file");
-  CHECK(ErrorOf([&] { h5::File::OpenReadWrite(dir.string()); }).find("is a folder, not a regular file") !=
-        std::string::npos);
+        fifo +
+            ": the HDF5 file is a FIFO (named pipe), not a regular file; give the path of a file");
+  CHECK(ErrorOf([&] {
+          h5::File::OpenReadWrite(dir.string());
+        }).find("is a folder, not a regular file") != std::string::npos);
   const std::string bytes = Slurp(good);
   const std::string cut = (dir / "cut.h5").string();
   Spit(cut, bytes.substr(0, bytes.size() / 2));
   CHECK(ErrorOf([&] { h5::File::OpenReadOnly(cut); }) ==
-        Concat(cut, ": truncated or damaged (", bytes.size() / 2, " bytes, HDF5 expects ", bytes.size(),
-               "); it was cut short (a full disk, an interrupted copy): copy it again or make it again"));
+        Concat(cut, ": truncated or damaged (", bytes.size() / 2, " bytes, HDF5 expects ",
+               bytes.size(),
+               "); it was cut short (a full disk, an interrupted copy): copy it again or make it "
+               "again"));
   const std::string stub = (dir / "stub.h5").string();
   Spit(stub, bytes.substr(0, 4));
-  CHECK(ErrorOf([&] { h5::File::OpenReadOnly(stub); }).find(": not an HDF5 file (4 bytes") != std::string::npos);
+  CHECK(ErrorOf([&] { h5::File::OpenReadOnly(stub); }).find(": not an HDF5 file (4 bytes") !=
+        std::string::npos);
   // No retry, no wait: all of the above is immediate.
   CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(5));
   fs::remove_all(dir);
 }
 
-TEST_CASE("a file another process holds open is reported as in use, and TryOpen says so without throwing") {
+TEST_CASE(
+    "a file another process holds open is reported as in use, and TryOpen says so without "
+    "throwing") {
   const std::string path = Scratch("locked.h5");
   { h5::File::Create(path).CreateGroup("entry"); }
   int ready[2];
@@ -195,7 +211,9 @@ TEST_CASE("a file another process holds open is reported as in use, and TryOpen 
   char c = 0;
   REQUIRE(::read(ready[0], &c, 1) == 1);
   CHECK_FALSE(h5::File::TryOpen(path, false).has_value());
-  CHECK(ErrorOf([&] { h5::File::OpenReadOnly(path); }).find(path + ": is in use by another process") == 0);
+  CHECK(ErrorOf([&] {
+          h5::File::OpenReadOnly(path);
+        }).find(path + ": is in use by another process") == 0);
   ::kill(child, SIGKILL);
   ::waitpid(child, nullptr, 0);
   CHECK(h5::File::TryOpen(path, false).has_value());
@@ -204,7 +222,8 @@ TEST_CASE("a file another process holds open is reported as in use, and TryOpen 
   fs::remove(path);
 }
 
-TEST_CASE("a close that cannot reach the disk throws one line, and the process still exits cleanly") {
+TEST_CASE(
+    "a close that cannot reach the disk throws one line, and the process still exits cleanly") {
   // RLIMIT_FSIZE makes every write past 4 KiB fail (EFBIG, SIGXFSZ ignored):
   // the dataset waits in HDF5's chunk cache, so it is the flush at close that
   // fails, the way it does on a full disk. In a child
@@ -238,7 +257,7 @@ TEST_CASE("a close that cannot reach the disk throws one line, and the process s
       if (code != 0) std::fprintf(stderr, "unexpected message: %s\n", m.c_str());
     }
     if (code == 4) code = 5;  // Close did not throw
-    std::exit(code);  // through atexit handlers, as the CLI's main does
+    std::exit(code);          // through atexit handlers, as the CLI's main does
   }
   int status = 0;
   REQUIRE(::waitpid(child, &status, 0) == child);
@@ -254,10 +273,11 @@ TEST_CASE("WriteAtomically: a failed write leaves the old file and no temporary"
   fs::create_directories(dir);
   const std::string path = (dir / "out.h5").string();
   Spit(path, "the old file");
-  CHECK_THROWS_AS(h5::WriteAtomically(OutputTarget{path, true}, [](const h5::File& f) {
-                    f.CreateGroup("entry");
-                    throw IoError("stopped half-way");
-                  }),
+  CHECK_THROWS_AS(h5::WriteAtomically(OutputTarget{path, true},
+                                      [](const h5::File& f) {
+                                        f.CreateGroup("entry");
+                                        throw IoError("stopped half-way");
+                                      }),
                   IoError);
   CHECK(Slurp(path) == "the old file");
   CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}) == 1);
