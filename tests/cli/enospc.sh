@@ -18,6 +18,7 @@ if ! mount -t tmpfs -o size=64m,mode=0755 nlcs-enospc "$MNT" 2> mount.err; then
   exit 77
 fi
 trap 'cd "$WORK"; umount "$MNT" 2> /dev/null || umount -l "$MNT"' EXIT
+trap 'exit 1' INT TERM HUP  # through the EXIT trap: unmounted however the test ends
 fail() { echo "FAIL: $*"; exit 1; }
 
 # --force where the command has it (another change adds it; older ones replace anyway).
