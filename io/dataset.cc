@@ -130,9 +130,9 @@ void CheckAduImage(const std::vector<double>& values, int nx, double max_adu,
     if (finite && (max_adu <= 0.0 || (v >= 0.0 && v <= max_adu))) continue;
     const size_t x = nx > 0 ? k % static_cast<size_t>(nx) : k,
                  y = nx > 0 ? k / static_cast<size_t>(nx) : 0;
-    throw IoError(Concat(where, ": ", what, ": pixel (x ", x, ", y ", y, ") = ", v, " ADU",
-                         finite ? Concat(" is outside the detector's range [0, ", max_adu, "]")
-                                : std::string(" is not a number"),
+    throw IoError(Concat(where, ": ", what, ": pixel (x ", x, ", y ", y, ") ",
+                         finite ? Concat("= ", v, " ADU is outside the detector's range [0, ", max_adu, "]")
+                                : Concat("is ", v, ", not a finite ADU value"),
                          "; the file is damaged: restore it from a copy or make it again"));
   }
 }

@@ -112,7 +112,7 @@ expect_error "pitch.h5:/entry/channels/z300/data: attribute pitch_m = -1: must b
 damage zero.h5 "d = f['entry/channels/z200/data']; d[...] = 0"
 expect_error "channel z200: the image holds no light" zero.h5
 damage nan.h5 "d = f['entry/channels/z350/data']; d[0, 10, 10] = np.nan"
-expect_error "nan.h5:/entry/channels/z350/data: frame 0 holds NaN or infinite pixels" nan.h5
+expect_error "nan.h5:/entry/channels/z350/data: frame 0: pixel (x 10, y 10) is nan, not a finite ADU value" nan.h5
 expect_error "channel 1 is 'z100' with a 542-pixel ROI in the scene but 'z200' with 488 pixels" \
   lab.h5 --scene "$SRC/scenes/paper-sim-f300.toml"
 expect_error "--frame 3: the dataset has frames 0..0" lab.h5 --frame 3
