@@ -145,6 +145,27 @@ std::string Describe(const Roi& r) {
 
 }  // namespace
 
+bool DmActuatorActive(const std::string& mask, int n, int r, int c) {
+  if (mask == "square") return true;
+  if (mask == "square-minus-corners") {
+    const bool edge_r = r == 0 || r == n - 1;
+    const bool edge_c = c == 0 || c == n - 1;
+    return !(edge_r && edge_c);
+  }
+  // "circle": distances in pitches from the array centre.
+  const double dr = r - 0.5 * (n - 1);
+  const double dc = c - 0.5 * (n - 1);
+  return std::hypot(dr, dc) <= 0.5 * n;
+}
+
+int DmActiveActuatorCount(const DmConfig& dm) {
+  int count = 0;
+  for (int r = 0; r < dm.actuators_across; ++r) {
+    for (int c = 0; c < dm.actuators_across; ++c) count += DmActuatorActive(dm.mask, dm.actuators_across, r, c);
+  }
+  return count;
+}
+
 double DepthOfFocus(const SensorLayout& layout) {
   if (layout.lens.c == 0.0) return 0.0;  // no focusing power: no focus to be near
   const double f_number = std::abs(-1.0 / layout.lens.c) / (2.0 * layout.pupil_radius);
@@ -174,6 +195,7 @@ SensorLayout DeriveLayout(const Scene& scene) {
     }
   }
   double max_beam = 0.0;
+  size_t widest = 0;  // the channel with the largest beam
   for (size_t i = 0; i < planned.size(); ++i) {
     PlannedChannel p = planned[i];
     if (!p.path.empty() && p.path.back().kind == Kind::kGlass) {
@@ -229,12 +251,24 @@ SensorLayout DeriveLayout(const Scene& scene) {
                               (2.0 * layout.pupil_radius);
     const double beam = ch.optics.regime == Regime::kAtFocus ? focal_spot : ch.optics.beam_diameter;
     ch.beam_pixels = beam / det.pixel_pitch;
+    if (beam > max_beam) widest = i;
     max_beam = std::max(max_beam, beam);
     layout.channels.push_back(std::move(ch));
   }
 
   // ROIs: one size for all channels (the retrieval's common grid wants it).
-  int size = static_cast<int>(std::ceil(det.roi_margin * max_beam / det.pixel_pitch));
+  // No detector comes near a million pixels across: such a beam (or a ROI
+  // that far from the chip) is a mistake in the paths, reported at them.
+  constexpr double kMaxPixels = 1 << 20;
+  const double side = det.roi_margin * max_beam / det.pixel_pitch;
+  if (!(side <= kMaxPixels)) {
+    throw LayoutError(planned[widest].key,
+                      Concat("channel ", widest + 1, " (", planned[widest].name, "): its beam is ",
+                             max_beam, " m across on the detector, a ROI of ", side,
+                             " pixels (detector.roi_margin x beam / detector.pixel_pitch); no "
+                             "detector is that large: check the lens and the paths"));
+  }
+  int size = static_cast<int>(std::ceil(side));
   size = std::max(16, size + (size % 2));
   const int count = static_cast<int>(layout.channels.size());
   double mean_fold = 0.0;
@@ -254,6 +288,11 @@ SensorLayout DeriveLayout(const Scene& scene) {
       const int in_row = std::min(per_row, count - row * per_row);
       cx = det.nx / 2.0 + (column - 0.5 * (in_row - 1)) * spacing;
       cy = det.ny / 2.0 + (row - 0.5 * (rows - 1)) * spacing;
+    }
+    if (!(std::abs(cx) <= kMaxPixels && std::abs(cy) <= kMaxPixels)) {
+      throw LayoutError(planned[i].key, Concat("channel ", i + 1, " (", ch.name, ") meets the detector ",
+                                               std::abs(cx - det.nx / 2.0), " pixels from the chip's "
+                                               "centre; no detector is that large: check the gaps"));
     }
     ch.roi = {static_cast<int>(std::lround(cx - 0.5 * size)),
               static_cast<int>(std::lround(cy - 0.5 * size)), size};

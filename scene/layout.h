@@ -75,6 +75,13 @@ struct SensorLayout {
 // overlap or leave the chip.
 SensorLayout DeriveLayout(const Scene& scene);
 
+// Whether actuator (row r, column c) of the n x n grid is active under
+// dm.mask ("square", "square-minus-corners", "circle": within n/2 pitches of
+// the grid's centre). Active actuators are numbered row-major; that is what
+// dm.dead_actuators indexes.
+bool DmActuatorActive(const std::string& mask, int n, int r, int c);
+int DmActiveActuatorCount(const DmConfig& dm);
+
 // The depth of focus 2 lambda (f/#)^2 of the lens (f = -1/C) at the relay beam.
 double DepthOfFocus(const SensorLayout& layout);
 

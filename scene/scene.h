@@ -1,6 +1,8 @@
 // A scene: the typed, validated description of a sensor and its input, in SI
 // units. Plain data; parsing (scene/parse.h) and physics live elsewhere.
-// Every key, its unit and default is documented in docs/scene-format.md.
+// The initial values below are the scene files' defaults: the schema
+// (scene/schema.cc) reads them from a default Scene, and docs/scene-format.md
+// lists every key with its unit, range and default.
 #pragma once
 
 #include <cmath>
@@ -14,6 +16,8 @@ namespace nlcs {
 struct SourceConfig {
   double wavelength = 0.0;          // m (required)
   double photons_per_frame = 1e8;   // photons entering the sensor per frame
+
+  bool operator==(const SourceConfig&) const = default;
 };
 
 struct TelescopeConfig {
@@ -22,6 +26,8 @@ struct TelescopeConfig {
   int num_spiders = 0;
   double spider_width = 0.0;         // m, in the telescope pupil
   double spider_angle = 0.0;         // rad, of the first spider from +x
+
+  bool operator==(const TelescopeConfig&) const = default;
 };
 
 struct TurbulenceConfig {
@@ -33,15 +39,21 @@ struct TurbulenceConfig {
   double wind_speed = 0.0;                // m/s
   double wind_direction = 0.0;            // rad from +x
   double frame_rate = 1000.0;             // Hz, for frozen-flow series
+
+  bool operator==(const TurbulenceConfig&) const = default;
 };
 
 struct RelayConfig {
   double beam_diameter = 0.0;  // m, the collimated beam at the sensor (required)
+
+  bool operator==(const RelayConfig&) const = default;
 };
 
 struct ZernikeTerm {
   int noll = 0;
   double pv_waves = 0.0;  // peak-to-valley of the wavefront, in waves at the source wavelength
+
+  bool operator==(const ZernikeTerm&) const = default;
 };
 
 // Where the DM lands on the pupil, beyond the nominal mapping (dm.h): actuator
@@ -54,6 +66,8 @@ struct DmRegistration {
   bool IsIdentity() const {
     return shift_x == 0.0 && shift_y == 0.0 && rotation == 0.0 && magnification == 1.0;
   }
+
+  bool operator==(const DmRegistration&) const = default;
 };
 
 struct DmConfig {
@@ -67,6 +81,8 @@ struct DmConfig {
   std::vector<int> dead_actuators;  // indices in the active list
   std::vector<ZernikeTerm> shape;   // requested wavefront, fitted by the actuators
   DmRegistration registration;
+
+  bool operator==(const DmConfig&) const = default;
 };
 
 // One element of a general relay or of an explicit channel path.
@@ -77,11 +93,15 @@ struct PathSegment {
   double index = 1.0;         // glass
   double focal_length = 0.0;  // m (thin lens)
   double radius = 0.0;        // m (mirror; 0 = flat)
+
+  bool operator==(const PathSegment&) const = default;
 };
 
 struct LensConfig {
   std::optional<double> focal_length;  // m: a thin lens at the pupil
   std::vector<PathSegment> elements;   // or a general relay, in order
+
+  bool operator==(const LensConfig&) const = default;
 };
 
 // A Fresnel channel relates to the pupil through z_eff and S; a focal one
@@ -93,6 +113,8 @@ struct ExplicitChannel {
   ChannelKind kind = ChannelKind::kFresnel;
   std::vector<PathSegment> path;  // from the lens (or relay) to the detector
   std::optional<double> flux_fraction;
+
+  bool operator==(const ExplicitChannel&) const = default;
 };
 
 struct SplitterConfig {
@@ -111,12 +133,16 @@ struct SplitterConfig {
   std::vector<ChannelKind> kinds;       // per channel; empty = all Fresnel
   // Explicit: any layout as per-channel paths.
   std::vector<ExplicitChannel> channels;
+
+  bool operator==(const SplitterConfig&) const = default;
 };
 
 struct RoiOverride {
   int channel = 0;  // 1-based
   int x = 0, y = 0;  // lower-left pixel
   int size = 0;      // pixels (square)
+
+  bool operator==(const RoiOverride&) const = default;
 };
 
 struct DetectorConfig {
@@ -137,6 +163,8 @@ struct DetectorConfig {
   double DarkElectrons() const { return dark_current * exposure; }
   // The top ADU code.
   double MaxAdu() const { return std::ldexp(1.0, bit_depth) - 1.0; }
+
+  bool operator==(const DetectorConfig&) const = default;
 };
 
 struct RetrievalConfig {
@@ -144,6 +172,8 @@ struct RetrievalConfig {
   std::optional<double> pitch;  // m; none = the detector pixel pitch
   std::string algorithm = "lbfgs";  // or "gs"
   int iterations = 300;
+
+  bool operator==(const RetrievalConfig&) const = default;
 };
 
 // How `nlcs simulate` samples the system (not properties of the sensor).
@@ -151,6 +181,8 @@ struct SimulationConfig {
   int pupil_samples = 256;    // samples across the pupil grid (the beam fills ~95 % of it)
   int pixel_oversample = 2;   // detector pixels integrated over m x m sub-samples
   std::uint64_t noise_seed = 1;  // detector noise generator seed
+
+  bool operator==(const SimulationConfig&) const = default;
 };
 
 // Per-channel corrections measured by `nlcs calibrate` (all empty = none).
@@ -169,6 +201,8 @@ struct CalibrationConfig {
   static double At(const std::vector<double>& v, size_t c, double neutral) {
     return v.empty() ? neutral : v[c];
   }
+
+  bool operator==(const CalibrationConfig&) const = default;
 };
 
 struct DesignConfig {
@@ -178,6 +212,8 @@ struct DesignConfig {
   double target_tolerance = 0.01;
   std::vector<double> glass_choices;
   double min_cube_size = 0.0;  // m; 0 = derived from the largest beam
+
+  bool operator==(const DesignConfig&) const = default;
 };
 
 struct Scene {
@@ -195,6 +231,8 @@ struct Scene {
   SimulationConfig simulation;
   CalibrationConfig calibration;
   DesignConfig design;
+
+  bool operator==(const Scene&) const = default;
 };
 
 }  // namespace nlcs

@@ -1,16 +1,25 @@
 // Scene files: units, includes, overrides, round trip, derived layouts, optimiser.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <random>
+#include <variant>
 
 #include "design/optimize.h"
 #include "design/report.h"
 #include "core/error.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
+#include "scene/schema.h"
 #include "scene/units.h"
+#include "sim/dm.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
@@ -50,22 +59,6 @@ TEST_CASE("formatted quantities parse back to the same double") {
     CHECK(ParseQuantity(FormatQuantity(v, Dimension::kLength), Dimension::kLength) == v);
   }
   CHECK(FormatQuantity(0.3, Dimension::kLength) == "0.3 m");
-}
-
-TEST_CASE("every shipped scene loads, and its resolved text parses back to the same scene") {
-  int count = 0;
-  for (const auto& entry : fs::directory_iterator(Source("scenes"))) {
-    if (entry.path().extension() != ".toml") continue;
-    CAPTURE(entry.path().string());
-    const Scene scene = LoadScene(entry.path().string());
-    const std::string text = SceneToToml(scene);
-    const Scene again = ParseSceneText(text, "resolved " + scene.name);
-    // Only the header comment (which names the source) may differ.
-    const auto body = [](const std::string& t) { return t.substr(t.find('\n')); };
-    CHECK(body(SceneToToml(again)) == body(text));
-    ++count;
-  }
-  CHECK(count == 5);
 }
 
 TEST_CASE("the paper's channels through the splitter-path derivation") {
@@ -190,4 +183,261 @@ TEST_CASE("explicit-path ROIs: one row when they fit, rows stacked when they do 
     CHECK(std::abs(narrow.channels[i].roi.y - narrow.channels[i - 1].roi.y - 957) <= 1);  // rounded to pixels
   }
   CHECK(!narrow.roi_problems.empty());
+}
+
+// ------------------------------------------------------------ the schema
+
+namespace {
+
+// The scenes shipped with nlcs and its tests (not the broken ones in bad/),
+// each loaded as its command would: compact-poor.toml's ROIs leave the chip
+// (the optimiser's starting point), so it loads as `nlcs design` loads it.
+std::vector<fs::path> ShippedScenes() {
+  std::vector<fs::path> out;
+  for (const char* dir : {"scenes", "tests/scenes"}) {
+    for (const auto& entry : fs::directory_iterator(Source(dir))) {
+      if (entry.path().extension() == ".toml") out.push_back(entry.path());
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Splits a markdown table row on unescaped '|', trimming each cell.
+std::vector<std::string> Cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::string cell;
+  for (size_t i = 1; i < line.size(); ++i) {  // past the leading '|'
+    if (line[i] == '|' && line[i - 1] != '\\') {
+      const size_t b = cell.find_first_not_of(' '), e = cell.find_last_not_of(' ');
+      cells.push_back(b == std::string::npos ? "" : cell.substr(b, e - b + 1));
+      cell.clear();
+    } else {
+      cell += line[i];
+    }
+  }
+  return cells;
+}
+
+}  // namespace
+
+TEST_CASE("every shipped scene round-trips: parse(write(s)) == s") {
+  int count = 0;
+  for (const fs::path& path : ShippedScenes()) {
+    CAPTURE(path.string());
+    const RoiRule rule = path.filename() == "compact-poor.toml" ? RoiRule::kReport : RoiRule::kMustFit;
+    const Scene scene = LoadScene(path.string(), {}, rule);
+    const std::string text = SceneToToml(scene);
+    Scene again = ParseSceneText(text, "resolved " + scene.name, {}, std::nullopt, rule);
+    CAPTURE(text);
+    CHECK(again.source_path == "resolved " + scene.name);
+    again.source_path = scene.source_path;  // the one field that names where the text came from
+    CHECK(again == scene);
+    CHECK(SceneToToml(again) == text);
+    ++count;
+  }
+  CHECK(count == 13);  // 5 in scenes/, 8 in tests/scenes/
+}
+
+TEST_CASE("a scene with every optional key set round-trips") {
+  // Keys the shipped scenes leave at their defaults or unset, each given.
+  const std::vector<std::string> sets = {
+      "turbulence.outer_scale=\"25 m\"", "retrieval.pitch=\"16 um\"", "dm.dead_actuators=[3, 7]",
+      "dm.registration.shift=[0.25, -0.5]", "dm.registration.rotation=\"1 deg\"",
+      "dm.registration.magnification=1.01", "telescope.central_obstruction=0.3",
+      "telescope.spiders=4", "telescope.spider_width=\"0.1 mm\"", "telescope.spider_angle=\"45 deg\"",
+      "calibration.z_offset=[\"1 mm\", 0, 0, \"-2 mm\"]", "calibration.shift_x=[0.5, 0, 0, 0]",
+      "calibration.shift_y=[0, -0.5, 0, 0]", "calibration.rotation=[0, \"1 deg\", 0, 0]",
+      "calibration.pixel_scale=[1, 1.01, 1, 1]", "calibration.flux=[1, 1, 0.9, 1]",
+      "design.target_z_eff=[\"0.3 m\", \"0.4 m\", \"0.6 m\", \"1 m\"]", "design.glass_choices=[1.5, 1.7]",
+      "splitter.channel=[{name = \"a\", path = [{air = \"200 mm\"}], flux_fraction = 0.3}, "
+      "{path = [{air = \"50 mm\"}, {glass = \"20 mm\", index = 1.5}, {air = \"180 mm\"}]}, "
+      "{path = [{air = \"300 mm\"}, {mirror = 0}]}, {path = [{air = \"340 mm\"}]}]",
+      "detector.roi=[{channel = 2, x = 10, y = 10, size = 100}]"};
+  const Scene scene = LoadScene(Source("scenes/lab-f500.toml"), sets, RoiRule::kReport);
+  REQUIRE(scene.turbulence.outer_scale.has_value());
+  const std::string text = SceneToToml(scene);
+  CAPTURE(text);
+  Scene again = ParseSceneText(text, "resolved", {}, std::nullopt, RoiRule::kReport);
+  again.source_path = scene.source_path;
+  CHECK(again == scene);
+  // A cascade with every optional key.
+  Scene cascade = LoadScene(
+      Source("scenes/compact-2in.toml"),
+      {"splitter.split_ratios=[0.3, 0.4, 0.5]", "splitter.kinds=[\"fresnel\", \"fresnel\", \"fresnel\", \"fresnel\"]",
+       "splitter.last_fold=\"prism\"", "design.min_cube_size=\"1 mm\""},
+      RoiRule::kReport);
+  REQUIRE(cascade.splitter.kinds.size() == 4);
+  cascade.splitter.cube_sizes = {3e-3, 3.5e-3, 3e-3};  // unequal cubes
+  // A relay of elements instead of the thin lens: the same lens as a segment.
+  cascade.lens.focal_length.reset();
+  cascade.lens.elements = {{PathSegment::Kind::kThinLens, 0.0, 1.0, 0.06, 0.0}};
+  Scene cascade_again = ParseSceneText(SceneToToml(cascade), "resolved", {}, std::nullopt, RoiRule::kReport);
+  cascade_again.source_path = cascade.source_path;
+  CHECK(cascade_again == cascade);
+}
+
+TEST_CASE("the schema's rows are consistent with the Scene they describe") {
+  const Scene defaults;
+  for (const KeySpec& spec : SceneSchema()) {
+    CAPTURE(spec.key);
+    CHECK(&SchemaKey(spec.key) == &spec);  // keys are unique
+    CHECK_FALSE(spec.doc.empty());
+    if (spec.InArrayEntry()) {
+      CHECK(std::holds_alternative<std::monostate>(spec.field));
+      continue;
+    }
+    // A key is read and written by a field or by readers of its own, never neither.
+    const bool has_field = !std::holds_alternative<std::monostate>(spec.field);
+    CHECK((has_field || (spec.read != nullptr && spec.write != nullptr)));
+    // The field's type is the row's type.
+    Scene s = defaults;
+    std::visit(
+        [&](auto ref) {
+          using Ref = decltype(ref);
+          if constexpr (!std::is_same_v<Ref, std::monostate>) {
+            const auto& value = ref(s);
+            using T = std::decay_t<decltype(value)>;
+            if constexpr (std::is_same_v<T, double> || std::is_same_v<T, std::optional<double>>) {
+              CHECK(spec.type == ValueType::kQuantity);
+            } else if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::uint64_t>) {
+              CHECK(spec.type == ValueType::kInteger);
+              // The range fits the field.
+              CHECK(spec.int_range.min >= 0);
+              if constexpr (std::is_same_v<T, int>) CHECK(spec.int_range.max <= INT32_MAX);
+              if (spec.presence == Presence::kDefault) {
+                CHECK(static_cast<long long>(value) >= spec.int_range.min);
+                CHECK(static_cast<long long>(value) <= spec.int_range.max);
+              }
+            } else if constexpr (std::is_same_v<T, bool>) {
+              CHECK(spec.type == ValueType::kBoolean);
+            } else if constexpr (std::is_same_v<T, std::string>) {
+              CHECK((spec.type == ValueType::kString || spec.type == ValueType::kChoice));
+              if (spec.type == ValueType::kChoice) {
+                CHECK(std::find(spec.choices.begin(), spec.choices.end(), value) != spec.choices.end());
+              }
+            } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+              CHECK(spec.type == ValueType::kQuantityList);
+            } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+              CHECK(spec.type == ValueType::kIntegerList);
+            }
+            // Every default is a value the key accepts.
+            if constexpr (std::is_same_v<T, double>) {
+              if (spec.presence == Presence::kDefault) CHECK(spec.range.Contains(value));
+            }
+          }
+        },
+        spec.field);
+  }
+}
+
+TEST_CASE("docs/scene-format.md lists every key as the schema does") {
+  const std::string doc_path = Source("docs/scene-format.md");
+  std::ifstream in(doc_path);
+  REQUIRE(in);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  const std::vector<std::string_view> ids = SchemaDocTables();
+  std::map<std::string, int> found;
+  const std::string marker = "<!-- schema: ";
+  for (size_t i = 0; i < lines.size(); ++i) {
+    if (lines[i].rfind(marker, 0) != 0) continue;
+    const std::string id = lines[i].substr(marker.size(), lines[i].find(" -->") - marker.size());
+    CAPTURE(doc_path + ":" + std::to_string(i + 1));
+    CAPTURE(id);
+    ++found[id];
+    REQUIRE(std::find(ids.begin(), ids.end(), id) != ids.end());
+    // The table follows the marker: header, separator, one row per key.
+    std::vector<std::vector<std::string>> doc_rows;
+    size_t j = i + 1;
+    while (j < lines.size() && lines[j].empty()) ++j;
+    for (; j < lines.size() && lines[j].rfind("|", 0) == 0; ++j) doc_rows.push_back(Cells(lines[j]));
+    const auto expected = SchemaDocRows(id);
+    // On a difference, the table as it should read (paste it over the old one).
+    INFO("expected table:\n", SchemaDocMarkdown(id));
+    REQUIRE(doc_rows.size() == expected.size() + 2);
+    CHECK(doc_rows[0] == std::vector<std::string>(kDocColumns.begin(), kDocColumns.end()));
+    for (size_t r = 0; r < expected.size(); ++r) {
+      CAPTURE(r + 1);
+      CHECK(doc_rows[r + 2] == std::vector<std::string>(expected[r].begin(), expected[r].end()));
+    }
+  }
+  for (std::string_view id : ids) {
+    CAPTURE(id);
+    CHECK(found[std::string(id)] == 1);
+  }
+}
+
+TEST_CASE("the scene's DM mask rule agrees with the DM model") {
+  // DmActiveActuatorCount (scene/layout.h) bounds dm.dead_actuators at load;
+  // the DM model must number the same actuators.
+  for (const char* mask : {"square", "square-minus-corners", "circle"}) {
+    for (int n : {2, 3, 4, 5, 6, 7, 11, 12, 13, 32, 33}) {
+      DmConfig dm;
+      dm.enabled = true;
+      dm.actuators_across = n;
+      dm.pitch = 1e-3;
+      dm.mask = mask;
+      CAPTURE(mask);
+      CAPTURE(n);
+      const DeformableMirror model(dm, Grid::Square(32, 1e-4), 3e-3);
+      CHECK(DmActiveActuatorCount(dm) == model.num_actuators());
+    }
+  }
+}
+
+TEST_CASE("includes: a diamond composes the shared file once, a 64 x 64 x 64 tree is linear") {
+  const fs::path dir = fs::temp_directory_path() / ("nlcs-scene-test-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  struct Cleanup {
+    fs::path p;
+    ~Cleanup() { fs::remove_all(p); }
+  } cleanup{dir};
+  const auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+  };
+  const std::string minimal = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/minimal.toml";
+  // base sets the wavelength; left overrides it; right includes base again.
+  // Composed once, base's value does not come back after left's.
+  write("base.toml", "include = [\"" + minimal + "\"]\n[source]\nwavelength = \"500 nm\"\n");
+  write("left.toml", "include = [\"base.toml\"]\n[source]\nwavelength = \"600 nm\"\n");
+  write("right.toml", "include = [\"base.toml\"]\n");
+  write("top.toml", "include = [\"left.toml\", \"right.toml\", \"left.toml\"]\n");
+  CHECK(LoadScene((dir / "top.toml").string()).source.wavelength == doctest::Approx(600e-9));
+  // 64 includes of 64 includes of 64 files: 262144 compositions if each were
+  // composed every time, 193 files composed once.
+  std::string level3 = "include = [";
+  for (int k = 0; k < 64; ++k) {
+    write("c" + std::to_string(k) + ".toml", "[source]\nphotons_per_frame = " + std::to_string(k + 1) + "\n");
+    level3 += (k ? ", \"c" : "\"c") + std::to_string(k) + ".toml\"";
+  }
+  level3 += "]\n";
+  std::string level2 = "include = [";
+  for (int k = 0; k < 64; ++k) {
+    write("b" + std::to_string(k) + ".toml", level3);
+    level2 += (k ? ", \"b" : "\"b") + std::to_string(k) + ".toml\"";
+  }
+  std::string level1 = "include = [";
+  for (int k = 0; k < 64; ++k) {
+    write("a" + std::to_string(k) + ".toml", level2 + "]\n");
+    level1 += (k ? ", \"a" : "\"a") + std::to_string(k) + ".toml\"";
+  }
+  // The tree's top is the minimal scene, with the includes composed first.
+  std::ifstream in(minimal);
+  const std::string scene((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  write("tree.toml", level1 + "]\n" + scene);
+  CHECK(LoadScene((dir / "tree.toml").string()).source.photons_per_frame == 64);  // the last composed wins
+}
+
+TEST_CASE("scene text held in memory cannot include files unless asked to") {
+  const std::string minimal = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/minimal.toml";
+  const std::string text = "include = [\"" + minimal + "\"]\n";
+  CHECK_THROWS_WITH_AS(ParseSceneText(text, "run.h5:/entry/scene"),
+                       doctest::Contains("run.h5:/entry/scene:1:11: include = "), SceneError);
+  CHECK_THROWS_WITH_AS(ParseSceneText(text, "run.h5:/entry/scene"),
+                       doctest::Contains("cannot include files (a stored scene is self-contained)"),
+                       SceneError);
+  CHECK(ParseSceneText(text, "rewritten.toml", {}, std::string(NLCS_SOURCE_DIR)).source.wavelength ==
+        doctest::Approx(633e-9));
 }
