@@ -183,12 +183,13 @@ void CheckFlux(const SceneDocument& doc, const Scene& s, const SensorLayout& lay
                              CalibrationConfig::At(s.calibration.flux, c, 1.0);
     const std::string key = Given(doc, {"source.photons_per_frame", "detector.qe"});
     if (electrons < 1.0) {
-      Fail(Locate(doc, key), Concat("channel ", c + 1, " (", ch.name, ") collects ", electrons,
-                                    " electrons per frame "
-                                    "(source.photons_per_frame x its flux fraction ",
-                                    ch.flux_fraction,
-                                    " x detector.qe); "
-                                    "it needs at least 1: more light"));
+      Fail(Locate(doc, key),
+           Concat("channel ", c + 1, " (", ch.name, ") collects ", electrons,
+                  " electrons per frame "
+                  "(source.photons_per_frame x its flux fraction ",
+                  ch.flux_fraction,
+                  " x detector.qe); "
+                  "it needs at least 1: more light, or a larger share of it for this channel"));
     }
     // Ten times the range on average: even the dark fringes of a Fresnel
     // pattern saturate, and the retrieval would find no unsaturated pixel.

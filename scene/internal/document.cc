@@ -101,7 +101,8 @@ void SceneDocument::Compose(std::unique_ptr<toml::table> table, const std::strin
                       " cannot include files (a stored scene is "
                       "self-contained); load the scene from its file instead"));
     }
-    const toml::array& list = AsArray(v, 0, 64);
+    const KeySpec& spec = SchemaKey("include");
+    const toml::array& list = AsArray(v, spec.size.min, spec.size.max);
     for (size_t i = 0; i < list.size(); ++i) {
       const Located item = Element(v, list, i);
       const std::string name = AsString(item);
