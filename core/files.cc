@@ -93,7 +93,8 @@ void ClearLeftovers(const OutputTarget& target, const fs::path& resolved) {
     if (name.find_first_not_of("0123456789", prefix.size()) != std::string::npos) continue;
     std::error_code type_ec;
     if (!entry.is_regular_file(type_ec)) continue;
-    const std::string leftover = entry.path().string();
+    // Named as the user named the output's folder (no "./" for a bare name).
+    const std::string leftover = (resolved.parent_path() / name).string();
     const int fd = ::open(leftover.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) continue;
     const bool free = TryLock(fd, leftover);
@@ -199,6 +200,65 @@ void CheckOutput(const OutputTarget& target) {
     throw IoError(Concat(target.path, ": exists; give --force to replace it, or choose another name"));
   }
   ClearLeftovers(target, resolved);
+}
+
+void CheckOutputs(const std::vector<OutputTarget>& targets) {
+  for (size_t i = 0; i < targets.size(); ++i) {
+    CheckOutput(targets[i]);
+    std::error_code ec;
+    const fs::path a = fs::weakly_canonical(Resolve(targets[i].path), ec);
+    for (size_t j = 0; j < i && !ec; ++j) {
+      std::error_code other_ec;
+      const fs::path b = fs::weakly_canonical(Resolve(targets[j].path), other_ec);
+      if (!other_ec && a == b) {
+        throw IoError(Concat(targets[i].path, ": given as both the ", targets[j].what, " and the ",
+                             targets[i].what, "; give each its own name"));
+      }
+    }
+  }
+}
+
+namespace {
+
+// The folders of `path` that do not exist yet, deepest first; throws if
+// `path` or a folder on its way is something else.
+std::vector<fs::path> MissingFolders(const std::string& path, std::string_view what) {
+  if (path.empty()) throw IoError(Concat("no name given for the ", what));
+  std::vector<fs::path> missing;
+  fs::path at = fs::path(path).lexically_normal();
+  if (!at.has_filename() && at.has_parent_path()) at = at.parent_path();  // "dir/"
+  const fs::path whole = at;
+  for (;;) {
+    struct stat st {};
+    if (::stat(at.c_str(), &st) == 0) {
+      if (!S_ISDIR(st.st_mode)) {
+        throw IoError(Concat(path, ": ", at == whole ? std::string() : at.string() + " ", "is ",
+                             S_ISREG(st.st_mode) ? "a file" : KindOf(st.st_mode), ", not a folder; give the ", what,
+                             " the name of a folder (or of one to create)"));
+      }
+      return missing;
+    }
+    if (errno != ENOENT) throw IoError(Concat(path, ": the ", what, " ", StatFailure(errno)));
+    missing.push_back(at);
+    if (!at.has_parent_path() || at.parent_path() == at) return missing;
+    at = at.parent_path();
+  }
+}
+
+}  // namespace
+
+bool CheckOutputFolder(const std::string& path, std::string_view what) {
+  return MissingFolders(path, what).empty();
+}
+
+void CreateOutputFolder(const std::string& path, std::string_view what) {
+  const std::vector<fs::path> missing = MissingFolders(path, what);
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) {
+    if (::mkdir(it->c_str(), 0777) != 0 && errno != EEXIST) {
+      throw IoError(Concat(path, ": cannot create the ", what, " (", it->string(), ": ", Reason(errno),
+                           ")"));
+    }
+  }
 }
 
 AtomicFile::AtomicFile(OutputTarget target) : target_(std::move(target)) {

@@ -57,6 +57,20 @@ struct OutputTarget {
 // "<path>.tmp.<pid>" files of killed runs are removed, each with a Warn().
 void CheckOutput(const OutputTarget& target);
 
+// CheckOutput for each of a command's outputs, and IoError if two of them
+// name one file ("<path>: given as both the report and the calibrated scene;
+// give each its own name"): the second would replace the first.
+void CheckOutputs(const std::vector<OutputTarget>& targets);
+
+// Whether the folder `path` for outputs such as pictures exists; throws
+// IoError with one line if it, or a folder on its way, exists as something
+// else (a file, a device). `what` names it ("picture folder"). Nothing is
+// created.
+bool CheckOutputFolder(const std::string& path, std::string_view what);
+
+// CheckOutputFolder, then makes the folder and its parents; IoError if that fails.
+void CreateOutputFolder(const std::string& path, std::string_view what);
+
 // One output being written. The constructor runs CheckOutput and creates
 // the locked temporary file; the writer fills temporary_path() (HDF5,
 // FITS, PNG or plain bytes), then calls Commit(), which flushes it to disk
