@@ -3,10 +3,27 @@
 #include <random>
 
 #include "optics/fft.h"
+#include "scene/layout.h"
 #include "scene/parse.h"
+#include "sim/estimate.h"
 #include "sim/system.h"
 
 namespace nlcs {
+
+ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noiseless) {
+  const SensorLayout layout = DeriveLayout(scene);
+  ResourceEstimate e = EstimateSimulation(scene, layout);
+  const double pupil = static_cast<double>(scene.simulation.pupil_samples) * scene.simulation.pupil_samples;
+  double per_frame = static_cast<double>(scene.detector.nx) * scene.detector.ny * (noiseless ? 4.0 : 2.0) +
+                     pupil * 8.0;
+  for (const ChannelLayout& ch : layout.channels) per_frame += static_cast<double>(ch.roi.size) * ch.roi.size * 4.0;
+  // Amplitude and DM surface once; the scene text, attributes and HDF5's own structures.
+  e.disk_bytes = frames * per_frame + 2.0 * pupil * 8.0 + 1e6;
+  e.disk_drivers = {Concat("--frames ", frames),
+                    Concat("detector.size = [", scene.detector.nx, ", ", scene.detector.ny, "]"),
+                    Concat("simulation.pupil_samples = ", scene.simulation.pupil_samples)};
+  return e;
+}
 
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,

@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "core/resources.h"
 #include "io/dataset.h"
 #include "scene/scene.h"
 
@@ -16,6 +17,13 @@ struct SimulationReport {
   std::optional<double> dm_residual_waves;  // RMS of the DM fit to the requested shape
   int dm_clipped = 0;
 };
+
+// What SimulateToFile(scene, ..., frames, noiseless) takes: the simulator's
+// memory (sim/estimate.h) and the run file's bytes on disk (per frame the
+// detector frame in uint16, or float when noiseless, every channel's ROI
+// image in float and the truth phase in double; the static truth once),
+// uncompressed: deflate makes the file smaller, never larger.
+ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noiseless);
 
 // Writes `frames` frames of `scene` to `target` (an AtomicFile: temporary
 // name, renamed when complete). `progress(k)` is called after frame k (1-based) when given.

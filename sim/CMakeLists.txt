@@ -1,5 +1,5 @@
 # sim: turbulence, pupil, DM, detector and the full-system run. Depends on io, scene, optics.
-add_library(nlcs_sim detector.cc dm.cc pupil.cc system.cc turbulence.cc)
+add_library(nlcs_sim detector.cc dm.cc estimate.cc pupil.cc system.cc turbulence.cc)
 add_library(nlcs::sim ALIAS nlcs_sim)
 # OpenMP lets Eigen run the channel products on both cores.
 find_package(OpenMP REQUIRED)

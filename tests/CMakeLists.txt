@@ -101,3 +101,6 @@ set_tests_properties(cli:loop PROPERTIES COST 45)
 set_tests_properties(cli:calibrate PROPERTIES COST 35)
 set_tests_properties(cli:retrieve cli:acquire cli:simulate PROPERTIES COST 22)
 set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
+
+# Resource checks and the estimates behind them (issue 16, item 3).
+nlcs_add_test(resources_tests LABEL unit SOURCES unit/resources_test.cc LIBS nlcs::pipeline nlcs::sim)

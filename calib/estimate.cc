@@ -1,0 +1,47 @@
+#include "calib/estimate.h"
+
+#include <algorithm>
+
+#include "core/format.h"
+#include "retrieval/estimate.h"
+#include "scene/layout.h"
+#include "sim/estimate.h"
+
+namespace nlcs {
+
+ResourceEstimate EstimateInteractionMatrices(const Scene& scene, int num_pokes, int num_actuators,
+                                             const ImatOptions& options) {
+  const SensorLayout layout = DeriveLayout(scene);
+  const int num_planes = static_cast<int>(layout.channels.size());
+  double image_pixels = 0.0;
+  for (const ChannelLayout& ch : layout.channels) image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
+  const std::string algorithm = options.poke_algorithm.empty() ? scene.retrieval.algorithm : options.poke_algorithm;
+  ResourceEstimate e = EstimateRetrieval(scene.retrieval.grid, num_planes, algorithm, "double");
+  const double samples = static_cast<double>(scene.retrieval.grid) * scene.retrieval.grid;
+  e.memory_bytes += num_pokes * image_pixels * 8.0 + 2.0 * samples * 8.0;  // pokes, flat's solution
+  const auto space = [&](double measurements) {
+    // Rows of every poke, the decoded matrix, thin U (and the SVD's copy), the control matrix.
+    return 8.0 * measurements * (num_pokes + 4.0 * num_actuators);
+  };
+  if (options.phase) e.memory_bytes += space(samples);
+  if (options.intensity) e.memory_bytes += space(num_planes * samples);
+  e.drivers.push_back(Concat(num_pokes, " pokes of ", num_actuators, " actuators"));
+  return e;
+}
+
+ResourceEstimate EstimateCalibrationFit(const Scene& scene, const CalibrationFitOptions& options) {
+  Scene model = scene;
+  if (options.model_pupil_samples > 0) model.simulation.pupil_samples = options.model_pupil_samples;
+  if (options.model_oversample > 0) model.simulation.pixel_oversample = options.model_oversample;
+  const SensorLayout layout = DeriveLayout(model);
+  ResourceEstimate e = EstimateSimulation(model, layout);
+  double image_pixels = 0.0;
+  for (const ChannelLayout& ch : layout.channels) image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
+  const double images = (options.max_pokes + 1.0) * image_pixels;
+  // Measured and modelled images, the residual vector; a Jacobian of at
+  // most ~100 parameters (4 per channel, registration, f) over every pixel.
+  e.memory_bytes += images * 8.0 * 3.0 + images * 8.0 * std::min(100.0, 4.0 * layout.channels.size() + 8.0);
+  return e;
+}
+
+}  // namespace nlcs
