@@ -1,10 +1,10 @@
 // Replay of a lab's FITS folder (the convention is in docs/hardware.md).
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 
+#include "core/files.h"
 #include "hw/replay.h"
 #include "io/fits.h"
 
@@ -46,11 +46,12 @@ double Number(const std::string& text, const std::string& where) {
 Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfig& detector) {
   namespace fs = std::filesystem;
   const fs::path manifest = fs::path(folder) / "manifest.csv";
-  std::ifstream in(manifest);
-  if (!in) {
+  std::error_code ec;
+  if (!fs::exists(manifest, ec)) {
     throw IoError(Concat(manifest.string(), ": cannot read it; a FITS poke folder needs a manifest.csv "
                          "listing one FITS file and DM command per poke (docs/hardware.md)"));
   }
+  std::istringstream in(ReadRegularFile(manifest.string(), "poke manifest", kMaxManifestBytes));
   Recording r;
   r.source = "replay of " + folder;
   r.pattern = "replay";
@@ -113,10 +114,13 @@ Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfi
   r.patterns = (r.commands - r.commands.row(0).replicate(n, 1)) / r.amplitude;
   r.applied = r.commands;
   std::vector<std::string> paths;
+  r.files = {manifest.string()};
   for (const std::string& f : files) {
     const fs::path p = fs::path(folder) / f;
     if (!fs::exists(p)) throw IoError(Concat(p.string(), ": listed in ", manifest.string(), " but missing"));
+    RequireRegularFile(p.string(), "FITS frame");
     paths.push_back(p.string());
+    if (paths.size() == 1 || paths[paths.size() - 2] != paths.back()) r.files.push_back(p.string());
   }
   const int nx = r.nx, ny = r.ny;
   r.load_frame = [paths, nx, ny](int poke) {

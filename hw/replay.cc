@@ -1,5 +1,7 @@
 #include "hw/replay.h"
 
+#include <sys/stat.h>
+
 #include "io/pokes.h"
 
 namespace nlcs::hw {
@@ -28,6 +30,7 @@ Recording LoadPokeFileRecording(const std::string& path) {
   r.bias = h.bias;
   r.gain = h.gain;
   r.load_frame = [reader](int p) { return reader->MeanFrame(p); };
+  r.files = {path};
   return r;
 }
 
@@ -71,6 +74,60 @@ void ReplayDm::Apply(const Eigen::VectorXd& command) {
 Eigen::VectorXd ReplayDm::ReadBack() const {
   if (tag_.poke >= 0 && tag_.poke < recording_->applied.rows()) return recording_->applied.row(tag_.poke).transpose();
   return last_;
+}
+
+}  // namespace nlcs::hw
+
+namespace nlcs::hw {
+namespace {
+
+class ReplayBackEnd : public BackEnd {
+ public:
+  ReplayBackEnd(std::shared_ptr<const Recording> recording, double stroke)
+      : recording_(std::move(recording)), camera_(recording_), dm_(recording_, stroke) {}
+  Camera& camera() override { return camera_; }
+  DmDevice& dm() override { return dm_; }
+  AcquisitionPlan Plan(const PlanOptions& /*options*/) const override {
+    AcquisitionPlan plan;
+    plan.pattern = recording_->pattern;
+    plan.amplitude = recording_->amplitude;
+    plan.commands = recording_->commands;
+    plan.patterns = recording_->patterns;
+    return plan;
+  }
+  std::string source() override { return recording_->source; }
+  std::vector<std::string> inputs() const override { return recording_->files; }
+  std::optional<Recorded> recorded() const override {
+    return Recorded{recording_->frames_per_poke, recording_->settle_time};
+  }
+
+ private:
+  std::shared_ptr<const Recording> recording_;
+  ReplayCamera camera_;
+  ReplayDm dm_;
+};
+
+}  // namespace
+
+std::unique_ptr<BackEnd> MakeReplayBackEnd(const Scene& scene, const std::string& source,
+                                           int expected_actuators) {
+  struct stat st {};
+  const bool folder = ::stat(source.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+  auto recording = std::make_shared<Recording>(folder ? LoadFitsFolderRecording(source, scene.detector)
+                                                      : LoadPokeFileRecording(source));
+  if (recording->nx != scene.detector.nx || recording->ny != scene.detector.ny) {
+    throw IoError(Concat(source, ": frames of ", recording->nx, "x", recording->ny,
+                         " pixels, the scene's detector is ", scene.detector.nx, "x", scene.detector.ny,
+                         "; replay with the scene the frames were taken with"));
+  }
+  if (!scene.dm.enabled) {
+    throw IoError(Concat("scene ", scene.name, ": has no [dm]; replay needs the DM the pokes were made with"));
+  }
+  if (expected_actuators > 0 && recording->commands.cols() != expected_actuators) {
+    throw IoError(Concat(source, ": commands for ", recording->commands.cols(), " actuators, the scene's DM has ",
+                         expected_actuators, "; replay with the scene the pokes were made with"));
+  }
+  return std::make_unique<ReplayBackEnd>(std::move(recording), scene.dm.stroke);
 }
 
 }  // namespace nlcs::hw

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "hw/acquire.h"
 #include "hw/device.h"
 #include "scene/scene.h"
 
@@ -36,6 +37,7 @@ struct Recording {
   // Loads poke p's frame (ny x nx ADU, row-major) on demand: a lab's set does
   // not fit in memory. Throws IoError naming the file.
   std::function<std::vector<float>(int)> load_frame;
+  std::vector<std::string> files;  // every file it reads (manifest and frames, or the poke file)
   int num_pokes() const { return static_cast<int>(commands.rows()); }
 };
 
@@ -46,10 +48,22 @@ Recording LoadPokeFileRecording(const std::string& path);
 // A folder of FITS frames as a lab hands them over (the convention is in
 // docs/hardware.md): manifest.csv lists one FITS file per poke, the flat
 // first, with the DM command that made it. Frames are nx x ny of `detector`
-// (the scene's), bias and gain default to its. Throws IoError naming the file
+// (the scene's), bias and gain default to its. The manifest is read as a
+// regular file of at most kMaxManifestBytes (which bounds the commands held
+// in memory); its rows are pokes, whose journal the caller sizes before
+// creating it (hw/acquire.h PokeFileBytes). Throws IoError naming the file
 // and line of anything missing or malformed (frames are read on demand, so a
 // bad FITS file shows when its poke is replayed).
+inline constexpr std::uintmax_t kMaxManifestBytes = 64u << 20;
 Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfig& detector);
+
+// A recording replayed with `scene` as an acquisition back end (hw/acquire.h):
+// `source` is a complete nlcs poke file or a folder of FITS frames. Throws
+// IoError unless its frames are the scene's detector size, the scene has a
+// [dm] and, when expected_actuators > 0 (the scene DM's active actuators),
+// the commands drive that many.
+std::unique_ptr<BackEnd> MakeReplayBackEnd(const Scene& scene, const std::string& source,
+                                           int expected_actuators);
 
 class ReplayCamera : public Camera {
  public:

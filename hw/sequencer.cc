@@ -5,7 +5,6 @@
 #include <optional>
 #include <thread>
 
-#include "optics/zernike.h"
 
 namespace nlcs::hw {
 
@@ -69,10 +68,9 @@ Eigen::MatrixXd Hadamard(int n) {
 
 }  // namespace
 
-AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base,
-                         const PlanOptions& options) {
+AcquisitionPlan MakePlan(const PlanDm& dm, const Eigen::VectorXd& base, const PlanOptions& options) {
   options.Validate();
-  const int k = dm.num_actuators();
+  const int k = dm.num_actuators;
   if (base.size() != k) {
     throw InvalidArgument(Concat("plan: base command of ", base.size(), " values for ", k, " actuators"));
   }
@@ -89,17 +87,16 @@ AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base
       break;
     }
     case PatternKind::kZernike: {
+      if (!dm.zernike_command) {
+        throw InvalidArgument("--pattern zernike needs a model of the DM's influence functions; "
+                              "this back end has none: use pushpull or hadamard");
+      }
       const int modes = options.num_modes > 0 ? options.num_modes : std::min(k - 1, 35);
-      const Grid& grid = dm.pupil_grid();
-      const double radius = 0.5 * dm.pupil_diameter();
-      const RealArray<double>& mask = dm.pupil_mask();
-      const double reflect = 2.0 * std::cos(dm.config().incidence_angle);
       for (int j = 2; j < modes + 2; ++j) {
-        RealArray<double> z = ZernikeOnGrid(j, grid, radius);
-        const double rms = std::sqrt((z * z * mask).sum() / mask.sum());
-        z *= reflect * options.amplitude / rms;
-        const DeformableMirror::Fit fit = dm.FitWavefront(z);
-        vectors.push_back(fit.command / options.amplitude);
+        const Eigen::VectorXd command = dm.zernike_command(j, options.amplitude);
+        NLCS_CHECK(command.size() == k, "Zernike command of ", command.size(), " values for ", k,
+                   " actuators");
+        vectors.push_back(command / options.amplitude);
       }
       break;
     }
@@ -118,7 +115,7 @@ AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base
       plan.commands.row(p) = base.transpose() + options.amplitude * plan.patterns.row(p);
     }
   }
-  const double stroke = dm.config().stroke;
+  const double stroke = dm.stroke;
   for (Eigen::Index p = 0; p < rows; ++p) {
     for (int a = 0; a < k; ++a) {
       if (std::abs(plan.commands(p, a)) > stroke) {

@@ -11,7 +11,6 @@
 
 #include "hw/device.h"
 #include "io/pokes.h"
-#include "sim/dm.h"
 
 namespace nlcs::hw {
 
@@ -28,26 +27,37 @@ struct PlanOptions {
   void Validate() const;  // throws InvalidArgument "plan.<field> = <value>: <rule>"
 };
 
+// What a plan needs to know of the DM. Zernike patterns need a model of it
+// (its influence functions over the pupil): the simulated back end supplies
+// one (hw/simulated.h PlanDmOf), a bench without a model cannot plan them.
+struct PlanDm {
+  int num_actuators = 0;
+  double stroke = 0.0;  // m of surface, each way
+  // The command (m of surface per actuator) that best makes Noll mode `noll`
+  // with an RMS reflected wavefront of 2 cos(theta) `amplitude` over the
+  // pupil; empty if the DM has no model.
+  std::function<Eigen::VectorXd(int noll, double amplitude)> zernike_command;
+};
+
 // Row p of `commands` is poke p's absolute DM command (m of surface per
 // active actuator); row 0 is the flat, `base`. Then, for each pattern vector
 // v_i, two rows: base + amplitude v_i and base - amplitude v_i.
 //   push-pull: v_i = the unit vector of actuator i (2 K + 1 pokes);
 //   Hadamard:  v_i = row i of the Sylvester Hadamard matrix of order
 //              2^ceil(log2 K), first K columns (entries +-1);
-//   Zernike:   v_i = the DM fit (dm.FitWavefront, no stroke pinned for so
-//              small a shape) of Noll mode i + 2 normalised to an RMS
-//              reflected wavefront of 2 cos(theta) amplitude over the pupil,
-//              divided by amplitude (so the surface RMS is about amplitude).
+//   Zernike:   v_i = dm.zernike_command(i + 2, amplitude) / amplitude, for
+//              num_modes modes (0 = min(K - 1, 35)): the surface RMS is
+//              about amplitude.
 // `patterns` holds v_i (signed) per row, zero for the flat. Throws
-// InvalidArgument if a command leaves +-stroke (naming poke, actuator, value).
+// InvalidArgument if a command leaves +-stroke (naming poke, actuator,
+// value), or for Zernike patterns on a DM without a model.
 struct AcquisitionPlan {
   std::string pattern;
   double amplitude = 0.0;
   Eigen::MatrixXd commands;
   Eigen::MatrixXd patterns;
 };
-AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base,
-                         const PlanOptions& options);
+AcquisitionPlan MakePlan(const PlanDm& dm, const Eigen::VectorXd& base, const PlanOptions& options);
 
 struct SequencerOptions {
   int frames_per_poke = 1;        // frames averaged per poke

@@ -5,6 +5,12 @@
 #include <limits>
 #include <random>
 
+#include "optics/fft.h"
+#include "optics/zernike.h"
+#include "scene/layout.h"
+#include "sim/estimate.h"
+#include "sim/pupil.h"
+
 namespace nlcs::hw {
 
 const std::vector<std::string>& FaultKinds() {
@@ -186,6 +192,65 @@ SimulatedBench MakeSimulatedBench(const SystemSimulator& sim, const SimulatedBen
   bench.dm = std::make_unique<SimulatedDm>(sim, bench.faults);
   bench.camera = std::make_unique<SimulatedCamera>(sim, *bench.dm, options, bench.faults);
   return bench;
+}
+
+PlanDm PlanDmOf(const DeformableMirror& dm) {
+  PlanDm plan;
+  plan.num_actuators = dm.num_actuators();
+  plan.stroke = dm.config().stroke;
+  plan.zernike_command = [&dm](int noll, double amplitude) {
+    const RealArray<double>& mask = dm.pupil_mask();
+    RealArray<double> z = ZernikeOnGrid(noll, dm.pupil_grid(), 0.5 * dm.pupil_diameter());
+    const double rms = std::sqrt((z * z * mask).sum() / mask.sum());
+    z *= 2.0 * std::cos(dm.config().incidence_angle) * amplitude / rms;
+    return Eigen::VectorXd(dm.FitWavefront(z).command);
+  };
+  return plan;
+}
+
+AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base, const PlanOptions& options) {
+  return MakePlan(PlanDmOf(dm), base, options);
+}
+
+int SceneDmActuators(const Scene& scene) {
+  if (!scene.dm.enabled) return 0;
+  const DeformableMirror dm(scene.dm, PupilGrid(scene.relay.beam_diameter, scene.simulation.pupil_samples),
+                            scene.relay.beam_diameter);
+  return dm.num_actuators();
+}
+
+namespace {
+
+class SimulatedBackEnd : public BackEnd {
+ public:
+  SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) : sim_(scene, 1) {
+    SimulatedBenchOptions bench;
+    bench.noise_seed = scene.simulation.noise_seed;
+    bench.noiseless = options.noiseless;
+    bench.faults = options.faults;
+    bench_ = MakeSimulatedBench(sim_, bench);
+  }
+  Camera& camera() override { return *bench_.camera; }
+  DmDevice& dm() override { return *bench_.dm; }
+  AcquisitionPlan Plan(const PlanOptions& options) const override {
+    return MakePlan(*sim_.dm(), sim_.BaseCommand(), options);
+  }
+  std::vector<std::pair<std::string, std::int64_t>> seeds() const override {
+    return {{"simulation.noise_seed", static_cast<std::int64_t>(sim_.scene().simulation.noise_seed)}};
+  }
+
+ private:
+  SystemSimulator sim_;
+  SimulatedBench bench_;
+};
+
+}  // namespace
+
+std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) {
+  if (!scene.dm.enabled) throw InvalidArgument("the scene has no [dm]: a calibration acquisition needs one");
+  CheckResources(EstimateSimulation(scene, DeriveLayout(scene)), "the simulated bench", "", options.force);
+  SetFftRigor(FftRigor::kEstimate);  // the same plans, the same frames on every run
+  return std::make_unique<SimulatedBackEnd>(scene, options);
 }
 
 }  // namespace nlcs::hw

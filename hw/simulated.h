@@ -17,7 +17,10 @@
 #include <utility>
 #include <vector>
 
+#include "hw/acquire.h"
 #include "hw/device.h"
+#include "hw/sequencer.h"
+#include "sim/dm.h"
 #include "sim/system.h"
 
 namespace nlcs::hw {
@@ -119,5 +122,31 @@ struct SimulatedBench {
 };
 // Throws InvalidArgument if the scene has no DM.
 SimulatedBench MakeSimulatedBench(const SystemSimulator& sim, const SimulatedBenchOptions& options);
+
+// What a plan needs of the DM model `dm` (kept by reference): its actuators,
+// stroke, and for Zernike patterns its least-squares fit (FitWavefront, no
+// stroke pinned for so small a shape) of Noll mode j normalised to the
+// asked RMS of reflected wavefront, 2 cos(theta) amplitude, over its pupil.
+PlanDm PlanDmOf(const DeformableMirror& dm);
+// MakePlan(PlanDmOf(dm), base, options).
+AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base, const PlanOptions& options);
+
+// The active actuators of the scene's DM model (0 without a [dm]): what a
+// recording replayed with the scene must command.
+int SceneDmActuators(const Scene& scene);
+
+struct SimulatedBackEndOptions {
+  bool noiseless = false;  // the camera returns expected ADU
+  std::vector<FaultSpec> faults;
+  bool force = false;      // build it even where the memory estimate exceeds the machine's
+};
+// The simulated bench of `scene` (one SystemSimulator, its camera and DM) as
+// an acquisition back end (hw/acquire.h): the noise seeded by the scene's
+// simulation.noise_seed (recorded as a seed), plans from its DM model.
+// Refuses, before building anything, a simulator whose memory estimate
+// (sim/estimate.h) exceeds the machine's unless options.force. Its FFT plans
+// are estimated, not measured, so that every run gives the same frames.
+// Throws InvalidArgument if the scene has no DM.
+std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options);
 
 }  // namespace nlcs::hw

@@ -211,10 +211,19 @@ PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header)
     throw IoError(Concat(path, ": already exists; nlcs will not overwrite it (finish it with "
                          "--resume, or choose another name)"));
   }
+  return Create(OutputTarget{path, false, {}, "poke file"}, header);
+}
+
+PokeWriter PokeWriter::Create(const OutputTarget& target, const PokeHeader& header) {
+  const std::string& path = target.path;
   CheckHeader(path, header);
-  AtomicFile file(OutputTarget{path, false, {}, "poke file"});
+  AtomicFile file(target);
   WriteFile(file.temporary_path(), header);
-  file.CommitNew();  // a file that appeared meanwhile is never replaced
+  if (target.overwrite) {
+    file.Commit();
+  } else {
+    file.CommitNew();  // a file that appeared meanwhile is never replaced
+  }
   PokeWriter w(path);
   w.planned_ = static_cast<int>(header.commands.rows());
   w.completed_ = 0;

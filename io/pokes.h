@@ -66,6 +66,9 @@ class PokeWriter {
   // Creates `path` (written first under a temporary name and renamed into
   // place once the header is on disk). Throws IoError if `path` exists.
   static PokeWriter Create(const std::string& path, const PokeHeader& header);
+  // The same at `target` (core/files.h CheckOutput): an existing file is
+  // replaced only if target.overwrite, never one of target.inputs.
+  static PokeWriter Create(const OutputTarget& target, const PokeHeader& header);
   // Reopens an unfinished file for --resume. Throws IoError if the file is not
   // an nlcs.pokes file, is already complete, or its planned commands differ
   // from `expected_commands` (a resume must finish the same plan).

@@ -46,8 +46,8 @@ nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::c
 nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::pipeline nlcs::sim)
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
-nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw)
-nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw)
+nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw_simulated)
+nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw_simulated)
 
 # CLI end-to-end: run the real binary and check its output and exit status.
 add_test(NAME cli:channels-default

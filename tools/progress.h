@@ -18,7 +18,9 @@ class ProgressBar {
   ~ProgressBar() {
     if (active_ && drawn_) std::fprintf(stderr, "\n");
   }
-  void Update(int done) {
+  // `total`, when given, replaces the one the bar was made with.
+  void Update(int done, int total = -1) {
+    if (total >= 0) total_ = total;
     if (!active_) return;
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();

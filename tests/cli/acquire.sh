@@ -3,7 +3,9 @@
 # retried or reported with the poke index; a SIGKILL mid-acquisition leaves a
 # file h5py opens with every completed poke; --resume completes it to exactly
 # an uninterrupted run; replay from the HDF5 file and from a FITS folder
-# reproduces the poke set; an existing file is never overwritten.
+# reproduces the poke set; an existing file is replaced only with --force and
+# never when it is an input; two processes never write one journal; a
+# manifest whose poke file cannot fit the disk is refused before it is made.
 set -euo pipefail
 NLCS=$1 SRC=$2 WORK=$3
 PY=/usr/bin/python3
@@ -30,6 +32,22 @@ grep -q "keep.h5: already exists" err.txt
 [ "$(cat keep.h5)" = "precious results" ] || fail "keep.h5 was changed"
 if "$NLCS" acquire "$SCENE" -o clean.h5 2> err.txt; then fail "a complete poke file was overwritten"; fi
 $CHECK same clean.h5 clean.h5
+# --force replaces it (with a complete new journal), --resume and --force exclude each other.
+"$NLCS" acquire "$SCENE" -o keep.h5 --force --frames 2 --settle 0 > /dev/null
+$CHECK same clean.h5 keep.h5
+set +e
+"$NLCS" acquire "$SCENE" -o keep.h5 --force --resume 2> err.txt; code=$?
+set -e
+[ "$code" -eq 2 ] || fail "--force --resume: exit $code, expected 2"
+one_line err.txt
+# A recording is an input: never the journal, --force or not.
+cp clean.h5 recording.h5
+if "$NLCS" acquire "$SCENE" -o recording.h5 --replay recording.h5 --force 2> err.txt; then
+  fail "the replayed recording was overwritten"
+fi
+one_line err.txt
+grep -q "recording.h5: is also an input of this command" err.txt || { cat err.txt; fail "replay onto itself"; }
+$CHECK same clean.h5 recording.h5
 
 # Faults retried: the data are those of the clean run, the faults recorded.
 "$NLCS" acquire "$SCENE" -o retried.h5 --frames 2 --settle 0 --inject-fault timeout@3 \
@@ -81,6 +99,24 @@ if "$NLCS" acquire "$SCENE" -o killed.h5 --resume 2> err.txt; then fail "resumin
 one_line err.txt
 grep -q "already complete" err.txt
 
+# Two resumes of one journal: the second is refused in one line while the
+# first holds the journal's lock, and the first finishes it as usual.
+"$NLCS" acquire "$SCENE" -o twice.h5 --frames 2 --settle 0 --inject-fault timeout@2x3 > /dev/null 2>&1 || true
+"$NLCS" acquire "$SCENE" -o twice.h5 --resume --settle 100ms > first.log 2> first.err &
+first=$!
+inode=$(stat -c %i twice.h5)
+for _ in $(seq 200); do grep -q "OFDLCK.*:$inode " /proc/locks && break; sleep 0.05; done
+grep -q "OFDLCK.*:$inode " /proc/locks || fail "the first resume never locked twice.h5"
+if "$NLCS" acquire "$SCENE" -o twice.h5 --resume --settle 0 2> err.txt > /dev/null; then
+  fail "a second resume ran beside the first"
+fi
+one_line err.txt
+grep -q "twice.h5: poke file is in use by another nlcs process; wait for it to finish or stop it" err.txt \
+  || { cat err.txt; fail "second resume message"; }
+wait "$first" || { cat first.err; fail "the first resume failed"; }
+grep -q "resumed after poke 1" first.log || { cat first.log; fail "the first resume did not finish"; }
+$CHECK same clean.h5 twice.h5
+
 # Resuming with another plan or seed is refused.
 "$NLCS" acquire "$SCENE" -o short.h5 --settle 0 --inject-fault timeout@2x3 > /dev/null 2>&1 || true
 if "$NLCS" acquire "$SCENE" -o short.h5 --resume --amplitude 60nm 2> err.txt; then fail "resume with another amplitude"; fi
@@ -113,6 +149,23 @@ sed -i 's/^poke0003.fits,[^,]*,/poke0003.fits,oops,/' lab-fits/manifest.csv
 if "$NLCS" acquire "$SCENE" -o bad-fits.h5 --replay lab-fits 2> err.txt; then fail "a bad manifest was accepted"; fi
 one_line err.txt
 grep -q "lab-fits/manifest.csv:.*: column a0: 'oops' is not a finite number" err.txt
+
+# A manifest of 100 001 pokes on a 8192 x 8192 detector asks for a ~27 TB
+# poke file (preallocated): refused before it is made, in one line.
+mkdir -p big-fits
+cp lab-fits/poke0000.fits big-fits/frame.fits
+$PY - <<'PYEOF'
+zeros = ",".join(["0"] * 32)
+with open("big-fits/manifest.csv", "w") as m:
+    m.write("# amplitude_m = 5e-8\nfile," + ",".join(f"a{k}" for k in range(32)) + "\n")
+    m.write(f"frame.fits,{zeros}\n" * 100001)
+PYEOF
+if timeout 60 "$NLCS" acquire "$SCENE" -o huge.h5 --replay big-fits --set 'detector.size=[8192, 8192]' \
+  2> err.txt > /dev/null; then fail "a 27 TB poke file was started"; fi
+one_line err.txt
+grep -q "the poke file writes about .* TB (100001 pokes, detector.size = \[8192, 8192\]), the file system of huge.h5 has .* free" err.txt \
+  || { cat err.txt; fail "huge manifest message"; }
+[ ! -e huge.h5 ] && ! ls huge.h5.tmp.* > /dev/null 2>&1 || fail "a refused acquisition left a file"
 
 # Bad command lines: one line, exit 2.
 for bad in "--inject-fault fire@3" "--amplitude 5um" "--pattern zigzag" "--frames 0" "--amplitude 50parsecs"; do

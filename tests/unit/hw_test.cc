@@ -12,6 +12,8 @@
 #include <random>
 #include <thread>
 
+#include "core/files.h"
+#include "hw/acquire.h"
 #include "hw/replay.h"
 #include "hw/sequencer.h"
 #include "hw/simulated.h"
@@ -468,4 +470,61 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   CHECK(previous >= 25);  // the children did get pokes in between the kills
   CHECK(fs::file_size(path) == file_size);  // everything was preallocated: no allocation after creation
   fs::remove(path);
+}
+
+TEST_CASE("Acquire: journal rules, its preallocated size, and the lock that keeps a second writer off") {
+  const std::string path = Scratch("acquire.h5");
+  const Scene scene = SmallScene();
+  hw::AcquireRequest request;
+  request.output = path;
+  request.settle_time = 0.0;
+  hw::SimulatedBackEndOptions simulated;
+  const hw::BackEndFactory simulate = [&](const Scene& s) { return hw::MakeSimulatedBackEnd(s, simulated); };
+
+  // A plan that stops at poke 3 leaves an unfinished journal of the full preallocated size.
+  simulated.faults = {{"timeout", 3, 3}};
+  CHECK_THROWS_AS(hw::Acquire(scene, request, simulate), HardwareError);
+  const PokeReader partial(path);
+  CHECK(partial.num_completed() == 3);
+  const double bytes = hw::PokeFileBytes(partial.header());
+  const double size = static_cast<double>(fs::file_size(path));
+  // Every poke's frame and ROI images are allocated at creation (uncompressed):
+  // the estimate holds them plus a 1 MB allowance for the header and HDF5's
+  // own structures, which a 65-poke journal of a 320 x 80 detector does not use up.
+  CHECK(bytes >= size);
+  CHECK(bytes <= size + 1e6);
+
+  // A new journal never replaces it without --force.
+  simulated.faults.clear();
+  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("already exists"), IoError);
+  // While another holder has it locked, a resume is refused with one line.
+  {
+    const FileLock other(path, "poke file");
+    request.resume = true;
+    CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate),
+                         doctest::Contains("poke file is in use by another nlcs process"), IoError);
+  }
+  const hw::AcquireOutcome done = hw::Acquire(scene, request, simulate);
+  CHECK(done.summary.already_done == 3);
+  CHECK(done.summary.completed == done.summary.planned);
+  // --force replaces the complete journal by a new one.
+  request.resume = false;
+  request.force = true;
+  CHECK(hw::Acquire(scene, request, simulate).summary.already_done == 0);
+  // An input is never the journal, --force or not.
+  request.inputs = {path};
+  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("is also an input"), IoError);
+  fs::remove(path);
+}
+
+TEST_CASE("MakePlan: a DM without a model cannot plan Zernike patterns") {
+  hw::PlanDm dm;
+  dm.num_actuators = 4;
+  dm.stroke = 1e-6;
+  hw::PlanOptions o;
+  o.pattern = hw::PatternKind::kZernike;
+  CHECK_THROWS_WITH_AS(hw::MakePlan(dm, Eigen::VectorXd::Zero(4), o), doctest::Contains("needs a model"),
+                       InvalidArgument);
+  o.pattern = hw::PatternKind::kHadamard;
+  CHECK(hw::MakePlan(dm, Eigen::VectorXd::Zero(4), o).commands.rows() == 9);  // flat + 4 rows x 2
 }
