@@ -2,47 +2,28 @@
 // distances, focal length, per-channel nuisances and DM registration to a
 // poke acquisition; write the scene back with only the fitted values changed.
 #include <boost/program_options.hpp>
-#include <filesystem>
-#include <fstream>
+#include <algorithm>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <vector>
 
-#include "calib/fit.h"
-#include "calib/scene_update.h"
-#include "io/pokes.h"
+#include "calib/calibrate.h"
 #include "core/error.h"
-#include "core/files.h"
-#include "scene/parse.h"
 #include "scene/units.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
 #include "tools/progress.h"
-#include "tools/version.h"
 
 namespace nlcs::cli {
 namespace po = boost::program_options;
-namespace fs = std::filesystem;
 
 Provenance MakeProvenance(const std::string& command, const std::vector<std::string>& args);
 
-namespace {
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(Concat(path, ": cannot read the scene file; check the path"));
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-}  // namespace
-
 int RunCalibrate(const std::vector<std::string>& args) {
-  std::vector<std::string> inputs, overrides;
-  std::string output_path, report_path, z_range = "10 mm", shift_range = "10";
-  CalibrationFitOptions fit;
+  std::vector<std::string> inputs;
+  CalibrateRequest request;
+  CalibrationFitOptions& fit = request.fit;
+  std::string z_range = "10 mm", shift_range = "10";
   double focal_percent = 5.0;
   po::options_description options(
       "usage: nlcs calibrate SCENE.toml POKES.h5 -o CALIBRATED.toml [options]\n\n"
@@ -53,11 +34,14 @@ int RunCalibrate(const std::vector<std::string>& args) {
       "in POKES.h5 (from nlcs acquire) to the measured ones: a global CRS2 stage on f and\n"
       "z, then BOBYQA on everything; 1-sigma uncertainties from the Jacobian.\n"
       "CALIBRATED.toml is SCENE.toml with only the fitted values changed (comments kept);\n"
-      "a report goes beside it (CALIBRATED.report.txt) and to stdout.\n\noptions");
+      "a report goes beside it (CALIBRATED.report.txt) and to stdout. Neither may be\n"
+      "an input; an existing one is replaced only with --force.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
-      ("output,o", po::value(&output_path), "the calibrated scene to write (required)")
-      ("report", po::value(&report_path), "report file (default: OUTPUT with .report.txt)")
+      ("output,o", po::value(&request.output_path), "the calibrated scene to write (required)")
+      ("report", po::value(&request.report_path), "report file (default: OUTPUT with .report.txt)")
+      ("force", "replace existing outputs, and fit even where the memory estimate exceeds what the "
+                "machine has")
       ("z-range", po::value(&z_range)->default_value(z_range), "search range of each plane offset, +-")
       ("focal-range-percent", po::value(&focal_percent)->default_value(focal_percent),
        "search range of the focal length, +- percent")
@@ -79,33 +63,28 @@ int RunCalibrate(const std::vector<std::string>& args) {
        "pixel oversampling of the model (0 = the scene's)")
       ("seed", po::value(&fit.seed)->default_value(fit.seed), "seed of the global stage")
       ("allow-incomplete", "fit an unfinished acquisition's completed pokes")
-      ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)");
+      ("set", po::value(&request.overrides)->composing(), "override a scene key (repeatable)");
   po::variables_map vm;
   if (!ParseArguments(args, options, 2, &inputs, &vm)) return kExitOk;
   if (inputs.size() != 2) {
     throw UsageError("nlcs calibrate needs SCENE.toml and POKES.h5 (see 'nlcs calibrate --help')");
   }
-  if (output_path.empty()) throw UsageError("missing -o CALIBRATED.toml (see 'nlcs calibrate --help')");
-  if (fs::absolute(output_path) == fs::absolute(inputs[0])) {
-    throw UsageError(Concat("-o ", output_path, " is the input scene: write the calibrated "
-                                 "scene to a new file so the original is kept"));
-  }
-  fit.z_range = ParseQuantity(z_range, Dimension::kLength);
-  fit.shift_range = ParseQuantity(shift_range, Dimension::kDimensionless);
+  if (request.output_path.empty()) throw UsageError("missing -o CALIBRATED.toml (see 'nlcs calibrate --help')");
+  CheckFlags([&] {
+    fit.z_range = ParseQuantity(z_range, Dimension::kLength);
+    fit.shift_range = ParseQuantity(shift_range, Dimension::kDimensionless);
+  });
   fit.focal_range = focal_percent / 100.0;
   fit.fit_pixel_scale = vm.count("fit-pixel-scale") > 0;
   fit.fit_rotation = vm.count("no-rotation") == 0;
   fit.fit_registration = vm.count("no-registration") == 0;
   fit.fit_focal_length = vm.count("no-focal-length") == 0;
   CheckFlags([&] { fit.Validate(); });
-  if (report_path.empty()) report_path = fs::path(output_path).replace_extension(".report.txt").string();
-
-  const Scene scene = LoadScene(inputs[0], overrides);
-  const PokeReader reader(inputs[1]);
-  const PokeSet pokes = LoadPokeSet(reader, vm.count("allow-incomplete") > 0);
-  fit.frames_per_poke = reader.header().frames_per_poke;
-  std::vector<Roi> rois;
-  for (const ChannelRecord& c : reader.header().channels) rois.push_back(c.roi);
+  request.scene_path = inputs[0];
+  request.pokes_path = inputs[1];
+  request.allow_incomplete = vm.count("allow-incomplete") > 0;
+  request.force = vm.count("force") > 0;
+  request.provenance = MakeProvenance("calibrate", args);
 
   ProgressBar bar("calibrating", fit.global_evaluations + fit.local_evaluations);
   int shown = 0;
@@ -115,22 +94,8 @@ int RunCalibrate(const std::vector<std::string>& args) {
       shown = evaluations;
     }
   };
-  const CalibrationSummary summary = FitCalibration(scene, pokes, rois, fit);
-
-  const Provenance prov = MakeProvenance("calibrate", args);
-  std::ostringstream header;
-  header << "Calibrated by nlcs " << prov.nlcs_version << " (git " << prov.git_commit << ") at "
-         << prov.utc_time << "\nfrom " << inputs[1] << " (" << pokes.images.size()
-         << " pokes, pattern " << pokes.pattern << "), reduced chi^2 " << summary.reduced_chi2
-         << ", seed " << fit.seed << "\ncommand: " << prov.command_line;
-  const std::string base_dir = fs::path(inputs[0]).parent_path().string();
-  const std::string text = UpdateSceneText(ReadText(inputs[0]), inputs[0],
-                                           base_dir.empty() ? "." : base_dir, summary.calibrated,
-                                           header.str());
-  const std::string report = CalibrationReport(summary) + "\n" + header.str() + "\n";
-  WriteFileAtomically(OutputTarget{report_path, true, {}, "report"}, report);
-  WriteFileAtomically(OutputTarget{output_path, true, {}, "calibrated scene"}, text);
-  std::cout << report << "wrote " << output_path << " and " << report_path << "\n";
+  const CalibrateOutcome outcome = Calibrate(request);
+  std::cout << outcome.report << "wrote " << request.output_path << " and " << outcome.report_path << "\n";
   return kExitOk;
 }
 

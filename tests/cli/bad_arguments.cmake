@@ -21,7 +21,6 @@ expect_usage_error("unrecognised option '--no-such-option'" channels --no-such-o
 # nlcs calibrate: its inputs, output and fit options.
 expect_usage_error("needs SCENE.toml and POKES.h5" calibrate only-one.toml)
 expect_usage_error("missing -o CALIBRATED.toml" calibrate a.toml b.h5)
-expect_usage_error("is the input scene" calibrate a.toml b.h5 -o a.toml)
 expect_usage_error("calibration fit.z_range = -0.001: must be > 0"
                    calibrate a.toml b.h5 -o c.toml --z-range=-1mm)
 expect_usage_error("calibration fit.model_oversample = 9: must be 0..8"

@@ -34,6 +34,28 @@ assert abs(reg[0] - 0.2) < 0.05 and abs(reg[1] + 0.1) < 0.05, reg  # within 0.05
 print(f"calibrate: f {f * 1e3:.4f} mm (truth 492), z offsets {[round(v * 1e3, 4) for v in z]} mm, DM shift {reg}")
 PYEOF
 
+# Outputs that would destroy an input or an earlier result: exit 1, one line,
+# refused before the fit (in well under the fit's time), nothing changed.
+refuse() {  # refuse TEXT args...
+  local text=$1
+  shift
+  local rc=0
+  timeout 60 "$NLCS" "$@" > /dev/null 2> err.txt || rc=$?
+  [ "$rc" -eq 1 ] || { echo "nlcs $*: expected exit 1, got $rc"; cat err.txt; exit 1; }
+  [ "$(wc -l < err.txt)" -eq 1 ] || { cat err.txt; exit 1; }
+  grep -qF -- "$text" err.txt || { echo "expected '$text' in:"; cat err.txt; exit 1; }
+}
+cp "$SCENE" own.toml && cp own.toml own.orig && cp pokes.h5 pokes.orig && cp calibrated.toml calibrated.orig
+refuse "pokes.h5: is also an input of this command" calibrate "$SCENE" pokes.h5 -o pokes.h5 --force
+refuse "own.toml: is also an input of this command" calibrate own.toml pokes.h5 -o new.toml --report own.toml --force
+refuse "own.toml: is also an input of this command" calibrate own.toml pokes.h5 -o own.toml --force
+refuse "calibrated.toml: exists; give --force to replace it" calibrate "$SCENE" pokes.h5 -o calibrated.toml
+refuse "same.txt: given as both the calibrated scene and the report" \
+  calibrate "$SCENE" pokes.h5 -o same.txt --report same.txt --force
+cmp own.toml own.orig && cmp pokes.h5 pokes.orig && cmp calibrated.toml calibrated.orig \
+  || { echo "a refused calibrate changed a file"; exit 1; }
+[ ! -e new.toml ] && [ ! -e same.txt ] || { echo "a refused calibrate wrote"; exit 1; }
+
 # An acquisition that failed at poke 5 is refused, naming the file and the fix.
 set +e
 "$NLCS" acquire "$SCENE" -o broken.h5 --settle 0 --max-attempts 1 \
