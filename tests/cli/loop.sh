@@ -110,4 +110,23 @@ set +e
 set -e
 [ "$code" -eq 1 ] || fail "scene without turbulence: exit code $code"
 grep -q "no \[turbulence\]" noturb.err || { cat noturb.err; fail "no-turbulence message"; }
+# No output replaces an input, a file in the picture folder's place or
+# (without --force) an earlier one: exit 1, one line, before the interaction matrix.
+cp closed.h5 closed.orig
+set +e
+"$NLCS" loop "$SCENE" -o closed.h5 --frames 10 2> again.err; code=$?
+set -e
+[ "$code" -eq 1 ] || fail "rerun onto closed.h5: exit code $code"
+[ "$(wc -l < again.err)" -eq 1 ] && grep -q "closed.h5: exists; give --force to replace it" again.err \
+  || { cat again.err; fail "rerun onto closed.h5 message"; }
+cmp closed.h5 closed.orig || fail "a refused loop changed closed.h5"
+echo "not a folder" > pictures.txt
+set +e
+"$NLCS" loop "$SCENE" -o other.h5 --frames 10 --png pictures.txt 2> png.err; code=$?
+"$NLCS" loop "$SCENE" -o other.h5 --frames 10 --png pictures 2> pictures.err; code2=$?
+set -e
+[ "$code" -eq 1 ] && grep -q "pictures.txt: is a file, not a folder" png.err || { cat png.err; fail "--png onto a file"; }
+[ "$code2" -eq 1 ] && grep -q "pictures/mean_residual.png: exists; give --force" pictures.err \
+  || { cat pictures.err; fail "--png onto earlier pictures"; }
+[ ! -e other.h5 ] || fail "a refused loop wrote other.h5"
 echo "loop CLI OK"
