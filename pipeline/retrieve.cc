@@ -1,16 +1,18 @@
 #include "pipeline/retrieve.h"
 
 #include <cmath>
-#include <filesystem>
 #include <numbers>
 
 #include "io/dataset.h"
 #include "io/fits.h"
 #include "io/png.h"
 #include "core/error.h"
+#include "core/files.h"
+#include "core/resources.h"
 #include "optics/resample.h"
 #include "pipeline/measured.h"
 #include "optics/unwrap.h"
+#include "retrieval/estimate.h"
 #include "retrieval/metrics.h"
 #include "retrieval/stretch.h"
 #include "scene/layout.h"
@@ -236,6 +238,9 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
     ApplyCalibration(scene.calibration, c, &channels.back());
   }
   const Grid grid = RetrievalGrid(scene);
+  const std::string algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
+  CheckResources(EstimateRetrieval(grid.nx, static_cast<int>(channels.size()), algorithm, request.precision),
+                 "the retrieval", request.png_dir, request.force);
   std::vector<Plane> planes;
   try {
     planes = StretchToCommonGrid(channels, grid, scene.source.wavelength);
@@ -244,7 +249,7 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
   }
   const RealArray<double> pupil = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid);
   RetrievalOptions options;
-  options.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
+  options.algorithm = algorithm;
   options.iterations = request.iterations.value_or(scene.retrieval.iterations);
   const RetrievalResult result =
       Solve(request.precision, grid, scene.source.wavelength, planes, pupil, options);
@@ -306,8 +311,11 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
   }
 
   if (!request.png_dir.empty()) {
-    std::filesystem::create_directories(request.png_dir);
+    CreateOutputFolder(request.png_dir, "picture folder");
     const std::string dir = request.png_dir + "/";
+    const auto picture = [&](const char* name) {
+      return OutputTarget{dir + name, request.force, request.inputs, "picture"};
+    };
     PictureOptions o;
     std::vector<std::string> names;
     std::vector<RealArray<double>> stretched;
@@ -317,26 +325,26 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
     }
     o.title = "measured planes (detector frame)";
     o.units = "e-";
-    WritePictureRow(OutputTarget{dir + "measured.png", true, {}, "picture"}, measured, names, o);
+    WritePictureRow(picture("measured.png"), measured, names, o);
     o.title = "stretched by S onto the common grid";
     o.units = "norm.";
-    WritePictureRow(OutputTarget{dir + "stretched.png", true, {}, "picture"}, stretched, names, o);
+    WritePictureRow(picture("stretched.png"), stretched, names, o);
     o = PictureOptions{};
     o.mask = &r.mask;
     o.units = "rad";
     o.title = "retrieved phase (wrapped)";
     o.colormap = Colormap::kTwilight;
-    WritePicture(OutputTarget{dir + "retrieved-wrapped.png", true, {}, "picture"}, r.phase_wrapped, o);
+    WritePicture(picture("retrieved-wrapped.png"), r.phase_wrapped, o);
     o.colormap = Colormap::kViridis;
     o.title = "retrieved phase (unwrapped, piston removed)";
-    WritePicture(OutputTarget{dir + "retrieved.png", true, {}, "picture"}, r.phase_unwrapped, o);
+    WritePicture(picture("retrieved.png"), r.phase_unwrapped, o);
     if (truth_on_grid) {
       const double truth_piston = (*truth_on_grid * r.mask).sum() / r.mask.sum();
       o.title = "truth phase (piston removed)";
-      WritePicture(OutputTarget{dir + "truth.png", true, {}, "picture"}, (*truth_on_grid - truth_piston) * r.mask, o);
+      WritePicture(picture("truth.png"), (*truth_on_grid - truth_piston) * r.mask, o);
       o.title = Concat("residual: ", r.residual_rms_waves, " waves RMS");
       o.colormap = Colormap::kRedBlue;
-      WritePicture(OutputTarget{dir + "residual.png", true, {}, "picture"}, *r.residual, o);
+      WritePicture(picture("residual.png"), *r.residual, o);
     }
   }
   return r;

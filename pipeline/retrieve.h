@@ -32,7 +32,18 @@ struct RetrieveRequest {
   // the same shapes (in ADU, holding bias and dark signal).
   std::vector<std::string> fits_paths;
   std::vector<std::string> dark_paths;
+  // Every file the command reads (the paths above, the scene's includes):
+  // no picture is written over one of them.
+  std::vector<std::string> inputs;
+  // --force: replace existing pictures, and retrieve even where the memory
+  // estimate (retrieval/estimate.h) exceeds what the machine has.
+  bool force = false;
 };
+
+// The pictures a retrieval writes into RetrieveRequest::png_dir; the last
+// two only when the input holds the truth.
+inline constexpr const char* kRetrievePictures[] = {"measured.png", "stretched.png", "retrieved-wrapped.png",
+                                                    "retrieved.png", "truth.png", "residual.png"};
 
 // The accepted values of RetrieveRequest::unwrap and ::precision.
 inline constexpr const char* kUnwrapChoices[] = {"reliability", "least-squares"};
@@ -46,8 +57,10 @@ void ValidateRetrieveRequest(const RetrieveRequest& request);
 void ValidateFitsRequest(const RetrieveRequest& request, size_t num_channels);
 
 // Throws IoError / SceneError / InvalidArgument with one clear line: a
-// missing channel, wrong attributes, an all-zero or NaN image, or a scene
-// whose channels disagree with the dataset's.
+// missing channel, wrong attributes, an all-zero or NaN image, a scene
+// whose channels disagree with the dataset's, or (unless request.force) a
+// retrieval whose memory estimate exceeds the machine's, refused before it
+// starts.
 ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenance& provenance);
 
 // The same from FITS lab frames (request.fits_paths, .dark_paths) and the

@@ -8,8 +8,10 @@
 
 #include "design/optimize.h"
 #include "design/report.h"
+#include "core/error.h"
 #include "core/files.h"
 #include "scene/parse.h"
+#include "scene/sources.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
 
@@ -24,7 +26,8 @@ int RunDesign(const std::vector<std::string>& args) {
       "Derives every channel of the sensor described by SCENE.toml through the ABCD\n"
       "engine (path, physical and reduced length, A B C D, z_eff, S, regime, N_F,\n"
       "sampling limit, beam on the detector, ROI, flux), the splitter footprint beside\n"
-      "a lens-less free-space sensor reaching the same z_eff, and warnings.\n\noptions");
+      "a lens-less free-space sensor reaching the same z_eff, and warnings. An existing\n"
+      "--svg or -o file is replaced only with --force, never the scene itself.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("json", "print the report as JSON on stdout instead of the table")
@@ -32,6 +35,7 @@ int RunDesign(const std::vector<std::string>& args) {
       ("optimize", "search the cascade geometry (NLopt COBYLA) for the smallest splitter meeting "
                    "design.target_z_eff and every constraint; needs -o")
       ("output,o", po::value(&output_path), "with --optimize: write the optimised scene (TOML) here")
+      ("force", "replace existing --svg / -o files")
       ("set", po::value(&overrides)->composing(),
        "override a scene key, e.g. --set lens.focal_length=\"500 mm\" (repeatable; last wins)");
   po::variables_map vm;
@@ -46,7 +50,12 @@ int RunDesign(const std::vector<std::string>& args) {
 
   // Design reports ROIs that leave the chip or overlap instead of refusing the scene.
   const Scene scene = LoadScene(scene_path, overrides, RoiRule::kReport);
+  const bool force = vm.count("force") > 0;
+  const std::vector<std::string> inputs = SceneSourceFiles(scene_path);
+  const OutputTarget optimised{output_path, force, inputs, "optimised scene"};
+  const OutputTarget drawing{svg_path, force, inputs, "drawing"};
   if (vm.count("optimize")) {
+    CheckOutput(optimised);
     const OptimizeSummary result = OptimizeSplitter(scene);
     std::printf("%s\n", result.message.c_str());
     std::printf("evaluations %d, stopped: %s\n", result.evaluations, result.termination.c_str());
@@ -56,13 +65,17 @@ int RunDesign(const std::vector<std::string>& args) {
     }
     std::printf("splitter volume before: %.5g cm^3, after: %.5g cm^3\n", result.volume_before * 1e6,
                 result.volume_after * 1e6);
-    if (!result.feasible) return kExitFailure;
-    WriteFileAtomically(OutputTarget{output_path, true, {}, "optimised scene"}, SceneToToml(result.scene));
+    if (!result.feasible) {
+      throw InvalidArgument(Concat(result.message, "; ", output_path, " not written (the margins above "
+                                   "show what fails: relax design.target_z_eff or the constraints)"));
+    }
+    WriteFileAtomically(optimised, SceneToToml(result.scene));
     std::printf("wrote %s\n", output_path.c_str());
     return kExitOk;
   }
+  if (!svg_path.empty()) CheckOutput(drawing);
   const DesignReport report = MakeDesignReport(scene);
-  if (!svg_path.empty()) WriteFileAtomically(OutputTarget{svg_path, true, {}, "drawing"}, DesignSvg(scene, report));
+  if (!svg_path.empty()) WriteFileAtomically(drawing, DesignSvg(scene, report));
   if (vm.count("json")) {
     std::cout << DesignJson(scene, report);
   } else {

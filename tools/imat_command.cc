@@ -2,23 +2,25 @@
 // matrices from a poke acquisition (calib/imat.h).
 #include <boost/program_options.hpp>
 #include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
 
+#include "calib/estimate.h"
 #include "calib/imat.h"
 #include "io/imat.h"
 #include "io/pokes.h"
 #include "core/error.h"
+#include "core/files.h"
+#include "core/resources.h"
 #include "scene/parse.h"
+#include "scene/sources.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
 #include "tools/progress.h"
 
 namespace nlcs::cli {
 namespace po = boost::program_options;
-namespace fs = std::filesystem;
 
 Provenance MakeProvenance(const std::string& command, const std::vector<std::string>& args);
 
@@ -50,10 +52,13 @@ int RunImat(const std::vector<std::string>& args) {
       "space (the channel images stretched by S onto the retrieval grid, stacked); their\n"
       "SVD, singular values and condition number; the control matrix by modal\n"
       "truncation (--threshold, --modes) or Tikhonov (--tikhonov). Schema nlcs.imat in\n"
-      "docs/hdf5-schema.md.\n\noptions");
+      "docs/hdf5-schema.md. An existing IMAT.h5 is replaced only with --force, never an\n"
+      "input.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&output_path), "the interaction-matrix file to write (HDF5, required)")
+      ("force", "replace an existing IMAT.h5, and measure even where the memory estimate exceeds "
+                "what the machine has")
       ("space", po::value(&space)->default_value(space), "\"phase\", \"intensity\" or \"both\"")
       ("threshold", po::value(&threshold),
        "keep modes with singular value >= X times the largest (default 0.01)")
@@ -70,9 +75,6 @@ int RunImat(const std::vector<std::string>& args) {
   if (!ParseArguments(args, options, 2, &inputs, &vm)) return kExitOk;
   if (inputs.size() != 2) throw po::error("needs SCENE.toml and POKES.h5: nlcs imat SCENE.toml POKES.h5 -o IMAT.h5");
   if (output_path.empty()) throw po::error("missing -o IMAT.h5");
-  if (fs::exists(output_path) && fs::absolute(output_path) == fs::absolute(inputs[1])) {
-    throw UsageError(Concat("-o ", output_path, " is the poke file: write the matrices to a new file"));
-  }
   ImatOptions imat;
   if (space == "phase") {
     imat.intensity = false;
@@ -96,15 +98,23 @@ int RunImat(const std::vector<std::string>& args) {
   imat.poke_algorithm = poke_algorithm;
   CheckFlags([&] { imat.Validate(); });
 
+  const bool force = vm.count("force") > 0;
+
   const Scene scene = LoadScene(inputs[0], overrides);
+  std::vector<std::string> files = SceneSourceFiles(inputs[0]);
+  files.push_back(inputs[1]);
+  const OutputTarget target{output_path, force, files, "interaction matrices"};
+  CheckOutput(target);
   const PokeReader reader(inputs[1]);
+  CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, imat),
+                 "the interaction matrices", "", force);
   const PokeSet pokes = LoadPokeSet(reader, vm.count("allow-incomplete") > 0);
   ProgressBar bar("pokes", static_cast<int>(pokes.images.size()));
   imat.progress = [&](int done, int) { bar.Update(done); };
   ImatRecord record = MeasureInteractionMatrices(pokes, scene, imat);
   record.input_path = inputs[1];
   record.provenance = MakeProvenance("imat", args);
-  WriteImat(OutputTarget{output_path, true, {}, "interaction matrices"}, record);
+  WriteImat(target, record);
   for (const std::string& w : record.warnings) std::fprintf(stderr, "warning: flat poke: %s\n", w.c_str());
 
   std::printf("%d pokes (%s, %.4g nm) of %d actuators in %.1f s\n", record.num_pokes,

@@ -7,11 +7,15 @@
 #include <string>
 #include <vector>
 
+#include "core/files.h"
+#include "core/resources.h"
 #include "io/result.h"
 #include "pipeline/retrieve.h"
 #include "pipeline/simulate.h"
+#include "retrieval/estimate.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
+#include "scene/sources.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
 #include "tools/progress.h"
@@ -90,6 +94,19 @@ void CheckSolverChoices(const RetrieveRequest& request) {
   check("--precision", request.precision, kPrecisionChoices);
 }
 
+// The result and, when the picture folder exists, every picture a retrieval
+// may write into it: refused before any work if one may not be written.
+std::vector<OutputTarget> RetrieveOutputs(const OutputTarget& result, const RetrieveRequest& request) {
+  std::vector<OutputTarget> outputs = {result};
+  if (!request.png_dir.empty() && CheckOutputFolder(request.png_dir, "picture folder")) {
+    for (const char* name : kRetrievePictures) {
+      outputs.push_back({(std::filesystem::path(request.png_dir) / name).string(), request.force, request.inputs,
+                         "picture"});
+    }
+  }
+  return outputs;
+}
+
 }  // namespace
 
 int RunRetrieve(const std::vector<std::string>& args) {
@@ -103,10 +120,13 @@ int RunRetrieve(const std::vector<std::string>& args) {
       "lab frames taken with SCENE.toml): dark and bias removed, each image stretched\n"
       "by its S onto one grid (flux-conserving), a multi-plane retrieval in the\n"
       "free-space frame, unwrapping, Zernike terms, and the residual against the\n"
-      "truth when the dataset holds it.\n\noptions");
+      "truth when the dataset holds it. An existing RESULT.h5 or picture is replaced\n"
+      "only with --force, never an input.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&output_path), "the result to write (HDF5, required)")
+      ("force", "replace an existing result and pictures, and retrieve even where the memory "
+                "estimate exceeds what the machine has")
       ("frame", po::value(&request.frame)->default_value(0), "which frame (0-based)")
       ("algorithm", po::value(&algorithm), "\"lbfgs\" or \"gs\" (default: the scene's retrieval.algorithm)")
       ("iterations", po::value(&iterations), "GS iterations or L-BFGS evaluations per stage")
@@ -139,14 +159,25 @@ int RunRetrieve(const std::vector<std::string>& args) {
   if (!scene_path.empty()) request.scene_path = scene_path;
   if (!algorithm.empty()) request.algorithm = algorithm;
   if (vm.count("iterations")) request.iterations = iterations;
+  request.force = vm.count("force") > 0;
   if (fits) {
     const size_t num_channels = DeriveLayout(LoadScene(scene_path, request.overrides)).channels.size();
     CheckFlags([&] { ValidateFitsRequest(request, num_channels); });
   }
+  // Every file read: none is ever written over.
+  if (!request.dataset_path.empty()) request.inputs.push_back(request.dataset_path);
+  if (!scene_path.empty()) {
+    for (const std::string& f : SceneSourceFiles(scene_path)) request.inputs.push_back(f);
+  }
+  for (const auto* list : {&request.fits_paths, &request.dark_paths}) {
+    request.inputs.insert(request.inputs.end(), list->begin(), list->end());
+  }
+  const OutputTarget target{output_path, request.force, request.inputs, "result"};
+  CheckOutputs(RetrieveOutputs(target, request));
   const Provenance provenance = MakeProvenance("retrieve", args);
   const ResultRecord result =
       fits ? RetrieveFromFits(request, provenance) : RetrieveFromDataset(request, provenance);
-  WriteResult(OutputTarget{output_path, true, {}, "result"}, result);
+  WriteResult(target, result);
   PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);
@@ -164,10 +195,13 @@ int RunRun(const std::vector<std::string>& args) {
   po::options_description options(
       "usage: nlcs run SCENE.toml [-o DIR] [options]\n\n"
       "Simulates the scene (DIR/run.h5), retrieves the wavefront of its first frame\n"
-      "(DIR/result.h5, pictures in DIR/) and reports the residual against truth.\n\noptions");
+      "(DIR/result.h5, pictures in DIR/) and reports the residual against truth.\n"
+      "Files already in DIR are replaced only with --force.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&out_dir), "output folder (default out/<scene name>)")
+      ("force", "replace the files of an earlier run in the folder, and run even where the memory "
+                "or disk estimate exceeds what the machine has")
       ("frames", po::value(&frames)->default_value(1), "frames to simulate")
       ("noiseless", "simulate without detector noise")
       ("algorithm", po::value(&algorithm), "\"lbfgs\" or \"gs\" (default: the scene's)")
@@ -179,20 +213,32 @@ int RunRun(const std::vector<std::string>& args) {
   CheckSolverChoices(request);
   if (scene_path.empty()) throw po::error("missing the scene file: nlcs run SCENE.toml");
   if (frames < 1) throw po::error("--frames must be >= 1");
+  const bool force = vm.count("force") > 0, noiseless = vm.count("noiseless") > 0;
+  if (!algorithm.empty()) request.algorithm = algorithm;
   const Scene scene = LoadScene(scene_path, overrides);
   if (out_dir.empty()) out_dir = "out/" + scene.name;
-  std::filesystem::create_directories(out_dir);
+  ResourceEstimate need = EstimateSimulateToFile(scene, frames, noiseless);
+  need.Then(EstimateRetrieval(scene.retrieval.grid, static_cast<int>(DeriveLayout(scene).channels.size()),
+                              request.algorithm.value_or(scene.retrieval.algorithm), request.precision));
+  CheckOutputFolder(out_dir, "output folder");
+  CheckResources(need, "the run", out_dir, force);
+  CreateOutputFolder(out_dir, "output folder");
   const std::string run_path = out_dir + "/run.h5", result_path = out_dir + "/result.h5";
+  request.inputs = SceneSourceFiles(scene_path);
+  request.force = force;
+  request.png_dir = out_dir;
+  const OutputTarget run_target{run_path, force, request.inputs, "dataset"};
+  const OutputTarget result_target{result_path, force, request.inputs, "result"};
+  std::vector<OutputTarget> outputs = RetrieveOutputs(result_target, request);
+  outputs.insert(outputs.begin(), run_target);
+  CheckOutputs(outputs);
   ProgressBar progress("simulate", frames);
-  const SimulationReport sim = SimulateToFile(scene, OutputTarget{run_path, true, {}, "dataset"}, frames, vm.count("noiseless") > 0,
-                                              MakeProvenance("run", args),
+  const SimulationReport sim = SimulateToFile(scene, run_target, frames, noiseless, MakeProvenance("run", args),
                                               [&](int k) { progress.Update(k); });
   if (!vm.count("json")) PrintSimulationReport(run_path, scene, sim);
   request.dataset_path = run_path;
-  request.png_dir = out_dir;
-  if (!algorithm.empty()) request.algorithm = algorithm;
   const ResultRecord result = RetrieveFromDataset(request, MakeProvenance("run", args));
-  WriteResult(OutputTarget{result_path, true, {}, "result"}, result);
+  WriteResult(result_target, result);
   PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << Json(result);

@@ -4,8 +4,11 @@
 #include <string>
 #include <vector>
 
+#include "core/files.h"
+#include "core/resources.h"
 #include "pipeline/simulate.h"
 #include "scene/parse.h"
+#include "scene/sources.h"
 #include "tools/arguments.h"
 #include "tools/command.h"
 #include "tools/progress.h"
@@ -48,10 +51,14 @@ int RunSimulate(const std::vector<std::string>& args) {
       "paraxial (matrix Collins) route for its own ray matrix, integrated over pixels;\n"
       "the detector adds photon, dark and read noise. Frames, ROI images, truth, the\n"
       "resolved scene and provenance go to RUN.h5 (docs/hdf5-schema.md), written under\n"
-      "a temporary name and renamed when complete.\n\noptions");
+      "a temporary name and renamed when complete. An existing RUN.h5 is replaced only\n"
+      "with --force, never a file the scene is read from; a run whose memory or disk\n"
+      "estimate exceeds the machine's is refused before it starts.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&output_path), "the dataset to write (required)")
+      ("force", "replace an existing dataset, and simulate even where the memory or disk estimate "
+                "exceeds what the machine has")
       ("frames", po::value(&frames)->default_value(1), "number of frames (frozen-flow time steps)")
       ("noiseless", "store the expected ADU (float) instead of noisy 16-bit frames")
       ("set", po::value(&overrides)->composing(),
@@ -62,11 +69,15 @@ int RunSimulate(const std::vector<std::string>& args) {
   if (output_path.empty()) throw po::error("missing -o RUN.h5");
   if (frames < 1) throw po::error("--frames must be >= 1");
 
+  const bool force = vm.count("force") > 0, noiseless = vm.count("noiseless") > 0;
+
   const Scene scene = LoadScene(scene_path, overrides);
+  const OutputTarget target{output_path, force, SceneSourceFiles(scene_path), "dataset"};
+  CheckOutput(target);
+  CheckResources(EstimateSimulateToFile(scene, frames, noiseless), "the simulation", output_path, force);
   ProgressBar progress("simulate", frames);
-  const SimulationReport report =
-      SimulateToFile(scene, OutputTarget{output_path, true, {}, "dataset"}, frames, vm.count("noiseless") > 0,
-                     MakeProvenance("simulate", args), [&](int k) { progress.Update(k); });
+  const SimulationReport report = SimulateToFile(scene, target, frames, noiseless, MakeProvenance("simulate", args),
+                                                 [&](int k) { progress.Update(k); });
   PrintSimulationReport(output_path, scene, report);
   return kExitOk;
 }

@@ -64,4 +64,14 @@ grep -q "exclude each other" err.txt
 if "$NLCS" imat "$SCENE" pokes.h5 -o x.h5 --set dm.actuators=8 2> err.txt; then fail "mismatched DM accepted"; fi
 one_line err.txt
 grep -q "the scene's DM has" err.txt
+# No output replaces an input, and an existing one only with --force: exit 1,
+# one line, refused before any poke is retrieved.
+cp pokes.h5 pokes.orig && cp imat.h5 imat.orig
+if "$NLCS" imat "$SCENE" pokes.h5 -o pokes.h5 --force 2> err.txt; then fail "imat -o POKES wrote over the pokes"; fi
+one_line err.txt
+grep -q "pokes.h5: is also an input of this command" err.txt || { cat err.txt; fail "imat -o POKES message"; }
+if "$NLCS" imat "$SCENE" pokes.h5 -o imat.h5 2> err.txt; then fail "imat replaced imat.h5 without --force"; fi
+one_line err.txt
+grep -q "imat.h5: exists; give --force to replace it" err.txt || { cat err.txt; fail "existing imat.h5 message"; }
+cmp pokes.h5 pokes.orig && cmp imat.h5 imat.orig || fail "a refused imat changed a file"
 echo "imat CLI: all checks passed"

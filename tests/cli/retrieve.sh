@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # CLI end-to-end for `nlcs retrieve` and `nlcs run`: JSON, pictures, the result
-# file, and one clear line for each kind of broken input.
+# file, one clear line for each kind of broken input, and no output that
+# replaces an input, a file in the picture folder's place or (without
+# --force) an earlier result.
 set -euo pipefail
 NLCS=$1 SRC=$2 WORK=$3 TO_FITS=$4  # TO_FITS: tests/cli/run_to_fits.cc, a dataset frame as FITS
 PY=/usr/bin/python3
@@ -43,7 +45,7 @@ done
 "$NLCS" retrieve lab.h5 -o gs.h5 --algorithm gs --iterations 20 | grep -q "retrieved frame 0"
 
 # --unwrap and --precision: the choices reach the solver and are recorded in the result.
-"$NLCS" retrieve lab.h5 -o gs.h5 --algorithm gs --iterations 20 --json > gs.json
+"$NLCS" retrieve lab.h5 -o gs.h5 --algorithm gs --iterations 20 --json --force > gs.json
 "$NLCS" retrieve lab.h5 -o gs-ls.h5 --algorithm gs --iterations 20 --unwrap least-squares \
   --precision float --json > gs-ls.json
 "$NLCS" retrieve lab.h5 -o lbfgs-float.h5 --iterations 60 --precision float --json > lbfgs-float.json
@@ -186,9 +188,47 @@ PYEOF
 expect_fits_error 1 "fits/nan.fits: 1 pixel(s) are NaN, infinite or BLANK (first at x = 1, y = 1" \
   "${scene[@]}" --fits fits/z200.fits fits/z250.fits fits/nan.fits fits/z350.fits
 
+# Outputs that would destroy something: exit 1, one line, nothing changed, no work done.
+cp lab.h5 keep.h5
+expect_refused() {  # expect_refused TEXT args...
+  local text=$1
+  shift
+  local rc=0
+  timeout 60 "$NLCS" "$@" > /dev/null 2> err.txt || rc=$?
+  [ "$rc" -eq 1 ] || { echo "nlcs $*: expected exit 1, got $rc"; cat err.txt; exit 1; }
+  [ "$(wc -l < err.txt)" -eq 1 ] || { cat err.txt; exit 1; }
+  grep -qF -- "$text" err.txt || { echo "expected '$text' in:"; cat err.txt; exit 1; }
+  ! grep -q "unexpected error" err.txt || { cat err.txt; exit 1; }
+}
+expect_refused "keep.h5: is also an input of this command" retrieve keep.h5 -o keep.h5 --force
+cmp keep.h5 lab.h5 || { echo "retrieve -o DATASET replaced the dataset"; exit 1; }
+expect_refused "result.h5: exists; give --force to replace it" retrieve lab.h5 -o result.h5
+expect_refused "fits/frame.fits: is also an input of this command" \
+  retrieve "${scene[@]}" --fits fits/frame.fits -o fits/frame.fits --force
+echo "not a folder" > pictures.txt
+expect_refused "pictures.txt: is a file, not a folder; give the picture folder the name of a folder" \
+  retrieve lab.h5 -o new.h5 --png pictures.txt
+[ "$(cat pictures.txt)" = "not a folder" ] && [ ! -e new.h5 ] || { echo "--png onto a file wrote"; exit 1; }
+expect_refused "pictures/measured.png: exists; give --force to replace it" \
+  retrieve lab.h5 -o new.h5 --png pictures
+[ ! -e new.h5 ] || { echo "a refused retrieve wrote new.h5"; exit 1; }
+# A retrieval grid the machine cannot hold (8192^2 L-BFGS in double: ~35 GB
+# by the estimate) is refused before any work; skipped on a machine that holds it.
+avail_kb=$(awk '/^MemAvailable:/ {print $2}' /proc/meminfo)
+if [ "$avail_kb" -lt 30000000 ]; then
+  expect_refused "the retrieval needs about" retrieve lab.h5 -o big.h5 --set retrieval.grid=8192 \
+    --set 'retrieval.pitch="4 um"'
+  grep -qF "(retrieval.grid = 8192, 4 planes), this machine has" err.txt || { cat err.txt; exit 1; }
+  grep -qF -- "--force" err.txt
+  [ ! -e big.h5 ] || { echo "a refused retrieval wrote big.h5"; exit 1; }
+fi
+
 # nlcs run: simulate + retrieve + pictures in one folder.
 "$NLCS" run "$SRC/scenes/lab-f500.toml" -o run-out "${small[@]}" --unwrap least-squares > run.log
 grep -q "residual against truth" run.log
 $PY -c "import h5py; assert h5py.File('run-out/result.h5', 'r')['entry/phase'].attrs['unwrap'] == 'least-squares'"
 [ -s run-out/run.h5 ] && [ -s run-out/result.h5 ] && [ -s run-out/residual.png ]
+# Again into the same folder: refused at once without --force; the folder a file.
+expect_refused "run-out/run.h5: exists; give --force to replace it" run "$SRC/scenes/lab-f500.toml" -o run-out "${small[@]}"
+expect_refused "pictures.txt: is a file, not a folder" run "$SRC/scenes/lab-f500.toml" -o pictures.txt "${small[@]}"
 echo "retrieve CLI ok"
