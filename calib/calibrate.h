@@ -22,7 +22,7 @@ struct CalibrateRequest {
   // Replace existing outputs, and fit even where the memory estimate
   // (calib/estimate.h) exceeds the machine's.
   bool force = false;
-  CalibrationFitOptions fit;           // frames_per_poke is taken from the poke file
+  CalibrationFitOptions fit;  // frames_per_poke is taken from the poke file
   Provenance provenance;
 };
 

@@ -14,8 +14,10 @@ ResourceEstimate EstimateInteractionMatrices(const Scene& scene, int num_pokes, 
   const SensorLayout layout = DeriveLayout(scene);
   const int num_planes = static_cast<int>(layout.channels.size());
   double image_pixels = 0.0;
-  for (const ChannelLayout& ch : layout.channels) image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
-  const std::string algorithm = options.poke_algorithm.empty() ? scene.retrieval.algorithm : options.poke_algorithm;
+  for (const ChannelLayout& ch : layout.channels)
+    image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
+  const std::string algorithm =
+      options.poke_algorithm.empty() ? scene.retrieval.algorithm : options.poke_algorithm;
   ResourceEstimate e = EstimateRetrieval(scene.retrieval.grid, num_planes, algorithm, "double");
   const double samples = static_cast<double>(scene.retrieval.grid) * scene.retrieval.grid;
   e.memory_bytes += num_pokes * image_pixels * 8.0 + 2.0 * samples * 8.0;  // pokes, flat's solution
@@ -36,11 +38,13 @@ ResourceEstimate EstimateCalibrationFit(const Scene& scene, const CalibrationFit
   const SensorLayout layout = DeriveLayout(model);
   ResourceEstimate e = EstimateSimulation(model, layout);
   double image_pixels = 0.0;
-  for (const ChannelLayout& ch : layout.channels) image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
+  for (const ChannelLayout& ch : layout.channels)
+    image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
   const double images = (options.max_pokes + 1.0) * image_pixels;
   // Measured and modelled images, the residual vector; a Jacobian of at
   // most ~100 parameters (4 per channel, registration, f) over every pixel.
-  e.memory_bytes += images * 8.0 * 3.0 + images * 8.0 * std::min(100.0, 4.0 * layout.channels.size() + 8.0);
+  e.memory_bytes +=
+      images * 8.0 * 3.0 + images * 8.0 * std::min(100.0, 4.0 * layout.channels.size() + 8.0);
   return e;
 }
 

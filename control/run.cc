@@ -29,14 +29,15 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
   std::vector<std::string> written;
   const LoopResult& run = record.result;
   const auto target = [&](const char* name) {
-    return OutputTarget{PicturePath(request.png_dir, name), request.force, request.inputs, "picture"};
+    return OutputTarget{PicturePath(request.png_dir, name), request.force, request.inputs,
+                        "picture"};
   };
   CreateOutputFolder(request.png_dir, "picture folder");
   if (run.mean_residual.size() > 0) {
     const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
     PictureOptions picture;
-    picture.title = Concat("mean residual phase, frames ", run.mean_from, "..", run.frames.size() - 1, " (gain ",
-                           request.loop.gain, ")");
+    picture.title = Concat("mean residual phase, frames ", run.mean_from, "..",
+                           run.frames.size() - 1, " (gain ", request.loop.gain, ")");
     picture.units = "rad";
     picture.colormap = Colormap::kRedBlue;
     picture.mask = &inside;
@@ -47,8 +48,8 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
   if (run.frames.empty()) return written;
   // Frame k is at time k / frame_rate (control/loop.h).
   const double nm_per_rad = run.wavelength / (2.0 * M_PI) * 1e9;
-  const std::string this_run =
-      request.open_loop ? std::string("open loop") : Concat("closed loop, gain ", request.loop.gain);
+  const std::string this_run = request.open_loop ? std::string("open loop")
+                                                 : Concat("closed loop, gain ", request.loop.gain);
   LineSeries residual{this_run, {}, {}}, open{"open loop, same turbulence", {}, {}},
       fitting{"DM fitting floor", {}, {}}, strehl{this_run, {}, {}},
       open_strehl{"open loop, same turbulence", {}, {}};
@@ -73,8 +74,8 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
   plot.log_y = true;
   std::vector<LineSeries> curves = {residual};
   if (!request.open_loop) curves.push_back(open);  // an open-loop run's residual is that curve
-  const bool any_fitting =
-      std::any_of(fitting.y.begin(), fitting.y.end(), [](double v) { return std::isfinite(v) && v > 0.0; });
+  const bool any_fitting = std::any_of(fitting.y.begin(), fitting.y.end(),
+                                       [](double v) { return std::isfinite(v) && v > 0.0; });
   if (any_fitting) curves.push_back(fitting);
   OutputTarget png = target("residual.png");
   WriteLinePlot(png, curves, plot);
@@ -131,15 +132,19 @@ LoopRunOutcome RunClosedLoop(const Scene& scene, const LoopRunRequest& request) 
   request.loop.Validate();
   if (request.realtime) request.realtime_options.Validate();
   if (!scene.dm.enabled) {
-    throw SceneError(Concat(request.scene_path, ": the scene has no [dm]: a closed loop needs one"));
+    throw SceneError(
+        Concat(request.scene_path, ": the scene has no [dm]: a closed loop needs one"));
   }
   if (!scene.turbulence.enabled) {
-    throw SceneError(Concat(request.scene_path, ": the scene has no [turbulence]: nothing for the loop to correct"));
+    throw SceneError(Concat(request.scene_path,
+                            ": the scene has no [turbulence]: nothing for the loop to correct"));
   }
-  std::vector<OutputTarget> outputs = {{request.output_path, request.force, request.inputs, "telemetry"}};
+  std::vector<OutputTarget> outputs = {
+      {request.output_path, request.force, request.inputs, "telemetry"}};
   if (!request.png_dir.empty() && CheckOutputFolder(request.png_dir, "picture folder")) {
     for (const char* name : kLoopPictures) {
-      outputs.push_back({PicturePath(request.png_dir, name), request.force, request.inputs, "picture"});
+      outputs.push_back(
+          {PicturePath(request.png_dir, name), request.force, request.inputs, "picture"});
     }
   }
   CheckOutputs(outputs);
@@ -147,7 +152,8 @@ LoopRunOutcome RunClosedLoop(const Scene& scene, const LoopRunRequest& request) 
 
   const SystemSimulator sim(scene, request.loop.num_frames);
   if (request.status) {
-    request.status(Concat("interaction matrix: ", 2 * sim.dm()->num_actuators() + 1, " push-pull pokes ..."));
+    request.status(
+        Concat("interaction matrix: ", 2 * sim.dm()->num_actuators() + 1, " push-pull pokes ..."));
   }
   ImatOptions phase_only;
   phase_only.intensity = false;  // the loop uses the phase-space matrix only
@@ -165,7 +171,8 @@ LoopRunOutcome RunClosedLoop(const Scene& scene, const LoopRunRequest& request) 
   record.options = request.loop;
   record.open_loop = request.open_loop;
   record.sensor = request.realtime ? "realtime" : "retrieval";
-  record.sensor_iterations = request.realtime ? request.realtime_options.iterations : request.loop.warm_iterations;
+  record.sensor_iterations =
+      request.realtime ? request.realtime_options.iterations : request.loop.warm_iterations;
   record.frame_rate = scene.turbulence.frame_rate;
   record.pupil_pitch = sim.pupil_grid().dx;
   record.scene_toml = SceneToToml(scene);

@@ -19,15 +19,15 @@ namespace nlcs {
 inline constexpr const char* kLoopPictures[] = {"mean_residual.png", "residual.png", "strehl.png"};
 
 struct LoopRunRequest {
-  std::string scene_path;                // named in messages
-  std::vector<std::string> inputs;       // files read (the scene, its includes): never written
-  std::string output_path;               // the telemetry file (HDF5)
-  std::string png_dir;                   // empty = no pictures (kLoopPictures)
+  std::string scene_path;           // named in messages
+  std::vector<std::string> inputs;  // files read (the scene, its includes): never written
+  std::string output_path;          // the telemetry file (HDF5)
+  std::string png_dir;              // empty = no pictures (kLoopPictures)
   // Replace existing outputs, and run even where the memory estimate exceeds the machine's.
   bool force = false;
   LoopOptions loop;
-  bool open_loop = false;                // recorded; loop.gain is already 0
-  bool realtime = false;                 // sense with the real-time path (retrieval/realtime.h)
+  bool open_loop = false;  // recorded; loop.gain is already 0
+  bool realtime = false;   // sense with the real-time path (retrieval/realtime.h)
   RealtimeOptions realtime_options;
   Provenance provenance;
   // One-line notes on what is being done ("interaction matrix: 65 push-pull pokes ...").
@@ -36,17 +36,17 @@ struct LoopRunRequest {
 
 // The second half of a run (past the loop's settling), for the report.
 struct LoopStatistics {
-  size_t frames = 0, from = 0;         // frames run; the first one averaged
-  double residual_rms = 0.0;           // rad, mean over frames from..frames - 1
-  double open_loop_rms = 0.0;          // rad, the same frames' open loop
-  double strehl = 0.0;                 // exp(-residual_rms^2)
-  double retrieval_seconds = 0.0;      // mean per frame, every frame
+  size_t frames = 0, from = 0;     // frames run; the first one averaged
+  double residual_rms = 0.0;       // rad, mean over frames from..frames - 1
+  double open_loop_rms = 0.0;      // rad, the same frames' open loop
+  double strehl = 0.0;             // exp(-residual_rms^2)
+  double retrieval_seconds = 0.0;  // mean per frame, every frame
 };
 LoopStatistics SummarizeLoop(const LoopResult& result);
 
 struct LoopRunOutcome {
   LoopRecord record;
-  std::vector<std::string> pictures;   // written, in order
+  std::vector<std::string> pictures;  // written, in order
 };
 
 // Runs `scene` (which needs a [dm] and a [turbulence]) as request says:

@@ -90,7 +90,8 @@ std::optional<double> AvailableMemoryBytes() {
 
 std::optional<double> FreeDiskBytes(const std::string& path) {
   // The path itself if it exists, else the nearest folder above it that does.
-  std::filesystem::path at = path.empty() ? std::filesystem::path(".") : std::filesystem::path(path);
+  std::filesystem::path at =
+      path.empty() ? std::filesystem::path(".") : std::filesystem::path(path);
   for (int depth = 0; depth < 256; ++depth) {
     struct statvfs fs {};
     if (::statvfs(at.c_str(), &fs) == 0) {
@@ -101,7 +102,8 @@ std::optional<double> FreeDiskBytes(const std::string& path) {
   }
   if (!at.is_absolute()) {
     struct statvfs fs {};
-    if (::statvfs(".", &fs) == 0) return static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize);
+    if (::statvfs(".", &fs) == 0)
+      return static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize);
   }
   return std::nullopt;
 }
@@ -126,7 +128,8 @@ void CheckResources(const ResourceEstimate& estimate, std::string_view what,
                     const std::string& output_path, bool force) {
   NLCS_CHECK(std::isfinite(estimate.memory_bytes) && estimate.memory_bytes >= 0.0 &&
                  std::isfinite(estimate.disk_bytes) && estimate.disk_bytes >= 0.0,
-             "resource estimate of ", what, ": ", estimate.memory_bytes, " / ", estimate.disk_bytes);
+             "resource estimate of ", what, ": ", estimate.memory_bytes, " / ",
+             estimate.disk_bytes);
   if (force) return;
   const auto named = [](const std::vector<std::string>& list) {
     return list.empty() ? std::string() : Concat(" (", List(list), ")");
@@ -136,16 +139,18 @@ void CheckResources(const ResourceEstimate& estimate, std::string_view what,
   };
   if (const std::optional<double> memory = AvailableMemoryBytes();
       memory && estimate.memory_bytes > *memory) {
-    throw InvalidArgument(Concat(what, " needs about ", FormatBytes(estimate.memory_bytes), " of memory",
-                                 named(estimate.drivers), ", this machine has ", FormatBytes(*memory),
-                                 " available: ", advice(estimate.drivers), ", or give --force to run it anyway"));
+    throw InvalidArgument(Concat(what, " needs about ", FormatBytes(estimate.memory_bytes),
+                                 " of memory", named(estimate.drivers), ", this machine has ",
+                                 FormatBytes(*memory), " available: ", advice(estimate.drivers),
+                                 ", or give --force to run it anyway"));
   }
   if (estimate.disk_bytes > 0.0) {
     if (const std::optional<double> free = FreeDiskBytes(output_path);
         free && estimate.disk_bytes > *free) {
       throw InvalidArgument(Concat(what, " writes about ", FormatBytes(estimate.disk_bytes),
-                                   named(estimate.disk_drivers), ", the file system of ", output_path, " has ",
-                                   FormatBytes(*free), " free: ", advice(estimate.disk_drivers),
+                                   named(estimate.disk_drivers), ", the file system of ",
+                                   output_path, " has ", FormatBytes(*free),
+                                   " free: ", advice(estimate.disk_drivers),
                                    ", free space, or give --force to run it anyway"));
     }
   }

@@ -22,18 +22,19 @@ void CheckSameSystem(const std::string& path, const PokeHeader& before, const Po
   for (const auto& [name, seed] : before.provenance.seeds) {
     for (const auto& [now_name, now_seed] : now.provenance.seeds) {
       if (name == now_name && seed != now_seed) {
-        throw IoError(Concat(path, ": was acquired with ", name, " = ", seed, ", this run has ", now_seed,
-                             "; resume with the same seed"));
+        throw IoError(Concat(path, ": was acquired with ", name, " = ", seed, ", this run has ",
+                             now_seed, "; resume with the same seed"));
       }
     }
   }
   if (before.scene_toml != now.scene_toml) {
-    throw IoError(Concat(path, ": was acquired with another scene (or other --set values); resume with "
+    throw IoError(Concat(path,
+                         ": was acquired with another scene (or other --set values); resume with "
                          "the same scene and overrides"));
   }
   if (before.source != now.source) {
-    throw IoError(Concat(path, ": was acquired from '", before.source, "', this run from '", now.source,
-                         "'; resume with the same back end"));
+    throw IoError(Concat(path, ": was acquired from '", before.source, "', this run from '",
+                         now.source, "'; resume with the same back end"));
   }
   if (before.frames_per_poke != now.frames_per_poke) {
     throw IoError(Concat(path, ": averages ", before.frames_per_poke, " frames per poke, this run ",
@@ -46,7 +47,8 @@ void CheckSameSystem(const std::string& path, const PokeHeader& before, const Po
 void AcquireRequest::Validate() const {
   if (output.empty()) throw InvalidArgument("acquire: no poke file given (-o POKES.h5)");
   if (resume && force) {
-    throw InvalidArgument("--resume finishes the poke file and --force replaces it: give one of them");
+    throw InvalidArgument(
+        "--resume finishes the poke file and --force replaces it: give one of them");
   }
   if (pattern) ParsePattern(*pattern);
   PlanOptions plan;
@@ -64,14 +66,16 @@ void AcquireRequest::Validate() const {
 double PokeFileBytes(const PokeHeader& header) {
   const double pokes = static_cast<double>(header.commands.rows());
   double per_poke = static_cast<double>(header.detector_nx) * header.detector_ny * 4.0;
-  for (const ChannelRecord& c : header.channels) per_poke += static_cast<double>(c.roi.size) * c.roi.size * 4.0;
+  for (const ChannelRecord& c : header.channels)
+    per_poke += static_cast<double>(c.roi.size) * c.roi.size * 4.0;
   // Planned command, pattern and applied command (double), the time stamp.
   per_poke += 3.0 * static_cast<double>(header.commands.cols()) * 8.0 + 32.0;
   constexpr double kHeader = 1e6;  // scene text, attributes, fault table, HDF5's structures
   return pokes * per_poke + kHeader;
 }
 
-AcquireOutcome Acquire(Scene scene, const AcquireRequest& request, const BackEndFactory& make_back_end) {
+AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
+                       const BackEndFactory& make_back_end) {
   request.Validate();
   scene.turbulence.enabled = false;  // calibration pokes are taken without turbulence
   const std::string& path = request.output;
@@ -87,11 +91,13 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request, const BackEnd
     lock.emplace(path, "poke file");
     previous.emplace(path);
     if (previous->complete()) {
-      throw IoError(Concat(path, ": already complete (", previous->num_planned(), " pokes); nothing to resume"));
+      throw IoError(Concat(path, ": already complete (", previous->num_planned(),
+                           " pokes); nothing to resume"));
     }
   } else {
     if (Exists(path) && !request.force) {
-      throw IoError(Concat(path, ": already exists; nlcs will not overwrite it (finish it with --resume, "
+      throw IoError(Concat(path,
+                           ": already exists; nlcs will not overwrite it (finish it with --resume, "
                            "replace it with --force, or choose another name)"));
     }
     CheckOutput(OutputTarget{path, request.force, request.inputs, "poke file"});
@@ -158,10 +164,12 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request, const BackEnd
   } else {
     ResourceEstimate journal;
     journal.disk_bytes = PokeFileBytes(header);
-    journal.disk_drivers = {Concat(plan.commands.rows(), " pokes"),
-                            Concat("detector.size = [", header.detector_nx, ", ", header.detector_ny, "]")};
+    journal.disk_drivers = {
+        Concat(plan.commands.rows(), " pokes"),
+        Concat("detector.size = [", header.detector_nx, ", ", header.detector_ny, "]")};
     CheckResources(journal, "the poke file", path, request.force);
-    writer.emplace(PokeWriter::Create(OutputTarget{path, request.force, inputs, "poke file"}, header));
+    writer.emplace(
+        PokeWriter::Create(OutputTarget{path, request.force, inputs, "poke file"}, header));
     lock.emplace(path, "poke file");
   }
 

@@ -52,8 +52,8 @@ class BackEnd {
 using BackEndFactory = std::function<std::unique_ptr<BackEnd>(const Scene& scene)>;
 
 struct AcquireRequest {
-  std::string output;               // the poke journal (io/pokes.h)
-  bool resume = false;              // finish an unfinished journal
+  std::string output;   // the poke journal (io/pokes.h)
+  bool resume = false;  // finish an unfinished journal
   // Replace an existing journal (not with resume), and acquire even where
   // the journal's size exceeds the free disk.
   bool force = false;
@@ -89,7 +89,8 @@ struct AcquireOutcome {
 // journal is created only if its size (PokeFileBytes) fits the free disk.
 // Throws IoError / InvalidArgument / HardwareError with one line; every
 // completed poke stays in the journal.
-AcquireOutcome Acquire(Scene scene, const AcquireRequest& request, const BackEndFactory& make_back_end);
+AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
+                       const BackEndFactory& make_back_end);
 
 // Bytes of a new journal for `header` on disk: it is preallocated at
 // creation (every planned poke's detector frame and ROI images in float,

@@ -1,9 +1,9 @@
 #include "scene/sources.h"
 
+#include <toml++/toml.h>
+
 #include <algorithm>
 #include <filesystem>
-
-#include <toml++/toml.h>
 
 namespace nlcs {
 namespace {
@@ -29,7 +29,8 @@ void Collect(const fs::path& path, std::vector<std::string>* files, std::vector<
   for (const toml::node& item : *includes) {
     const std::optional<std::string> name = item.value<std::string>();
     if (!name) continue;
-    const fs::path resolved = fs::path(*name).is_absolute() ? fs::path(*name) : path.parent_path() / *name;
+    const fs::path resolved =
+        fs::path(*name).is_absolute() ? fs::path(*name) : path.parent_path() / *name;
     Collect(resolved, files, seen);
   }
 }

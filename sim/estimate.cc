@@ -19,7 +19,8 @@ ResourceEstimate EstimateSimulation(const Scene& scene, const SensorLayout& layo
     kernels += 4.0 * n_out * p * kComplexFloat;
     // Forward: the n_out x p half product, the n_out^2 field, its |.|^2 in
     // float and the cast to double, for one channel at a time.
-    fine = std::max(fine, n_out * p * kComplexFloat + n_out * n_out * (kComplexFloat + 4.0 + kDouble));
+    fine =
+        std::max(fine, n_out * p * kComplexFloat + n_out * n_out * (kComplexFloat + 4.0 + kDouble));
     largest_roi = std::max(largest_roi, ch.roi.size);
   }
   // Amplitude, DM phase, the frame's phase, rotated copies, the complex

@@ -2,6 +2,8 @@
 // describe: the refusal names the estimate, the machine and the drivers;
 // the estimates bound what the work really takes (the simulator's peak
 // memory measured in a child process, a run file's size on disk).
+#include "core/resources.h"
+
 #include <doctest/doctest.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -15,7 +17,6 @@
 
 #include "core/error.h"
 #include "core/files.h"
-#include "core/resources.h"
 #include "pipeline/retrieve.h"
 #include "pipeline/simulate.h"
 #include "retrieval/estimate.h"
@@ -32,7 +33,8 @@ namespace {
 struct Folder {
   fs::path path;
   explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() / ("nlcs-resources-test-" + std::to_string(::getpid()) + "-" + name)) {
+      : path(fs::temp_directory_path() /
+             ("nlcs-resources-test-" + std::to_string(::getpid()) + "-" + name)) {
     fs::remove_all(path);
     fs::create_directories(path);
   }
@@ -75,8 +77,6 @@ Scene LabScene(const std::vector<std::string>& overrides) {
 
 }  // namespace
 
-TEST_SUITE("resources") {
-
 TEST_CASE("FormatBytes: SI prefixes, three significant digits") {
   CHECK(FormatBytes(512) == "512 bytes");
   CHECK(FormatBytes(1.5e3) == "1.5 kB");
@@ -84,7 +84,7 @@ TEST_CASE("FormatBytes: SI prefixes, three significant digits") {
   CHECK(FormatBytes(3.2e16) == "32 PB");
 }
 
-TEST_CASE("ResourceEstimate: Then takes the larger memory, With the sum; disks add") {
+TEST_CASE("ResourceEstimate: Then takes the larger memory, With the sum, and disks add") {
   ResourceEstimate a{100.0, 10.0, {"a"}, {}};
   a.Then({50.0, 5.0, {"b"}, {"disk"}});
   CHECK(a.memory_bytes == 100.0);
@@ -111,7 +111,8 @@ TEST_CASE("CheckResources: one line naming the estimate, the machine, the driver
   ResourceEstimate huge;
   huge.memory_bytes = 1e18;  // an exabyte: more than any machine this runs on
   huge.drivers = {"simulation.pupil_samples = 4096", "detector.size = [32768, 32768]"};
-  const std::string memory = MessageOf([&] { CheckResources(huge, "the simulation", f / "x.h5", false); });
+  const std::string memory =
+      MessageOf([&] { CheckResources(huge, "the simulation", f / "x.h5", false); });
   CHECK(memory.find("the simulation needs about 1 EB of memory (simulation.pupil_samples = 4096, "
                     "detector.size = [32768, 32768]), this machine has ") == 0);
   CHECK(memory.find("--force") != std::string::npos);
@@ -122,12 +123,15 @@ TEST_CASE("CheckResources: one line naming the estimate, the machine, the driver
   disk.disk_bytes = 1e18;
   disk.drivers = {"memory drivers are not named for the disk"};
   disk.disk_drivers = {"--frames 1000000"};
-  const std::string written = MessageOf([&] { CheckResources(disk, "the run file", f / "x.h5", false); });
-  CHECK(written.find("the run file writes about 1 EB (--frames 1000000), the file system of ") == 0);
+  const std::string written =
+      MessageOf([&] { CheckResources(disk, "the run file", f / "x.h5", false); });
+  CHECK(written.find("the run file writes about 1 EB (--frames 1000000), the file system of ") ==
+        0);
   CHECK(written.find("x.h5 has ") != std::string::npos);
   CHECK_NOTHROW(CheckResources(disk, "the run file", f / "x.h5", true));
 
-  CHECK_NOTHROW(CheckResources(ResourceEstimate{1e3, 1e3, {}, {}}, "a small job", f / "x.h5", false));
+  CHECK_NOTHROW(
+      CheckResources(ResourceEstimate{1e3, 1e3, {}, {}}, "a small job", f / "x.h5", false));
 }
 
 TEST_CASE("CheckOutputs: two outputs naming one file are refused, whatever the spelling") {
@@ -140,12 +144,13 @@ TEST_CASE("CheckOutputs: two outputs naming one file are refused, whatever the s
   CHECK_NOTHROW(CheckOutputs({a, OutputTarget{f / "other.txt", true, {}, "scene"}}));
 }
 
-TEST_CASE("Output folders: a file in the way is named in one line; missing ones are made") {
+TEST_CASE("Output folders: a file in the way is named in one line, and missing ones are made") {
   Folder f("folders");
   { std::ofstream(f / "file") << "x"; }
   const std::string message = MessageOf([&] { CreateOutputFolder(f / "file", "picture folder"); });
-  CHECK(message.find("file: is a file, not a folder; give the picture folder the name of a folder") !=
-        std::string::npos);
+  CHECK(
+      message.find("file: is a file, not a folder; give the picture folder the name of a folder") !=
+      std::string::npos);
   const std::string below = MessageOf([&] { CheckOutputFolder(f / "file/sub", "picture folder"); });
   CHECK(below.find(f / "file") != std::string::npos);
   CHECK_FALSE(CheckOutputFolder(f / "a/b/c", "picture folder"));
@@ -166,8 +171,8 @@ TEST_CASE("EstimateSimulation bounds the simulator's measured peak memory, withi
     const RunFrame frame = sim.Frame(0, false, rng);
     if (frame.adu.empty()) throw InternalError("no frame");
   });
-  MESSAGE("estimate ", e.memory_bytes / 1e6, " MB, measured peak ", peak / 1e6, " MB (baseline ", baseline / 1e6,
-          " MB)");
+  MESSAGE("estimate ", e.memory_bytes / 1e6, " MB, measured peak ", peak / 1e6, " MB (baseline ",
+          baseline / 1e6, " MB)");
   // An upper bound, so a refusal never turns away work that fits; within
   // 2x, so work that fits is not refused for a loose estimate.
   CHECK(e.memory_bytes >= peak);
@@ -200,7 +205,8 @@ TEST_CASE("EstimateSimulateToFile bounds the run file on disk") {
   const int frames = 3;
   for (const bool noiseless : {false, true}) {
     const std::string path = f / (noiseless ? "quiet.h5" : "noisy.h5");
-    SimulateToFile(scene, OutputTarget{path, false, {}, "dataset"}, frames, noiseless, Provenance{});
+    SimulateToFile(scene, OutputTarget{path, false, {}, "dataset"}, frames, noiseless,
+                   Provenance{});
     const double size = static_cast<double>(fs::file_size(path));
     const double estimate = EstimateSimulateToFile(scene, frames, noiseless).disk_bytes;
     MESSAGE(path, ": ", size / 1e6, " MB, estimate ", estimate / 1e6, " MB");
@@ -213,7 +219,8 @@ TEST_CASE("EstimateSimulateToFile bounds the run file on disk") {
   const SensorLayout layout = DeriveLayout(scene);
   double per_frame = 2448.0 * 2048.0 * 2.0 + 96.0 * 96.0 * 8.0;
   for (const ChannelLayout& ch : layout.channels) per_frame += ch.roi.size * ch.roi.size * 4.0;
-  CHECK(EstimateSimulateToFile(scene, 11, false).disk_bytes - EstimateSimulateToFile(scene, 1, false).disk_bytes ==
+  CHECK(EstimateSimulateToFile(scene, 11, false).disk_bytes -
+            EstimateSimulateToFile(scene, 1, false).disk_bytes ==
         doctest::Approx(10.0 * per_frame));
 }
 
@@ -234,5 +241,3 @@ TEST_CASE("EstimateRetrieval bounds a retrieve's measured peak memory, within 2x
     CHECK(estimate <= 2.0 * peak);
   }
 }
-
-}  // TEST_SUITE
