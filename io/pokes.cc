@@ -292,16 +292,21 @@ PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header)
     throw IoError(Concat(path, ": already exists; nlcs will not overwrite it (finish it with "
                          "--resume, or choose another name)"));
   }
+  return Create(OutputTarget{path, false, {}, "poke file"}, header);
+}
+
+PokeWriter PokeWriter::Create(const OutputTarget& target, const PokeHeader& header) {
+  const std::string& path = target.path;
   CheckHeader(path, header);
   PokeHeader h = header;
   const SceneLimits limits = LimitsOf(h.scene_toml, path + ":/entry/scene");
   if (!(h.max_adu > 0.0)) h.max_adu = limits.max_adu;
   if (!(h.readback_tolerance > 0.0)) h.readback_tolerance = limits.readback_tolerance;
   if (h.dead_actuators.empty()) h.dead_actuators = limits.dead;
-  // A file that appeared meanwhile is never replaced.
+  // Without overwrite, a file that appeared meanwhile is never replaced.
   h5::WriteAtomically(
-      OutputTarget{path, false, {}, "poke file"}, [&](const h5::File& f) { WriteFile(f, h); },
-      /*never_replace=*/true);
+      target, [&](const h5::File& f) { WriteFile(f, h); },
+      /*never_replace=*/!target.overwrite);
   PokeWriter w(path);
   w.planned_ = static_cast<int>(h.commands.rows());
   w.completed_ = 0;

@@ -46,8 +46,8 @@ nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::c
 nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::pipeline nlcs::sim)
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
-nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw)
-nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw)
+nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw_simulated)
+nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw_simulated)
 # Damaged files: checksums, ADC ranges, NaN truth, plan vs read-back (issue 16).
 find_package(ZLIB REQUIRED)
 nlcs_add_test(io_badinput_tests LABEL badinput SOURCES badinput/io_input_test.cc LIBS nlcs::io ZLIB::ZLIB)
@@ -117,3 +117,6 @@ set_tests_properties(cli:loop PROPERTIES COST 45)
 set_tests_properties(cli:calibrate PROPERTIES COST 35)
 set_tests_properties(cli:retrieve cli:acquire cli:simulate PROPERTIES COST 22)
 set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
+
+# Resource checks and the estimates behind them (issue 16, item 3).
+nlcs_add_test(resources_tests LABEL unit SOURCES unit/resources_test.cc LIBS nlcs::pipeline nlcs::sim)
