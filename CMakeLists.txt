@@ -14,6 +14,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(NLCS_BUILD_TESTS "Build the doctest suites" ON)
 option(NLCS_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(NLCS_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(NLCS_FUZZ "Build the libFuzzer targets in fuzz/ (clang; its own build folder, see fuzz/run.sh)" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
@@ -25,6 +26,18 @@ if(NLCS_SANITIZE)
                       -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
   add_compile_definitions(NLCS_SANITIZED)  # tests may trim repetitions, never checks
+endif()
+if(NLCS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang" OR NOT CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "NLCS_FUZZ needs clang (libFuzzer): configure a build folder of its own with "
+                        "-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++, as fuzz/run.sh does")
+  endif()
+  # The library is instrumented for coverage and checked by ASan + UBSan;
+  # only the fuzz targets link libFuzzer itself (fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(NLCS_SANITIZED)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -53,6 +66,9 @@ if(NLCS_BUILD_TESTS)
   enable_testing()
   find_package(doctest 2.4 REQUIRED)
   add_subdirectory(tests)
+endif()
+if(NLCS_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(NLCS_BUILD_BENCH)
   find_package(benchmark 1.7 REQUIRED)

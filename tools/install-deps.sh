@@ -8,6 +8,7 @@ packages=(
   libboost-program-options-dev libhdf5-dev hdf5-tools
   doctest-dev libtomlplusplus-dev libcfitsio-dev libpng-dev libbenchmark-dev
   python3-numpy python3-scipy python3-h5py
+  clang libclang-rt-14-dev llvm  # fuzz/: libFuzzer + sanitizer runtimes, llvm-symbolizer for reports
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -1,0 +1,60 @@
+// nlcs.pokes journals (io/pokes.h PokeReader, LoadPokeSet, and the replay
+// recording hw/replay.h LoadPokeFileRecording): a valid HDF5 file whose
+// structure and contents the fuzz bytes edit (fuzz/h5_tree.h), read as
+// `nlcs calibrate`, `nlcs imat` and `nlcs acquire --replay` read it.
+#include <algorithm>
+#include <filesystem>
+
+#include "fuzz/h5_tree.h"
+#include "hw/replay.h"
+#include "io/pokes.h"
+
+using namespace nlcs;
+
+namespace {
+
+void Read(const std::string& path) {
+  const PokeReader reader(path);
+  const PokeSet set = LoadPokeSet(reader, /*allow_incomplete=*/true);
+  for (const auto& poke : set.images) {
+    for (const RealArray<double>& image : poke) fuzz::RequireFinite(image, "LoadPokeSet image");
+  }
+  // Each call below opens the file again (as the journal reader does):
+  // the first and the last completed poke stand for the rest.
+  for (const int p : {0, reader.num_completed() - 1}) {
+    if (p < 0) continue;
+    fuzz::RequireFinite(reader.AppliedCommand(p), "PokeReader::AppliedCommand");
+    reader.MeanFrame(p);
+  }
+  reader.Faults();
+  if (reader.complete()) {
+    const hw::Recording r = hw::LoadPokeFileRecording(path);
+    r.load_frame(r.num_pokes() - 1);
+  }
+}
+
+std::string Path() { return fuzz::ScratchDir("pokes") + "/pokes.h5"; }
+
+}  // namespace
+
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  if (!fuzz::PokeFileTree().Write(Path()))
+    fuzz::Finding("the baseline poke file cannot be written");
+  try {
+    Read(Path());
+  } catch (const InputError& e) {
+    fuzz::Finding(std::string("PokeReader refuses the baseline (update fuzz/h5_baselines.cc): ") +
+                  e.what());
+  }
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  fuzz::Tree tree = fuzz::PokeFileTree();
+  fuzz::Bytes bytes(data, size);
+  tree.Mutate(bytes);
+  std::filesystem::remove(Path());
+  if (!tree.Write(Path())) return -1;  // HDF5 cannot hold it: tests nothing, kept out of the corpus
+  fuzz::Guard([] { Read(Path()); });
+  return 0;
+}
