@@ -100,8 +100,14 @@ Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfi
   r.amplitude = value("amplitude_m");
   if (!(r.amplitude > 0)) throw IoError(Concat(manifest.string(), ": amplitude_m must be > 0"));
   if (meta.count("pattern")) r.pattern = meta.at("pattern");
-  if (meta.count("frames_per_poke")) r.frames_per_poke = static_cast<int>(value("frames_per_poke"));
-  if (r.frames_per_poke < 1) throw IoError(Concat(manifest.string(), ": frames_per_poke must be >= 1"));
+  if (meta.count("frames_per_poke")) {
+    const double frames = value("frames_per_poke");
+    if (!(frames >= 1 && frames <= 1e6) || frames != std::floor(frames)) {
+      throw IoError(Concat(manifest.string(), ": frames_per_poke = ", meta.at("frames_per_poke"),
+                           ": must be a whole number in [1, 1000000]"));
+    }
+    r.frames_per_poke = static_cast<int>(frames);
+  }
   if (meta.count("settle_time_s")) r.settle_time = value("settle_time_s");
   if (meta.count("bias_adu")) r.bias = value("bias_adu");
   if (meta.count("gain_e_per_adu")) r.gain = value("gain_e_per_adu");
@@ -111,11 +117,19 @@ Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfi
   for (Eigen::Index p = 0; p < n; ++p)
     for (int k = 0; k < columns; ++k) r.commands(p, k) = rows[static_cast<size_t>(p)][static_cast<size_t>(k)];
   r.patterns = (r.commands - r.commands.row(0).replicate(n, 1)) / r.amplitude;
+  if (!r.patterns.allFinite()) {
+    throw IoError(Concat(manifest.string(), ": amplitude_m = ", r.amplitude, " is too small for the "
+                         "commands: (command - flat) / amplitude_m overflows; give it in m of DM surface"));
+  }
   r.applied = r.commands;
   std::vector<std::string> paths;
   for (const std::string& f : files) {
     const fs::path p = fs::path(folder) / f;
-    if (!fs::exists(p)) throw IoError(Concat(p.string(), ": listed in ", manifest.string(), " but missing"));
+    std::error_code ec;  // a name the file system refuses (too long, ...) is missing too
+    if (!fs::exists(p, ec)) {
+      throw IoError(Concat(p.string(), ": listed in ", manifest.string(), " but missing",
+                           ec && ec != std::errc::no_such_file_or_directory ? " (" + ec.message() + ")" : ""));
+    }
     paths.push_back(p.string());
   }
   const int nx = r.nx, ny = r.ny;

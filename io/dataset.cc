@@ -34,6 +34,16 @@ void Axes(const h5::Group& g, int nx, int ny, double pitch, bool framed) {
   g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
 }
 
+// A reader never hands on a NaN or an infinity: the file is refused instead.
+void RequireFiniteValues(const double* v, Eigen::Index n, const h5::Dataset& d, const std::string& what) {
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (!std::isfinite(v[k])) {
+      throw IoError(Concat(d.Where(), ": ", what, " holds a non-finite value (NaN or infinite); the file "
+                           "is damaged"));
+    }
+  }
+}
+
 }  // namespace
 
 std::string UtcNow() {
@@ -258,6 +268,10 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
   const h5::Group detector = entry.OpenGroup("detector");
   header_.bias = detector.DoubleAttribute("bias_adu");
   header_.gain = detector.DoubleAttribute("gain_e_per_adu");
+  if (!std::isfinite(header_.bias) || !std::isfinite(header_.gain) || !(header_.gain > 0.0)) {
+    throw IoError(Concat(detector.Where(), ": bias_adu = ", header_.bias, ", gain_e_per_adu = ", header_.gain,
+                         ": must be finite, the gain > 0; the file is damaged"));
+  }
 
   const h5::Group channels = entry.OpenGroup("channels");
   // The layout's channel order (HDF5 itself lists children by name).
@@ -316,6 +330,7 @@ RealArray<double> RunReader::ChannelImage(int channel, int frame) const {
   const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+  RequireFiniteValues(image.data(), image.size(), d, Concat("frame ", frame));
   return image;
 }
 
@@ -325,6 +340,7 @@ RealArray<double> RunReader::TruthPhase(int frame) const {
   const std::vector<double> v = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
+  RequireFiniteValues(out.data(), out.size(), d, Concat("frame ", frame));
   return out;
 }
 
@@ -335,6 +351,7 @@ RealArray<double> RunReader::PupilAmplitude() const {
   const std::vector<double> v = d.Read<double>(&expect);
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
+  RequireFiniteValues(out.data(), out.size(), d, "the amplitude");
   return out;
 }
 

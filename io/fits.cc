@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <limits>
+#include <string_view>
 
 #include "core/error.h"
 
@@ -54,6 +56,21 @@ bool Structural(const std::string& key) {
 }  // namespace
 
 FitsImage ReadFitsImage(const std::string& path) {
+  // A FITS file starts with the card SIMPLE = T. Anything else is refused
+  // before cfitsio sees it: it would also open gzip / compress / zip files,
+  // decompressing them into memory sized by the archive's own claim (a
+  // 155-byte file asked for 3.4 GB; docs/fuzzing.md).
+  RequireRegularFile(path, "FITS file");
+  {
+    char start[10] = {};
+    std::ifstream in(path, std::ios::binary);
+    in.read(start, 9);
+    if (std::string_view(start, 9) != "SIMPLE  =") {
+      throw IoError(Concat(path, ": not a FITS file (it does not start with SIMPLE =)",
+                           start[0] == '\x1f' ? "; decompress it first" : "",
+                           "; give a FITS image, e.g. a camera frame"));
+    }
+  }
   int status = 0;
   Closer f;
   if (fits_open_file(&f.file, path.c_str(), READONLY, &status)) {

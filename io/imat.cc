@@ -40,6 +40,15 @@ void WriteVector(const h5::Group& g, const std::string& name, const Eigen::Vecto
   Sampling(g.Write(name, v.data(), {U(v.size())}, false), units, pitch, plane);
 }
 
+// A reader never hands on a NaN or an infinity: the file is refused instead.
+void RequireFiniteValues(const std::vector<double>& v, const h5::Dataset& d) {
+  for (const double x : v) {
+    if (!std::isfinite(x)) {
+      throw IoError(Concat(d.Where(), ": holds a non-finite value (NaN or infinite); the file is damaged"));
+    }
+  }
+}
+
 Eigen::MatrixXd ReadMatrix(const h5::Group& g, const std::string& name, Eigen::Index rows,
                            Eigen::Index cols) {
   const h5::Dataset d = g.OpenDataset(name);
@@ -49,6 +58,7 @@ Eigen::MatrixXd ReadMatrix(const h5::Group& g, const std::string& name, Eigen::I
     throw IoError(Concat(d.Where(), ": expected a ", rows, " x ", cols, " matrix"));
   }
   const std::vector<double> v = d.Read<double>();
+  RequireFiniteValues(v, d);
   return Eigen::Map<const RowMatrix>(v.data(), static_cast<Eigen::Index>(shape[0]),
                                      static_cast<Eigen::Index>(shape[1]));
 }
@@ -61,6 +71,7 @@ Eigen::VectorXd ReadVector(const h5::Group& g, const std::string& name, Eigen::I
     throw IoError(Concat(d.Where(), ": expected ", size, " values"));
   }
   const std::vector<double> v = d.Read<double>();
+  RequireFiniteValues(v, d);
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 
@@ -73,6 +84,7 @@ RealArray<double> ReadImage(const h5::Dataset& d, const Grid& grid, Eigen::Index
                          grid.nx, " samples"));
   }
   const std::vector<double> v = stacked ? d.ReadSlice<double>(U(index)) : d.Read<double>();
+  RequireFiniteValues(v, d);
   return Eigen::Map<const RealArray<double>>(v.data(), grid.ny, grid.nx);
 }
 

@@ -381,6 +381,10 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group detector = entry.OpenGroup("detector");
   h.bias = detector.DoubleAttribute("bias_adu");
   h.gain = detector.DoubleAttribute("gain_e_per_adu");
+  if (!std::isfinite(h.bias) || !std::isfinite(h.gain) || !(h.gain > 0.0)) {
+    throw IoError(Concat(detector.Where(), ": bias_adu = ", h.bias, ", gain_e_per_adu = ", h.gain,
+                         ": must be finite, the gain > 0; the file is damaged"));
+  }
 
   const h5::Group channels = entry.OpenGroup("channels");
   for (const std::string& name : channels.StringsAttribute("order")) {
@@ -431,11 +435,11 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
   const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(poke));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) {
-    if (!std::isfinite(adu[k])) {
+    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+    if (!std::isfinite(image.data()[k])) {  // a NaN, or an ADU value that overflows in electrons
       throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite value although it is "
                            "counted as completed; the file is damaged"));
     }
-    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
   }
   return image;
 }
@@ -448,6 +452,12 @@ Eigen::VectorXd PokeReader::AppliedCommand(int poke) const {
   const h5::File f = OpenJournal(path_, false);
   const std::vector<double> v = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("applied_command")
                                     .ReadSlice<double>(static_cast<std::uint64_t>(poke));
+  for (const double x : v) {
+    if (!std::isfinite(x)) {
+      throw IoError(Concat(path_, ":/entry/pokes/applied_command: poke ", poke, " holds a non-finite "
+                           "command although it is counted as completed; the file is damaged"));
+    }
+  }
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 

@@ -12,6 +12,7 @@
 #include <toml++/toml.h>
 
 #include "core/error.h"
+#include "core/files.h"
 #include "scene/layout.h"
 #include "scene/units.h"
 
@@ -270,21 +271,21 @@ void Document::LoadFile(const std::string& path, std::vector<std::string>& stack
     Fail(*included_at, Concat("include loop: ", chain, fs::path(key).filename().string(),
                               "; remove one of the includes"));
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const std::string what = fs::exists(path) ? "cannot be read (check permissions)"
-                                               : "does not exist";
+  std::error_code exists_ec;
+  if (!fs::exists(path, exists_ec)) {
     if (included_at != nullptr) {
-      Fail(*included_at, Concat("include '", as_written, "' ", what, " (looked for ", path, ")"));
+      Fail(*included_at, Concat("include '", as_written, "' does not exist (looked for ", path, ")"));
     }
-    throw SceneError(Concat(path, ": scene file ", what));
+    throw SceneError(Concat(path, ": scene file does not exist"));
   }
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  const std::string text = buffer.str();
-  if (text.size() > (16u << 20)) {
-    throw SceneError(Concat(path, ": scene file is ", text.size(), " bytes; a scene is text of at "
-                            "most 16 MiB"));
+  // A regular file of at most 16 MiB: an include of /dev/zero or a FIFO
+  // read without end (docs/fuzzing.md).
+  std::string text;
+  try {
+    text = ReadRegularFile(path, "scene file", 16u << 20);
+  } catch (const IoError& e) {
+    if (included_at != nullptr) Fail(*included_at, Concat("include '", as_written, "': ", e.what()));
+    throw SceneError(e.what());
   }
   stack.push_back(key);
   AddTable(ParseToml(text, path), path, fs::path(path).parent_path().string(), stack);

@@ -101,7 +101,12 @@ double ParseQuantity(std::string_view text, Dimension dimension) {
   const std::string_view unit = Trim(std::string_view(ptr, end - ptr));
   if (unit.empty()) return value;  // plain SI number
   for (const Unit& u : Units(dimension)) {
-    if (unit == u.name) return value * u.factor;
+    if (unit != u.name) continue;
+    // "1e308 km" is finite as written but not in SI.
+    if (!std::isfinite(value * u.factor)) {
+      throw InvalidArgument(Concat("'", text, "' is not finite in ", SiUnit(dimension)));
+    }
+    return value * u.factor;
   }
   if (dimension == Dimension::kDimensionless) {
     throw InvalidArgument(Concat("'", text, "': this quantity takes a plain number, no unit"));

@@ -35,6 +35,9 @@ nlcs_add_test(calibration_tests LABEL physics SOURCES physics/calibration_test.c
   LIBS nlcs::calib nlcs::sim nlcs::scene COST 15)
 nlcs_add_test(badinput_tests LABEL badinput SOURCES
   badinput/library_input_test.cc badinput/scene_files_test.cc LIBS nlcs::scene)
+# What the fuzz targets found (fuzz/, docs/fuzzing.md), as regression tests.
+nlcs_add_test(fuzz_regression_tests LABEL badinput SOURCES badinput/fuzz_regressions_test.cc
+  LIBS nlcs::hw nlcs::io nlcs::scene nlcs_fuzz_util)
 # Interaction and control matrices (issue 6, item 3).
 nlcs_add_test(imat_physics_tests LABEL physics SOURCES physics/imat_test.cc LIBS nlcs::calib nlcs::sim COST 30)
 nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_test.cc LIBS nlcs::calib nlcs::sim)
