@@ -480,6 +480,12 @@ std::vector<PokeFault> PokeReader::Faults() const {
   const std::vector<std::int64_t> recovered = g.OpenDataset("recovered").Read<std::int64_t>();
   const std::vector<std::string> kind = g.OpenDataset("kind").ReadFixedStrings();
   const std::vector<std::string> message = g.OpenDataset("message").ReadFixedStrings();
+  for (const size_t size : {attempt.size(), recovered.size(), kind.size(), message.size()}) {
+    if (size != poke.size()) {
+      throw IoError(Concat(g.Where(), ": the fault tables poke, attempt, recovered, kind and message differ "
+                           "in length; the file is damaged"));
+    }
+  }
   std::vector<PokeFault> out;
   for (std::int64_t i = 0; i < n && i < static_cast<std::int64_t>(poke.size()); ++i) {
     const size_t k = static_cast<size_t>(i);

@@ -183,6 +183,21 @@ TEST_CASE("fuzz_pokes: a poke file's NaN or infinite values are refused, never h
   }
 }
 
+TEST_CASE("fuzz_pokes: fault tables of different lengths are refused, not read past their end") {
+  // fuzz/corpus/fuzz_pokes/regression-fault-tables-differ: Faults() indexed
+  // attempt[] by poke[]'s length (UBSan: reference binding to null pointer).
+  const Scratch scratch("faults");
+  CHECK(PokeReader(Written(fuzz::PokeFileTree(), scratch, "baseline.h5")).Faults().size() == 1);
+  for (const char* table :
+       {"/entry/faults/attempt", "/entry/faults/kind", "/entry/faults/recovered"}) {
+    CAPTURE(table);
+    fuzz::Tree t = fuzz::PokeFileTree();
+    t.Find(table)->shape = {0};
+    CHECK_THROWS_WITH_AS(PokeReader(Written(t, scratch, "faults.h5")).Faults(),
+                         doctest::Contains("differ in length"), IoError);
+  }
+}
+
 TEST_CASE("fuzz_imat: an interaction-matrix file's NaN or infinite values are refused") {
   const Scratch scratch("imat");
   CHECK(ReadImat(Written(fuzz::ImatFileTree(), scratch, "baseline.h5")).phase.has_value());
@@ -202,7 +217,8 @@ TEST_CASE("fuzz_scene: an include that is not a regular file is refused, not rea
   const Scratch scratch("scene");
   const std::string minimal = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/minimal.toml";
   REQUIRE(::mkfifo((scratch.dir / "pipe.toml").c_str(), 0600) == 0);
-  const std::string main = scratch.Write("main.toml", "include = [\"" + minimal + "\", \"pipe.toml\"]\n");
+  const std::string main =
+      scratch.Write("main.toml", "include = [\"" + minimal + "\", \"pipe.toml\"]\n");
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("main.toml:1:"), SceneError);
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("include 'pipe.toml': "), SceneError);
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("FIFO"), SceneError);
