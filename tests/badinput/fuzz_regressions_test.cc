@@ -226,3 +226,27 @@ TEST_CASE("fuzz_scene: an include that is not a regular file is refused, not rea
   const std::string folder = scratch.Write("folder-main.toml", "include = [\"folder.toml\"]\n");
   CHECK_THROWS_WITH_AS(LoadScene(folder), doctest::Contains("not a regular file"), SceneError);
 }
+
+TEST_CASE("run and poke readers refuse an ROI that is not whole pixel counts") {
+  // Cast to int as read: NaN or 1e30 was undefined behaviour (UBSan in the
+  // sanitizer build). Seen reading the readers beside fuzz_run's findings.
+  const Scratch scratch("roi");
+  for (const double bad : {kNaN, 1e30, 2.5, -std::numeric_limits<double>::infinity()}) {
+    CAPTURE(bad);
+    for (const bool pokes : {false, true}) {
+      fuzz::Tree t = pokes ? fuzz::PokeFileTree() : fuzz::RunFileTree();
+      for (fuzz::Attr& a : t.Find("/entry/channels/ch1/data")->attrs) {
+        if (a.name == "roi") {
+          a.kind = fuzz::AttrKind::kDoubles;
+          a.numbers = {2.0, bad, 8.0};
+        }
+      }
+      const std::string path = Written(t, scratch, "roi.h5");
+      if (pokes) {
+        CHECK_THROWS_WITH_AS(PokeReader{path}, doctest::Contains("whole pixel counts"), IoError);
+      } else {
+        CHECK_THROWS_WITH_AS(RunReader{path}, doctest::Contains("whole pixel counts"), IoError);
+      }
+    }
+  }
+}
