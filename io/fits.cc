@@ -60,7 +60,12 @@ FitsImage ReadFitsImage(const std::string& path) {
   // before cfitsio sees it: it would also open gzip / compress / zip files,
   // decompressing them into memory sized by the archive's own claim (a
   // 155-byte file asked for 3.4 GB; docs/fuzzing.md).
-  RequireRegularFile(path, "FITS file");
+  std::uintmax_t file_size = 0;
+  try {
+    file_size = RequireRegularFile(path, "FITS file");
+  } catch (const IoError& e) {
+    throw IoError(Concat(e.what(), "; check that the file exists and is a FITS image"));
+  }
   {
     char start[10] = {};
     std::ifstream in(path, std::ios::binary);
@@ -68,7 +73,7 @@ FitsImage ReadFitsImage(const std::string& path) {
     if (std::string_view(start, 9) != "SIMPLE  =") {
       throw IoError(Concat(path, ": not a FITS file (it does not start with SIMPLE =)",
                            start[0] == '\x1f' ? "; decompress it first" : "",
-                           "; give a FITS image, e.g. a camera frame"));
+                           "; check that the file exists and is a FITS image"));
     }
   }
   int status = 0;
@@ -106,6 +111,31 @@ FitsImage ReadFitsImage(const std::string& path) {
   if (naxes[0] < 1 || naxes[1] < 1) {
     throw IoError(Concat(path, ": the image is empty (", naxes[0], " x ", naxes[1],
                          " pixels); give a frame with pixels"));
+  }
+  // The header alone sets the pixel count: before allocating for it, check
+  // the file holds that much data (a 6 KB file claimed 2^31 x 6 pixels), or,
+  // for a tile-compressed image, cap it.
+  {
+    int bitpix = 0;
+    LONGLONG header_start = 0, data_start = 0, data_end = 0;
+    fits_get_img_type(f.file, &bitpix, &status);
+    fits_get_hduaddrll(f.file, &header_start, &data_start, &data_end, &status);
+    const int compressed = fits_is_compressed_image(f.file, &status);
+    if (status != 0) {
+      throw IoError(Concat(path, ": ", Message(status), "; check that the file is a complete FITS file"));
+    }
+    const double pixels = static_cast<double>(naxes[0]) * static_cast<double>(naxes[1]);
+    const double bytes = pixels * std::abs(bitpix) / 8.0;
+    constexpr double kMaxCompressedPixels = 1 << 28;
+    if (!compressed && static_cast<double>(data_start) + bytes > static_cast<double>(file_size)) {
+      throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1], " pixels of ", std::abs(bitpix),
+                           " bits, more than the file's ", file_size, " bytes hold; the file is truncated or "
+                           "its NAXIS cards are wrong"));
+    }
+    if (compressed && pixels > kMaxCompressedPixels) {
+      throw IoError(Concat(path, ": the compressed image is ", naxes[0], " x ", naxes[1], " pixels; nlcs reads "
+                           "frames of at most 2^28 pixels"));
+    }
   }
   FitsImage image;
   image.data.resize(naxes[1], naxes[0]);

@@ -72,6 +72,31 @@ TEST_CASE("fuzz_fits: a compressed or non-FITS file is refused before cfitsio op
 }
 
 TEST_CASE(
+    "fuzz_fits: a header claiming more pixels than the file holds is refused before allocating") {
+  // fuzz/corpus/fuzz_fits/regression-naxis-beyond-file: 6 KB claiming
+  // 2147483647 x 6 16-bit pixels; the reader allocated 100 GB of doubles.
+  const Scratch scratch("fits-size");
+  const auto fits = [](long nx, long ny, std::size_t data_bytes) {
+    std::string header;
+    for (const std::string& card :
+         {std::string("SIMPLE  =                    T"),
+          std::string("BITPIX  =                   16"),
+          std::string("NAXIS   =                    2"), "NAXIS1  = " + std::to_string(nx),
+          "NAXIS2  = " + std::to_string(ny), std::string("END")}) {
+      header += card + std::string(80 - card.size(), ' ');
+    }
+    header.resize(2880, ' ');
+    return header + std::string(data_bytes, '\0');
+  };
+  CHECK(ReadFitsImage(scratch.Write("ok.fits", fits(4, 3, 2880))).data.size() == 12);
+  CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.Write("claim.fits", fits(2147483647, 6, 2880))),
+                       doctest::Contains("more than the file's 5760 bytes hold"), IoError);
+  CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.Write("short.fits", fits(40, 40, 100))),
+                       doctest::Contains("the file is truncated or its NAXIS cards are wrong"),
+                       IoError);
+}
+
+TEST_CASE(
     "fuzz_manifest: out-of-range metadata and unusable names are refused with the manifest named") {
   const Scratch scratch("manifest");
   RealArray<double> frame = RealArray<double>::Constant(12, 24, 100.0);
