@@ -59,7 +59,7 @@ for t in "${targets[@]}"; do
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | cut -d' ' -f2)
-  size=$(find "$corpus" -type f | wc -l)
+  size=$(grep -o 'corp: [0-9]*' "$log" | tail -1 | cut -d' ' -f2)  # inputs in the final corpus
   if [ $rc -eq 0 ]; then
     result=ok
     passed=$((passed + 1))
@@ -68,7 +68,7 @@ for t in "${targets[@]}"; do
     failed=$((failed + 1))
     grep -m1 -E 'ERROR: (AddressSanitizer|libFuzzer)|runtime error|nlcs fuzz finding' "$log" >&2 || tail -5 "$log" >&2
   fi
-  printf '%-14s %10s %8s %8s %8s  %s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "$size" "$result"
+  printf '%-14s %10s %8s %8s %8s  %s\n' "$t" "${execs:-?}" "${rate:-?}" "${cov:-?}" "${size:-?}" "$result"
 done
 echo "fuzz: $passed passed, $failed failed"
 [ $failed -eq 0 ]
