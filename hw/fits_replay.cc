@@ -127,8 +127,9 @@ Recording LoadFitsFolderRecording(const std::string& folder, const DetectorConfi
     const fs::path p = fs::path(folder) / f;
     std::error_code ec;  // a name the file system refuses (too long, ...) is missing too
     if (!fs::exists(p, ec)) {
+      const bool odd = ec && ec != std::errc::no_such_file_or_directory;
       throw IoError(Concat(p.string(), ": listed in ", manifest.string(), " but missing",
-                           ec && ec != std::errc::no_such_file_or_directory ? " (" + ec.message() + ")" : ""));
+                           odd ? " (" + ec.message() + ")" : ""));
     }
     paths.push_back(p.string());
   }

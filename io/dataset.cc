@@ -295,7 +295,8 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
     if (roi.size() != 3) throw IoError(Concat(d.Where(), ": attribute roi must hold x, y, size"));
     for (const double v : roi) {  // cast to int below: NaN or 1e30 would be undefined behaviour
       if (!(std::abs(v) <= 1e9) || v != std::floor(v)) {
-        throw IoError(Concat(d.Where(), ": attribute roi holds ", v, ": x, y and size are whole pixel counts"));
+        throw IoError(Concat(d.Where(), ": attribute roi holds ", v,
+                             ": x, y and size are whole pixel counts"));
       }
     }
     c.roi = {static_cast<int>(roi[0]), static_cast<int>(roi[1]), static_cast<int>(roi[2])};

@@ -128,13 +128,13 @@ FitsImage ReadFitsImage(const std::string& path) {
     const double bytes = pixels * std::abs(bitpix) / 8.0;
     constexpr double kMaxCompressedPixels = 1 << 28;
     if (!compressed && static_cast<double>(data_start) + bytes > static_cast<double>(file_size)) {
-      throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1], " pixels of ", std::abs(bitpix),
-                           " bits, more than the file's ", file_size, " bytes hold; the file is truncated or "
-                           "its NAXIS cards are wrong"));
+      throw IoError(Concat(path, ": the image is ", naxes[0], " x ", naxes[1], " pixels of ",
+                           std::abs(bitpix), " bits, more than the file's ", file_size,
+                           " bytes hold; the file is truncated or its NAXIS cards are wrong"));
     }
     if (compressed && pixels > kMaxCompressedPixels) {
-      throw IoError(Concat(path, ": the compressed image is ", naxes[0], " x ", naxes[1], " pixels; nlcs reads "
-                           "frames of at most 2^28 pixels"));
+      throw IoError(Concat(path, ": the compressed image is ", naxes[0], " x ", naxes[1],
+                           " pixels; nlcs reads frames of at most 2^28 pixels"));
     }
   }
   FitsImage image;
