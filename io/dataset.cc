@@ -35,11 +35,12 @@ void Axes(const h5::Group& g, int nx, int ny, double pitch, bool framed) {
 }
 
 // A reader never hands on a NaN or an infinity: the file is refused instead.
-void RequireFiniteValues(const double* v, Eigen::Index n, const h5::Dataset& d, const std::string& what) {
+// `what` names the part read ("frame 3"), `items` what it holds ("pixels").
+void RequireFiniteValues(const double* v, Eigen::Index n, const h5::Dataset& d, const std::string& what,
+                         const char* items = "values") {
   for (Eigen::Index k = 0; k < n; ++k) {
     if (!std::isfinite(v[k])) {
-      throw IoError(Concat(d.Where(), ": ", what, " holds a non-finite value (NaN or infinite); the file "
-                           "is damaged"));
+      throw IoError(Concat(d.Where(), ": ", what, " holds NaN or infinite ", items, "; the file is damaged"));
     }
   }
 }
@@ -336,7 +337,7 @@ RealArray<double> RunReader::ChannelImage(int channel, int frame) const {
   const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
-  RequireFiniteValues(image.data(), image.size(), d, Concat("frame ", frame));
+  RequireFiniteValues(image.data(), image.size(), d, Concat("frame ", frame), "pixels");
   return image;
 }
 

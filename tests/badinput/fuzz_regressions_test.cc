@@ -148,14 +148,15 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
     t.Find("/entry/truth/pupil_phase")->values = {0.1, kNaN};
     const RunReader reader(Written(t, scratch, "nan-truth.h5"));
     CHECK_THROWS_WITH_AS(reader.TruthPhase(1),
-                         doctest::Contains("pupil_phase: frame 1 holds a non-finite value"),
+                         doctest::Contains("pupil_phase: frame 1 holds NaN or infinite values"),
                          IoError);
   }
   {
     fuzz::Tree t = fuzz::RunFileTree();
     t.Find("/entry/truth/pupil_amplitude")->values = {1.0, std::numeric_limits<double>::infinity()};
-    CHECK_THROWS_WITH_AS(RunReader(Written(t, scratch, "inf-amplitude.h5")).PupilAmplitude(),
-                         doctest::Contains("non-finite"), IoError);
+    CHECK_THROWS_WITH_AS(
+        RunReader(Written(t, scratch, "inf-amplitude.h5")).PupilAmplitude(),
+        doctest::Contains("pupil_amplitude: the amplitude holds NaN or infinite values"), IoError);
   }
   {
     fuzz::Tree t = fuzz::RunFileTree();
@@ -163,7 +164,8 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
     const RunReader reader(Written(t, scratch, "nan-channel.h5"));
     CHECK_NOTHROW(reader.ChannelImage(0, 0));
     CHECK_THROWS_WITH_AS(reader.ChannelImage(1, 0),
-                         doctest::Contains("ch2/data: frame 0 holds a non-finite"), IoError);
+                         doctest::Contains("ch2/data: frame 0 holds NaN or infinite pixels"),
+                         IoError);
   }
   for (const double gain : {kNaN, 0.0, -1.0}) {
     CAPTURE(gain);
