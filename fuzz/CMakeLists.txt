@@ -18,7 +18,9 @@ function(nlcs_add_fuzzer name)
     set(exe ${name}_replay)
     add_executable(${exe} ${name}.cc replay_main.cc)
     add_test(NAME badinput:fuzz-corpus-${name} COMMAND ${exe} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
-    set_tests_properties(badinput:fuzz-corpus-${name} PROPERTIES LABELS badinput)
+    # Scratch files in the build folder: a finding that aborts leaves them there, not in /dev/shm.
+    set_tests_properties(badinput:fuzz-corpus-${name} PROPERTIES LABELS badinput
+                         ENVIRONMENT NLCS_FUZZ_SCRATCH=${CMAKE_CURRENT_BINARY_DIR})
   endif()
   target_link_libraries(${exe} PRIVATE nlcs_fuzz_util ${ARGN})
 endfunction()

@@ -26,7 +26,10 @@ void RemoveScratch() {
 const std::string& ScratchDir(std::string_view name) {
   if (scratch != nullptr) return *scratch;
   std::error_code ec;
-  fs::path base = "/dev/shm";  // memory: the targets write a file per input
+  // NLCS_FUZZ_SCRATCH (fuzz/run.sh sets it) holds the folder even when a
+  // finding aborts the process before it can remove it.
+  const char* chosen = std::getenv("NLCS_FUZZ_SCRATCH");
+  fs::path base = chosen != nullptr ? chosen : "/dev/shm";  // memory: a file per input
   if (::access(base.c_str(), W_OK) != 0) base = fs::temp_directory_path();
   const fs::path dir = base / ("nlcs-fuzz-" + std::string(name) + "-" + std::to_string(::getpid()));
   fs::remove_all(dir, ec);

@@ -47,8 +47,9 @@ bool Guard(F&& body) {
   }
 }
 
-// A folder of this process's own ("nlcs-fuzz-<name>-<pid>" in /dev/shm when
-// it is writable, else the system temporary folder), removed at exit. The
+// A folder of this process's own ("nlcs-fuzz-<name>-<pid>" in
+// $NLCS_FUZZ_SCRATCH, else in /dev/shm when it is writable, else in the
+// system temporary folder), removed at exit. The
 // targets write their inputs there and nowhere else.
 const std::string& ScratchDir(std::string_view name);
 // Removes everything inside `dir` (the folder stays).

@@ -29,7 +29,11 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=cl
 cmake --build "$build" --target "${targets[@]}"
 
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+# The targets' scratch files, in memory when /dev/shm is there; removed
+# with the corpus copies even after a finding aborted a target.
+scratch=$(mktemp -d /dev/shm/nlcs-fuzz.XXXXXX 2>/dev/null || mktemp -d)
+trap 'rm -rf "$work" "$scratch"' EXIT
+export NLCS_FUZZ_SCRATCH=$scratch
 findings="$build/findings"
 logs="$build/fuzz-logs"
 mkdir -p "$findings" "$logs"
