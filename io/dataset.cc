@@ -35,6 +35,17 @@ void Axes(const h5::Group& g, int nx, int ny, double pitch, bool framed) {
   g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
 }
 
+// A reader never hands on a NaN or an infinity: the file is refused instead.
+// `what` names the part read ("frame 3"), `items` what it holds ("pixels").
+void RequireFiniteValues(const double* v, Eigen::Index n, const h5::Dataset& d, const std::string& what,
+                         const char* items = "values") {
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (!std::isfinite(v[k])) {
+      throw IoError(Concat(d.Where(), ": ", what, " holds NaN or infinite ", items, "; the file is damaged"));
+    }
+  }
+}
+
 }  // namespace
 
 std::string UtcNow() {
@@ -325,6 +336,10 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
     throw IoError(Concat(detector.Where(), ": attribute max_adu = ", header_.max_adu,
                          ": must be finite and > 0; the file is damaged"));
   }
+  if (!std::isfinite(header_.bias) || !std::isfinite(header_.gain) || !(header_.gain > 0.0)) {
+    throw IoError(Concat(detector.Where(), ": bias_adu = ", header_.bias, ", gain_e_per_adu = ", header_.gain,
+                         ": must be finite, the gain > 0; the file is damaged"));
+  }
 
   const h5::Group channels = entry.OpenGroup("channels");
   // The layout's channel order (HDF5 itself lists children by name).
@@ -346,6 +361,12 @@ RunReader::RunReader(const std::string& path) : path_(path), file_(h5::File::Ope
     if (c.abcd.size() != 4) throw IoError(Concat(d.Where(), ": attribute abcd must hold A, B, C, D"));
     const std::vector<double> roi = d.DoublesAttribute("roi");
     if (roi.size() != 3) throw IoError(Concat(d.Where(), ": attribute roi must hold x, y, size"));
+    for (const double v : roi) {  // cast to int below: NaN or 1e30 would be undefined behaviour
+      if (!(std::abs(v) <= 1e9) || v != std::floor(v)) {
+        throw IoError(Concat(d.Where(), ": attribute roi holds ", v,
+                             ": x, y and size are whole pixel counts"));
+      }
+    }
     c.roi = {static_cast<int>(roi[0]), static_cast<int>(roi[1]), static_cast<int>(roi[2])};
     c.flux_fraction = d.DoubleAttribute("flux_fraction");
     c.fraunhofer_distance = d.DoubleAttribute("fraunhofer_distance_m");
@@ -384,6 +405,7 @@ RealArray<double> RunReader::ChannelImage(int channel, int frame) const {
   CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(), Concat("frame ", frame));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+  RequireFiniteValues(image.data(), image.size(), d, Concat("frame ", frame), "pixels");
   return image;
 }
 
@@ -394,6 +416,7 @@ RealArray<double> RunReader::TruthPhase(int frame) const {
   CheckFinite(v, header_.pupil_grid.nx, d.Where(), Concat("frame ", frame), "rad");
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
+  RequireFiniteValues(out.data(), out.size(), d, Concat("frame ", frame));
   return out;
 }
 
@@ -414,6 +437,7 @@ RealArray<double> RunReader::PupilAmplitude() const {
   }
   RealArray<double> out(header_.pupil_grid.ny, header_.pupil_grid.nx);
   std::copy(v.begin(), v.end(), out.data());
+  RequireFiniteValues(out.data(), out.size(), d, "the amplitude");
   return out;
 }
 

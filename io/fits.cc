@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <limits>
 #include <new>
 #include <string_view>
@@ -73,6 +74,20 @@ FitsImage ReadFitsImage(const std::string& path, int expected_nx, int expected_n
                            "brackets is not supported; give the file name alone)"));
     }
     throw IoError(Concat(e.what(), "; check that the file exists and is a FITS image"));
+  }
+  {
+    // A FITS file starts with the card SIMPLE = T. Anything else is refused
+    // before cfitsio sees it: it would also open gzip / compress / zip files,
+    // decompressing them into memory sized by the archive's own claim (a
+    // 155-byte file asked for 3.4 GB; docs/fuzzing.md).
+    char start[10] = {};
+    std::ifstream in(path, std::ios::binary);
+    in.read(start, 9);
+    if (std::string_view(start, 9) != "SIMPLE  =") {
+      throw IoError(Concat(path, ": not a FITS file (it does not start with SIMPLE =)",
+                           start[0] == '\x1f' ? "; decompress it first" : "",
+                           "; check that the file exists and is a FITS image"));
+    }
   }
   int status = 0;
   Closer f;

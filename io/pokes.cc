@@ -504,6 +504,10 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group detector = entry.OpenGroup("detector");
   h.bias = detector.DoubleAttribute("bias_adu");
   h.gain = detector.DoubleAttribute("gain_e_per_adu");
+  if (!std::isfinite(h.bias) || !std::isfinite(h.gain) || !(h.gain > 0.0)) {
+    throw IoError(Concat(detector.Where(), ": bias_adu = ", h.bias, ", gain_e_per_adu = ", h.gain,
+                         ": must be finite, the gain > 0; the file is damaged"));
+  }
   // Limits the file states win; files written before they were stored: the
   // stored scene's (parsed only then).
   const h5::Dataset applied = pokes.OpenDataset("applied_command");
@@ -552,6 +556,12 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
     if (c.abcd.size() != 4) throw IoError(Concat(d.Where(), ": attribute abcd must hold A, B, C, D"));
     const std::vector<double> roi = d.DoublesAttribute("roi");
     if (roi.size() != 3) throw IoError(Concat(d.Where(), ": attribute roi must hold x, y, size"));
+    for (const double v : roi) {  // cast to int below: NaN or 1e30 would be undefined behaviour
+      if (!(std::abs(v) <= 1e9) || v != std::floor(v)) {
+        throw IoError(Concat(d.Where(), ": attribute roi holds ", v,
+                             ": x, y and size are whole pixel counts"));
+      }
+    }
     c.roi = {static_cast<int>(roi[0]), static_cast<int>(roi[1]), static_cast<int>(roi[2])};
     c.flux_fraction = d.DoubleAttribute("flux_fraction");
     c.fraunhofer_distance = d.DoubleAttribute("fraunhofer_distance_m");
@@ -609,8 +619,13 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
   CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(),
                 Concat("poke ", poke, " (channel ", c.name, ")"));
   RealArray<double> image(c.roi.size, c.roi.size);
-  for (Eigen::Index k = 0; k < image.size(); ++k)
+  for (Eigen::Index k = 0; k < image.size(); ++k) {
     image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+    if (!std::isfinite(image.data()[k])) {  // a NaN, or an ADU value that overflows in electrons
+      throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite value although it is "
+                           "counted as completed; the file is damaged"));
+    }
+  }
   return image;
 }
 
@@ -622,6 +637,12 @@ Eigen::VectorXd PokeReader::AppliedCommand(int poke) const {
   const h5::File f = OpenJournal(path_, false);
   const h5::Dataset d = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("applied_command");
   const std::vector<double> v = d.ReadSlice<double>(static_cast<std::uint64_t>(poke));
+  for (const double x : v) {
+    if (!std::isfinite(x)) {
+      throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite command although it is "
+                           "counted as completed; the file is damaged"));
+    }
+  }
   const Eigen::Map<const Eigen::VectorXd> applied(v.data(), static_cast<Eigen::Index>(v.size()));
   std::vector<bool> dead(v.size(), false);
   for (int a : header_.dead_actuators) {
@@ -665,6 +686,12 @@ std::vector<PokeFault> PokeReader::Faults() const {
   const std::vector<std::int64_t> recovered = g.OpenDataset("recovered").Read<std::int64_t>();
   const std::vector<std::string> kind = g.OpenDataset("kind").ReadFixedStrings();
   const std::vector<std::string> message = g.OpenDataset("message").ReadFixedStrings();
+  for (const size_t size : {attempt.size(), recovered.size(), kind.size(), message.size()}) {
+    if (size != poke.size()) {
+      throw IoError(Concat(g.Where(), ": the fault tables poke, attempt, recovered, kind and message differ "
+                           "in length; the file is damaged"));
+    }
+  }
   std::vector<PokeFault> out;
   for (std::int64_t i = 0; i < n && i < static_cast<std::int64_t>(poke.size()); ++i) {
     const size_t k = static_cast<size_t>(i);
