@@ -8,9 +8,14 @@
 //    multiply, 4 amplitude replacements and the pupil amplitude constraint.
 //    The whole Run() is timed (start field, result phase and amplitude
 //    included) and divided by kIterations.
+//    The retrieval runs with its default, timed plans (RetrievalOptions::
+//    fft_rigor = kMeasure; optics/fft.h).
+//  * gs estimate: the same retrieval on FFTW_ESTIMATE plans, which repeat
+//    from run to run without a wisdom store; x_estimate = gs estimate / gs
+//    is what they would cost.
 //  * fft-only: the same number of in-place transforms per iteration, 10 (5 x
-//    Forward + InverseUnscaled), with Fft2<T>(N, N, FftRigor::kMeasure), which
-//    fetches the very FFTW plans the retrieval uses. Each block of 10
+//    Forward + InverseUnscaled), with Fft2<T>(N, N, kRigor), which fetches
+//    the very FFTW plans the retrieval uses. Each block of 10
 //    transforms starts from a fresh copy of the pupil field (untimed copy: the
 //    unscaled pairs grow the data by N^2 each), kIterations blocks per
 //    benchmark iteration. This is the floor issue 5 sets the 1.15x target on.
@@ -34,7 +39,7 @@
 // and x_fft_marginal_median are the medians of each benchmark iteration's own
 // ratios, which a short burst of load from another tenant of a shared VM
 // moves less than it moves the ratio of the totals). The benchmark's Time
-// column is GS ms per iteration. Retrieval objects are built, and FFTW plans measured, before any
+// column is GS ms per iteration. Retrieval objects are built, and FFTW plans made, before any
 // timing, and each is run once untimed (first touch of its work buffers).
 // After the run a markdown table is printed (docs/performance.md).
 //
@@ -75,6 +80,7 @@ constexpr double kZ[] = {0.15, 0.2625, 0.45, 0.825};  // m, z_eff of the 4 plane
 constexpr int kIterations = 20;        // GS iterations per Run()
 constexpr int kTransformsPerIteration = 2 * (std::size(kZ) + 1);  // 5 hops x (forward + inverse)
 constexpr int kSizes[] = {128, 256, 512, 1024};
+const FftRigor kRigor = RetrievalOptions{}.fft_rigor;  // the retrieval's default plans
 
 // Benchmark iterations (each = one 20-iteration Run, one 1-iteration Run and
 // 20 FFT-only blocks); sized so the program stays well under 3 minutes.
@@ -172,6 +178,7 @@ struct Row {
   double fft_ms = 0.0;       // per block of 10 transforms
   double band_ms = 0.0;      // the same with the retrieval's two pupil-plane band transforms
   double marginal_ms = 0.0;  // per extra GS iteration
+  double estimate_ms = 0.0;  // per GS iteration on FFTW_ESTIMATE plans
   double hop_ms = 0.0, project_ms = 0.0, pupil_ms = 0.0;  // parts
   int iterations_done = 0;   // GS iterations Run() reported (should be kIterations)
   // Medians over the benchmark iterations of each one's own GS / FFT-only
@@ -202,6 +209,7 @@ struct Prepared {
   RealArray<double> start;  // flat start phase
   std::unique_ptr<MultiPlaneRetrieval<T>> gs;     // kIterations
   std::unique_ptr<MultiPlaneRetrieval<T>> gs_one; // 1 iteration
+  std::unique_ptr<MultiPlaneRetrieval<T>> gs_estimate;  // kIterations, FFTW_ESTIMATE plans
   std::unique_ptr<Fft2<T>> fft;
   std::unique_ptr<Fft2Band<T>> band;  // the pupil's rows, as the retrieval takes them
   ComplexArray<T> fft_input, fft_work;
@@ -242,9 +250,12 @@ Prepared<T>& Prepare(const std::string& name, int n) {
   slot.gs = std::make_unique<MultiPlaneRetrieval<T>>(grid, kWavelength, planes, pupil, options);
   options.iterations = 1;
   slot.gs_one = std::make_unique<MultiPlaneRetrieval<T>>(grid, kWavelength, planes, pupil, options);
-  slot.fft = std::make_unique<Fft2<T>>(n, n, FftRigor::kMeasure);  // the retrieval's cached plans
+  options.iterations = kIterations;
+  options.fft_rigor = FftRigor::kEstimate;
+  slot.gs_estimate = std::make_unique<MultiPlaneRetrieval<T>>(grid, kWavelength, planes, pupil, options);
+  slot.fft = std::make_unique<Fft2<T>>(n, n, kRigor);  // the retrieval's cached plans
   // The pupil's rows, as the solver takes them (the bench pupil lights half the rows).
-  slot.band = std::make_unique<Fft2Band<T>>(*internal::PupilRowBand<T>(pupil, FftRigor::kMeasure));
+  slot.band = std::make_unique<Fft2Band<T>>(*internal::PupilRowBand<T>(pupil, kRigor));
   slot.start = RealArray<double>::Zero(n, n);
   slot.fft_input = (pupil / std::sqrt(pupil.square().sum())).cast<std::complex<T>>();
   slot.fft_work = slot.fft_input;
@@ -273,6 +284,7 @@ Prepared<T>& Prepare(const std::string& name, int n) {
   // Untimed warm-up: first touch of every work buffer.
   benchmark::DoNotOptimize(slot.gs->Run(slot.start).summary.iterations);
   benchmark::DoNotOptimize(slot.gs_one->Run(slot.start).summary.iterations);
+  benchmark::DoNotOptimize(slot.gs_estimate->Run(slot.start).summary.iterations);
   slot.name = name;
   return slot;
 }
@@ -343,7 +355,7 @@ void TimeParts(Prepared<T>& p, PartSeconds& total) {
 template <typename T>
 void RunCase(benchmark::State& state, const std::string& name, int n) {
   Prepared<T>& p = Prepare<T>(name, n);
-  double gs_total = 0.0, one_total = 0.0, fft_total = 0.0, band_total = 0.0;
+  double gs_total = 0.0, one_total = 0.0, fft_total = 0.0, band_total = 0.0, estimate_total = 0.0;
   PartSeconds parts;
   std::vector<double> ratios, marginal_ratios;  // per benchmark iteration
   int done = 0;
@@ -358,6 +370,10 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
     const double one_seconds = Seconds(start, Clock::now());
     one_total += one_seconds;
     benchmark::DoNotOptimize(one.phase.data());
+    start = Clock::now();
+    const RetrievalResult estimated = p.gs_estimate->Run(p.start);
+    estimate_total += Seconds(start, Clock::now());
+    benchmark::DoNotOptimize(estimated.phase.data());
     const double fft_seconds = TimeTransforms<T>(*p.fft, nullptr, p.fft_input, p.fft_work);
     fft_total += fft_seconds;
     ratios.push_back(gs_seconds / fft_seconds);  // both kIterations iterations' worth
@@ -378,6 +394,7 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   row.fft_ms = 1e3 * fft_total / (runs * kIterations);
   row.band_ms = 1e3 * band_total / (runs * kIterations);
   row.marginal_ms = 1e3 * (gs_total - one_total) / (runs * (kIterations - 1));
+  row.estimate_ms = 1e3 * estimate_total / (runs * kIterations);
   row.iterations_done = done;
   row.median_ratio = Median(ratios);
   row.median_marginal_ratio = Median(marginal_ratios);
@@ -397,6 +414,8 @@ void RunCase(benchmark::State& state, const std::string& name, int n) {
   state.counters["hop_ms"] = row.hop_ms;
   state.counters["project_ms"] = row.project_ms;
   state.counters["pupil_ms"] = row.pupil_ms;
+  state.counters["gs_estimate_ms"] = row.estimate_ms;
+  state.counters["x_estimate"] = row.estimate_ms / row.gs_ms;
   Rows()[name] = row;
 }
 
@@ -443,6 +462,17 @@ void PrintTable(double wall_seconds) {
     std::printf("| %d | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.2f |\n", r.n,
                 r.precision.c_str(), r.band_ms, r.hop_ms, r.project_ms, r.pupil_ms, sum,
                 r.marginal_ms, sum / r.marginal_ms);
+  }
+  std::printf("\nThe retrieval's timed plans (FFTW_%s) against FFTW_ESTIMATE plans:\n\n",
+              kRigor == FftRigor::kPatient ? "PATIENT" : "MEASURE");
+  std::printf("| N | precision | GS ms/iter, %s plans | GS ms/iter, estimate plans | estimate / %s |\n",
+              FftRigorName(kRigor), FftRigorName(kRigor));
+  std::printf("|---:|---|---:|---:|---:|\n");
+  for (const std::string& name : RowOrder()) {
+    if (!Rows().contains(name)) continue;
+    const Row& r = Rows().at(name);
+    std::printf("| %d | %s | %.3f | %.3f | %.2f |\n", r.n, r.precision.c_str(), r.gs_ms,
+                r.estimate_ms, r.estimate_ms / r.gs_ms);
   }
   std::printf("\nTotal wall time: %.1f s\n", wall_seconds);
 }

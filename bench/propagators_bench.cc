@@ -5,7 +5,8 @@
 // InverseUnscaled pair at the same size, precision and thread count. Only the
 // propagation is timed (manual timing around the call): the input field is
 // re-copied before every iteration outside the clock, for the FFT pair too.
-// Propagators are built, and their FFTW plans measured, before any timing.
+// Propagators are built, and their FFTW plans measured (each propagator is
+// set to FftRigor::kMeasure, as is the FFT pair), before any timing.
 //
 // Counter x_fft = propagator time / FFT-pair time. The pair is timed in the
 // same iterations as the propagator (alternating calls), so the slow drifts
@@ -41,6 +42,7 @@ constexpr double kDistance = 0.1;       // m, free-space propagators
 constexpr double kFocalLength = 0.3;    // m, Fraunhofer lens
 constexpr int kSizes[] = {256, 512, 1024};
 constexpr int kThreadCounts[] = {1, 2};
+constexpr FftRigor kRigor = FftRigor::kMeasure;  // planning happens before timing: the fastest plans are free
 // Manual seconds per benchmark; keeps the whole program near two minutes on 2 cores.
 constexpr double kMinTime = 0.2;
 
@@ -179,9 +181,10 @@ Prepared<T>& Prepare(const std::string& name, const Case& c) {
   if (slot.name == name) return slot;
   slot = Prepared<T>{};  // free the previous benchmark's kernels first
   slot.input = RandomDiskField<T>(c.n);
-  slot.fft = std::make_unique<Fft2<T>>(c.n, c.n);  // plans (FFTW_MEASURE) here
+  slot.fft = std::make_unique<Fft2<T>>(c.n, c.n, kRigor);  // the propagators' plans
   if (c.method != Method::kFftPair) {
     slot.propagator = MakeBenchPropagator<T>(c.method, slot.input.grid);
+    slot.propagator->set_fft_rigor(kRigor);
     // Propagators fetch their Fft2 plans on first use: warm up so planning is never timed.
     BasicField<T> warm = slot.input;
     slot.propagator->ForwardInPlace(warm);
@@ -300,8 +303,6 @@ int main(int argc, char** argv) {
   const auto start = nlcs::Clock::now();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  // Planning happens before the timed loops, so the slower, better plans are free.
-  nlcs::SetFftRigor(nlcs::FftRigor::kMeasure);
   nlcs::RegisterAll<double>();
   nlcs::RegisterAll<float>();
   benchmark::RunSpecifiedBenchmarks();

@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   };
 
   // Baseline: the FFTs alone, 10 per iteration, on the same plans.
-  const Fft2<float> fft(grid.ny, grid.nx, FftRigor::kPatient);
+  const Fft2<float> fft(grid.ny, grid.nx, options.fft_rigor);
   ComplexArray<float> buffer = ComplexArray<float>::Constant(grid.ny, grid.nx, std::complex<float>(1e-3f, 0.0f));
   std::vector<double> floor_times;
   for (int f = 0; f < std::min(num_frames, 300); ++f) {

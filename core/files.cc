@@ -305,6 +305,21 @@ FileLock::FileLock(const std::string& path, std::string_view what) {
   }
 }
 
+FileLock::FileLock(const std::string& path, std::string_view what, Wait) {
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw IoError(Concat(path, ": ", what, " cannot be opened for writing (", Reason(errno), ")"));
+  struct flock lock {};
+  lock.l_type = F_WRLCK;
+  lock.l_whence = SEEK_SET;
+  while (::fcntl(fd_, F_OFD_SETLKW, &lock) != 0) {
+    if (errno == EINTR) continue;
+    const int error = errno;
+    ::close(fd_);
+    fd_ = -1;
+    throw IoError(Concat(path, ": ", what, " cannot be locked (", Reason(error), ")"));
+  }
+}
+
 FileLock::~FileLock() {
   if (fd_ >= 0) ::close(fd_);
 }

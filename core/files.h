@@ -101,6 +101,11 @@ void WriteFileAtomically(const OutputTarget& target, std::string_view content);
 class FileLock {
  public:
   FileLock(const std::string& path, std::string_view what);
+  // Instead waits while another process holds the lock, creating `path`
+  // (empty) if it does not exist: for short critical sections that every
+  // process may enter in turn. Throws IoError if the file cannot be made or locked.
+  struct Wait {};
+  FileLock(const std::string& path, std::string_view what, Wait);
   ~FileLock();
   FileLock(const FileLock&) = delete;
   FileLock& operator=(const FileLock&) = delete;

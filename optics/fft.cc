@@ -1,17 +1,20 @@
 #include "optics/fft.h"
 
 #include <fftw3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <mutex>
-#include <optional>
 #include <tuple>
 #include <vector>
 
 #include "core/error.h"
+#include "core/files.h"
 
 namespace nlcs {
 namespace {
@@ -38,6 +41,10 @@ struct Fftw<double> {
   static void Free(void* p) { fftw_free(p); }
   static int AlignmentOf(void* p) { return fftw_alignment_of(static_cast<double*>(p)); }
   static void PlanWithThreads(int n) { fftw_plan_with_nthreads(n); }
+  static char* ExportWisdom() { return fftw_export_wisdom_to_string(); }
+  static bool ImportWisdom(const char* wisdom) { return fftw_import_wisdom_from_string(wisdom) != 0; }
+  static void ForgetWisdom() { fftw_forget_wisdom(); }
+  static constexpr const char* kWisdomSuffix = ".fftw";
 };
 
 template <>
@@ -58,6 +65,10 @@ struct Fftw<float> {
   static void Free(void* p) { fftwf_free(p); }
   static int AlignmentOf(void* p) { return fftwf_alignment_of(static_cast<float*>(p)); }
   static void PlanWithThreads(int n) { fftwf_plan_with_nthreads(n); }
+  static char* ExportWisdom() { return fftwf_export_wisdom_to_string(); }
+  static bool ImportWisdom(const char* wisdom) { return fftwf_import_wisdom_from_string(wisdom) != 0; }
+  static void ForgetWisdom() { fftwf_forget_wisdom(); }
+  static constexpr const char* kWisdomSuffix = ".fftwf";
 };
 
 // FFTW's planner is not thread-safe; every planner call holds this lock.
@@ -67,9 +78,9 @@ std::mutex& PlannerMutex() {
 }
 
 struct Settings {
-  FftRigor rigor = FftRigor::kMeasure;
   int num_threads = 1;
   bool threads_initialised = false;
+  std::string wisdom_store;  // folder; empty: timed plans are timed in each process
 };
 Settings& GlobalSettings() {
   static Settings settings;
@@ -113,40 +124,110 @@ namespace {
 // key: ny, nx, sign, threads, rigor
 using PlanKey = std::tuple<int, int, int, int, int>;
 
-// A new plan, made by make(buffer) on an FFTW-allocated scratch buffer of
-// `elements` Elem values (MEASURE overwrites it) with `threads` threads. The
-// caller holds PlannerMutex and caches the plan.
+// FFTW's wisdom as a string (FFTW allocates it with malloc).
+template <typename T>
+std::string WisdomText() {
+  char* text = Fftw<T>::ExportWisdom();
+  NLCS_CHECK(text != nullptr, "FFTW could not export its wisdom");
+  std::string copy(text);
+  std::free(text);
+  return copy;
+}
+
+// FFTW uses any wisdom of equal or greater rigour for a problem, ESTIMATE
+// plans included, so a plan estimated after a timed one of the same
+// (sub)problem would inherit the timed choice. An estimated plan is made with
+// the wisdom set aside and then restored, so that it depends on nothing but
+// the shape.
+template <typename T, typename MakePlan>
+auto PlanWithoutWisdom(const MakePlan& make) {
+  const std::string saved = WisdomText<T>();
+  Fftw<T>::ForgetWisdom();
+  auto handle = make();
+  NLCS_CHECK(Fftw<T>::ImportWisdom(saved.c_str()), "FFTW refused its own wisdom");
+  return handle;
+}
+
+// A timed plan through the wisdom store: only the store's wisdom for this
+// rigour and precision counts (none accumulated in this process, none of
+// another rigour, which FFTW would prefer to an equal one), so the plan is
+// what the store says or, for a shape it does not know yet, timed now and
+// added to it. The store's lock is held throughout, so that two processes
+// planning a new shape agree on one plan.
+template <typename T, typename MakePlan>
+auto PlanThroughStore(const std::string& store, FftRigor rigor, const MakePlan& make) {
+  std::error_code error;
+  std::filesystem::create_directories(store, error);
+  if (error || !std::filesystem::is_directory(store)) {
+    throw IoError(Concat(store, ": cannot make the FFT wisdom store (", error ? error.message() : "not a folder",
+                         "); set NLCS_FFTW_WISDOM to a writable folder, or to nothing for none"));
+  }
+  const FileLock lock(store + "/lock", "FFT wisdom store lock", FileLock::Wait{});
+  const std::string file = Concat(store, "/", FftRigorName(rigor), Fftw<T>::kWisdomSuffix);
+  std::string known;
+  if (std::filesystem::exists(file)) known = ReadRegularFile(file, "FFT wisdom", std::uintmax_t{64} << 20);
+  Fftw<T>::ForgetWisdom();
+  if (!known.empty() && !Fftw<T>::ImportWisdom(known.c_str())) {
+    throw IoError(Concat(file, ": not FFTW wisdom this FFTW reads; delete it (its plans are then "
+                               "timed again, and results may change in their last bits)"));
+  }
+  auto handle = make();
+  if (const std::string updated = WisdomText<T>(); updated != known) {
+    WriteFileAtomically(OutputTarget(file, /*overwrite=*/true, {}, "FFT wisdom"), updated);
+  }
+  return handle;
+}
+
+// A new plan, made by make(buffer, flags) on an FFTW-allocated scratch buffer
+// of `elements` Elem values (MEASURE overwrites it) with `threads` threads.
+// The caller holds PlannerMutex and caches the plan.
 template <typename T, typename Elem, typename Make>
-std::shared_ptr<const internal::FftPlan<T>> PlanOnScratchLocked(int threads, size_t elements,
-                                                                const Make& make,
+std::shared_ptr<const internal::FftPlan<T>> PlanOnScratchLocked(int threads, FftRigor rigor,
+                                                                size_t elements, const Make& make,
                                                                 const std::string& what) {
   InitThreadsLocked();
   Fftw<T>::PlanWithThreads(threads);
   const size_t bytes = sizeof(Elem) * elements;
   auto* buffer = static_cast<Elem*>(Fftw<T>::Malloc(bytes));
   if (buffer == nullptr) throw Error(Concat("FFT: cannot allocate ", bytes, " bytes for a plan"));
-  auto plan = std::make_shared<internal::FftPlan<T>>();
-  plan->handle = make(buffer);
-  plan->alignment = Fftw<T>::AlignmentOf(buffer);
+  const unsigned flags = RigorFlag(rigor);
+  const auto plan_now = [&] { return make(buffer, flags); };
+  const std::string& store = GlobalSettings().wisdom_store;
+  typename Fftw<T>::PlanHandle handle = nullptr;
+  try {
+    if (rigor == FftRigor::kEstimate) {
+      handle = PlanWithoutWisdom<T>(plan_now);
+    } else if (!store.empty()) {
+      handle = PlanThroughStore<T>(store, rigor, plan_now);
+    } else {
+      handle = plan_now();
+    }
+  } catch (...) {
+    Fftw<T>::Free(buffer);
+    throw;
+  }
+  const int alignment = Fftw<T>::AlignmentOf(buffer);
   Fftw<T>::Free(buffer);
-  NLCS_CHECK(plan->handle != nullptr, "FFTW could not plan ", what);
+  NLCS_CHECK(handle != nullptr, "FFTW could not plan ", what);
+  // Made only now: an FftPlan's destructor takes the planner lock, which the caller holds.
+  auto plan = std::make_shared<internal::FftPlan<T>>();
+  plan->handle = handle;
+  plan->alignment = alignment;
   return plan;
 }
 
 template <typename T>
-std::shared_ptr<const internal::FftPlan<T>> GetPlan(int ny, int nx, int sign,
-                                                    std::optional<FftRigor> rigor) {
+std::shared_ptr<const internal::FftPlan<T>> GetPlan(int ny, int nx, int sign, FftRigor rigor) {
   using Plan = internal::FftPlan<T>;
   using Complex = typename Fftw<T>::Complex;
   static std::map<PlanKey, std::shared_ptr<const Plan>> cache;
   std::lock_guard<std::mutex> lock(PlannerMutex());
   Settings& s = GlobalSettings();
-  const FftRigor use = rigor.value_or(s.rigor);
-  const PlanKey key{ny, nx, sign, s.num_threads, static_cast<int>(use)};
+  const PlanKey key{ny, nx, sign, s.num_threads, static_cast<int>(rigor)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
   auto plan = PlanOnScratchLocked<T, Complex>(
-      s.num_threads, size_t(nx) * ny,
-      [&](Complex* buffer) { return Fftw<T>::Plan2d(ny, nx, buffer, sign, RigorFlag(use)); },
+      s.num_threads, rigor, size_t(nx) * ny,
+      [&](Complex* buffer, unsigned flags) { return Fftw<T>::Plan2d(ny, nx, buffer, sign, flags); },
       Concat("a ", ny, "x", nx, " transform"));
   cache.emplace(key, plan);
   return plan;
@@ -168,9 +249,9 @@ std::shared_ptr<const internal::FftPlan<T>> GetLinePlan(int n, int howmany, int 
   const LinePlanKey key{n, howmany, stride, dist, sign, s.num_threads, static_cast<int>(rigor)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
   auto plan = PlanOnScratchLocked<T, Complex>(
-      s.num_threads, size_t(n - 1) * stride + size_t(howmany - 1) * dist + 1,
-      [&](Complex* buffer) {
-        return Fftw<T>::PlanMany(n, howmany, stride, dist, buffer, sign, RigorFlag(rigor));
+      s.num_threads, rigor, size_t(n - 1) * stride + size_t(howmany - 1) * dist + 1,
+      [&](Complex* buffer, unsigned flags) {
+        return Fftw<T>::PlanMany(n, howmany, stride, dist, buffer, sign, flags);
       },
       Concat(howmany, " transforms of ", n));
   cache.emplace(key, plan);
@@ -199,17 +280,18 @@ void ExecutePlan(typename Fftw<T>::PlanHandle handle, int plan_alignment, std::c
 using R2rPlanKey = std::tuple<int, int, int, int, int>;
 
 // A cached in-place 2-D real-to-real plan of one kind along both axes.
-std::shared_ptr<const internal::FftPlan<double>> GetR2rPlan(int ny, int nx, fftw_r2r_kind kind) {
+std::shared_ptr<const internal::FftPlan<double>> GetR2rPlan(int ny, int nx, fftw_r2r_kind kind,
+                                                            FftRigor rigor) {
   using Plan = internal::FftPlan<double>;
   static std::map<R2rPlanKey, std::shared_ptr<const Plan>> cache;
   std::lock_guard<std::mutex> lock(PlannerMutex());
   Settings& s = GlobalSettings();
-  const R2rPlanKey key{ny, nx, static_cast<int>(kind), s.num_threads, static_cast<int>(s.rigor)};
+  const R2rPlanKey key{ny, nx, static_cast<int>(kind), s.num_threads, static_cast<int>(rigor)};
   if (auto it = cache.find(key); it != cache.end()) return it->second;
   auto plan = PlanOnScratchLocked<double, double>(
-      s.num_threads, size_t(nx) * ny,
-      [&](double* buffer) {
-        return fftw_plan_r2r_2d(ny, nx, buffer, buffer, kind, kind, RigorFlag(s.rigor));
+      s.num_threads, rigor, size_t(nx) * ny,
+      [&](double* buffer, unsigned flags) {
+        return fftw_plan_r2r_2d(ny, nx, buffer, buffer, kind, kind, flags);
       },
       Concat("a ", ny, "x", nx, " r2r transform"));
   cache.emplace(key, plan);
@@ -248,14 +330,15 @@ std::vector<double> DctInverseScale(int n) {
 
 }  // namespace
 
-void SetFftRigor(FftRigor rigor) {
-  std::lock_guard<std::mutex> lock(PlannerMutex());
-  GlobalSettings().rigor = rigor;
+const char* FftRigorName(FftRigor rigor) {
+  switch (rigor) {
+    case FftRigor::kEstimate: return "estimate";
+    case FftRigor::kMeasure: return "measure";
+    case FftRigor::kPatient: return "patient";
+  }
+  return "?";
 }
-FftRigor GetFftRigor() {
-  std::lock_guard<std::mutex> lock(PlannerMutex());
-  return GlobalSettings().rigor;
-}
+
 void SetFftThreads(int num_threads) {
   if (num_threads < 1 || num_threads > 1024) {
     throw InvalidArgument(Concat("FFT threads = ", num_threads, ": must be 1..1024"));
@@ -268,29 +351,26 @@ int GetFftThreads() {
   return GlobalSettings().num_threads;
 }
 
-bool ImportFftWisdom(const std::string& path_prefix) {
+void SetFftWisdomStore(const std::string& folder) {
   std::lock_guard<std::mutex> lock(PlannerMutex());
-  const bool d = fftw_import_wisdom_from_filename((path_prefix + ".fftw").c_str()) != 0;
-  const bool f = fftwf_import_wisdom_from_filename((path_prefix + ".fftwf").c_str()) != 0;
-  return d && f;
+  GlobalSettings().wisdom_store = folder;
 }
 
-void ExportFftWisdom(const std::string& path_prefix) {
+std::string GetFftWisdomStore() {
   std::lock_guard<std::mutex> lock(PlannerMutex());
-  if (fftw_export_wisdom_to_filename((path_prefix + ".fftw").c_str()) == 0 ||
-      fftwf_export_wisdom_to_filename((path_prefix + ".fftwf").c_str()) == 0) {
-    throw IoError(Concat(path_prefix, ".fftw[f]: cannot write FFTW wisdom; check the folder "
-                         "exists and is writable"));
-  }
+  return GlobalSettings().wisdom_store;
 }
 
-template <typename T>
-Fft2<T>::Fft2(int ny, int nx) : nx_(nx), ny_(ny) {
-  if (nx < 1 || ny < 1) {
-    throw InvalidArgument(Concat("FFT shape ", ny, "x", nx, ": both sides must be >= 1"));
+std::string DefaultFftWisdomStore() {
+  if (const char* chosen = std::getenv("NLCS_FFTW_WISDOM")) return chosen;
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) != 0 || host[0] == '\0') std::strcpy(host, "localhost");
+  const std::string name = Concat("nlcs/fftw-wisdom-", host);
+  if (const char* cache = std::getenv("XDG_CACHE_HOME"); cache && cache[0] == '/') {
+    return Concat(cache, "/", name);
   }
-  forward_ = GetPlan<T>(ny, nx, FFTW_FORWARD, std::nullopt);
-  backward_ = GetPlan<T>(ny, nx, FFTW_BACKWARD, std::nullopt);
+  if (const char* home = std::getenv("HOME"); home && home[0] == '/') return Concat(home, "/.cache/", name);
+  return "";
 }
 
 template <typename T>
@@ -401,7 +481,7 @@ void Fft2Band<T>::InverseUnscaled(std::complex<T>* data) const {
 template class Fft2Band<float>;
 template class Fft2Band<double>;
 
-Dct2::Dct2(int ny, int nx) : nx_(nx), ny_(ny) {
+Dct2::Dct2(int ny, int nx, FftRigor rigor) : nx_(nx), ny_(ny) {
   if (nx < 1 || ny < 1) {
     throw InvalidArgument(Concat("DCT shape ", ny, "x", nx, ": both sides must be >= 1"));
   }
@@ -409,8 +489,8 @@ Dct2::Dct2(int ny, int nx) : nx_(nx), ny_(ny) {
   forward_scale_y_ = DctForwardScale(ny);
   inverse_scale_x_ = DctInverseScale(nx);
   inverse_scale_y_ = DctInverseScale(ny);
-  forward_ = GetR2rPlan(ny, nx, FFTW_REDFT10);
-  backward_ = GetR2rPlan(ny, nx, FFTW_REDFT01);
+  forward_ = GetR2rPlan(ny, nx, FFTW_REDFT10, rigor);
+  backward_ = GetR2rPlan(ny, nx, FFTW_REDFT01, rigor);
 }
 
 void Dct2::Forward(double* data) const {

@@ -12,9 +12,11 @@
 //    both the input and the output, matching Grid: CentredForward computes
 //    X[k] = sum_n x[n] exp(-2 pi i (n - N/2)(k - N/2) / N).
 //
-// Plans are made once per (shape, precision, direction, threads) and cached
-// for the life of the process (plan once, execute many). Planning rigour is
-// process-wide; FFTW wisdom can be saved and loaded.
+// Plans are made once per (shape, precision, direction, threads, rigour) and
+// cached for the life of the process (plan once, execute many). The planning
+// rigour belongs to whoever asks for a plan (FftRigor, default kEstimate);
+// there is no process-wide rigour. Timed plans repeat from run to run through
+// a wisdom store that the program's main() opens (SetFftWisdomStore).
 #pragma once
 
 #include <complex>
@@ -29,17 +31,42 @@ template <typename T>
 struct FftPlan;  // an FFTW plan; defined in fft.cc
 }  // namespace internal
 
+// How FFTW picks the algorithm of a plan. The algorithms differ in their
+// round-off (a few ulp per transform), so the choice decides the last bits
+// of every result.
+//  * kEstimate: FFTW's cost model, nothing timed and no wisdom used: the same
+//    algorithm, and so the same bits, on every run of one build on one
+//    machine, whatever else the process planned. The default. Slow at some
+//    shapes (a 256^2 float transform ~12x a timed plan's: power-of-two
+//    strides), so hot loops use timed plans.
+//  * kMeasure, kPatient: the fastest of the candidates FFTW times (PATIENT
+//    tries more). Timing noise may pick another algorithm in another process,
+//    so they repeat from run to run only through a wisdom store (below).
 enum class FftRigor { kEstimate, kMeasure, kPatient };
+const char* FftRigorName(FftRigor rigor);  // "estimate", "measure", "patient"
 
-// Process-wide FFT settings. Change them before the first plan of a shape.
-void SetFftRigor(FftRigor rigor);
-FftRigor GetFftRigor();
 // Threads used by plans made after this call (>= 1).
 void SetFftThreads(int num_threads);
 int GetFftThreads();
-// FFTW wisdom files (double and float). Return false if the file is absent or unreadable.
-bool ImportFftWisdom(const std::string& path_prefix);
-void ExportFftWisdom(const std::string& path_prefix);  // throws IoError on failure
+
+// Timed plans that repeat: a folder of FFTW wisdom shared by every process
+// that opens it. While a store is open, a kMeasure or kPatient plan is
+// rebuilt from the store's wisdom for that rigour when the store knows the
+// shape (nothing timed), and otherwise timed once and added, under a lock so
+// that processes planning a new shape at the same time agree on one plan. A
+// shape's plan, and the last bits of everything computed with it, then stay
+// the same from run to run for as long as the store is kept; a deleted store
+// is timed afresh (the first run after that sets the new bits). Without a
+// store, timed plans are timed in each process. For main() (nlcs opens
+// DefaultFftWisdomStore()) and tests, before the first timed plan; library
+// code never calls it. "" closes the store. The folder is made when the first
+// timed plan needs it; that plan throws IoError if it cannot be.
+void SetFftWisdomStore(const std::string& folder);
+std::string GetFftWisdomStore();
+// $NLCS_FFTW_WISDOM when set (set to nothing: no store); else
+// fftw-wisdom-HOST (wisdom describes one machine's CPU) in $XDG_CACHE_HOME/nlcs
+// or ~/.cache/nlcs; "" without a home.
+std::string DefaultFftWisdomStore();
 
 // Signed frequency index of element k of an n-point FFT (FFT order).
 inline int FftFrequency(int k, int n) { return k < n - n / 2 ? k : k - n; }
@@ -48,11 +75,9 @@ inline int FftFrequency(int k, int n) { return k < n - n / 2 ? k : k - n; }
 template <typename T>
 class Fft2 {
  public:
-  // Fetches (or makes) cached plans for this shape with the current settings.
-  Fft2(int ny, int nx);
-  // The same with a planning rigour of its own: hot loops (retrieval) want
-  // measured plans whatever the process-wide setting is.
-  Fft2(int ny, int nx, FftRigor rigor);
+  // Fetches (or makes) cached plans for this shape, planned with `rigor`.
+  // Throws InvalidArgument unless both sides are >= 1.
+  Fft2(int ny, int nx, FftRigor rigor = FftRigor::kEstimate);
 
   int nx() const { return nx_; }
   int ny() const { return ny_; }
@@ -89,7 +114,7 @@ template <typename T>
 class Fft2Band {
  public:
   // Throws InvalidArgument unless 0 <= row_begin < row_end <= ny.
-  Fft2Band(int ny, int nx, int row_begin, int row_end, FftRigor rigor);
+  Fft2Band(int ny, int nx, int row_begin, int row_end, FftRigor rigor = FftRigor::kEstimate);
 
   void Forward(std::complex<T>* data) const;
   void InverseUnscaled(std::complex<T>* data) const;
@@ -124,9 +149,9 @@ extern template class Fft2Band<double>;
 // eigenvalue 2 cos(pi k / N) - 2 on mode k.
 class Dct2 {
  public:
-  // Fetches (or makes) cached FFTW REDFT10/REDFT01 plans for this shape.
-  // Throws InvalidArgument unless both sides are >= 1.
-  Dct2(int ny, int nx);
+  // Fetches (or makes) cached FFTW REDFT10/REDFT01 plans for this shape,
+  // planned with `rigor`. Throws InvalidArgument unless both sides are >= 1.
+  Dct2(int ny, int nx, FftRigor rigor = FftRigor::kEstimate);
 
   int nx() const { return nx_; }
   int ny() const { return ny_; }

@@ -19,6 +19,7 @@
 #include <string>
 
 #include "optics/abcd.h"
+#include "optics/fft.h"
 #include "optics/field.h"
 
 namespace nlcs {
@@ -33,6 +34,10 @@ class Propagator {
   double wavelength() const { return wavelength_; }
   // Axial path length added to field.z by Forward (m).
   double distance() const { return distance_; }
+  // How this propagator's FFT plans are chosen (optics/fft.h); kEstimate
+  // unless its owner asks for timed ones.
+  FftRigor fft_rigor() const { return fft_rigor_; }
+  void set_fft_rigor(FftRigor rigor) { fft_rigor_ = rigor; }
 
   // Throws InvalidArgument if in's grid or wavelength differ from the
   // propagator's, or if in holds a non-finite sample.
@@ -52,6 +57,7 @@ class Propagator {
   Grid output_grid_;
   double wavelength_;
   double distance_;
+  FftRigor fft_rigor_ = FftRigor::kEstimate;
 };
 
 // Fresnel transfer function (paraxial), same grid in and out:

@@ -94,7 +94,7 @@ FresnelTransferFunction<T>::FresnelTransferFunction(const Grid& grid, double wav
 template <typename T>
 void FresnelTransferFunction<T>::ForwardInPlace(BasicField<T>& field) const {
   this->CheckField(field, this->input_grid(), "forward");
-  Fft2<T> fft(field.grid.ny, field.grid.nx);
+  Fft2<T> fft(field.grid.ny, field.grid.nx, this->fft_rigor());
   fft.Forward(field.data.data());
   field.data *= *transfer_;
   fft.InverseUnscaled(field.data.data());
@@ -104,7 +104,7 @@ void FresnelTransferFunction<T>::ForwardInPlace(BasicField<T>& field) const {
 template <typename T>
 void FresnelTransferFunction<T>::BackwardInPlace(BasicField<T>& field) const {
   this->CheckField(field, this->output_grid(), "backward");
-  Fft2<T> fft(field.grid.ny, field.grid.nx);
+  Fft2<T> fft(field.grid.ny, field.grid.nx, this->fft_rigor());
   fft.Forward(field.data.data());
   field.data *= transfer_->conjugate();
   fft.InverseUnscaled(field.data.data());
@@ -165,7 +165,7 @@ void AngularSpectrum<T>::Apply(BasicField<T>& field, bool conjugate) const {
   const int pad = options_.pad_factor;
   const Grid grid = field.grid;
   BasicField<T> work = pad == 1 ? std::move(field) : Resize(field, grid.nx * pad, grid.ny * pad);
-  Fft2<T> fft(work.grid.ny, work.grid.nx);
+  Fft2<T> fft(work.grid.ny, work.grid.nx, this->fft_rigor());
   fft.Forward(work.data.data());
   if (conjugate) {
     work.data *= transfer_->conjugate();
@@ -241,7 +241,7 @@ template <typename T>
 void FftCollins<T>::ForwardInPlace(BasicField<T>& field) const {
   this->CheckField(field, this->input_grid(), "forward");
   field.data *= *input_chirp_;
-  Fft2<T> fft(field.grid.ny, field.grid.nx);
+  Fft2<T> fft(field.grid.ny, field.grid.nx, this->fft_rigor());
   // exp(-i 2 pi x1 x2 / (lambda B)): a forward DFT for B > 0, an inverse one for B < 0.
   if (system_.b > 0) {
     fft.CentredForward(field.data.data());
@@ -257,7 +257,7 @@ template <typename T>
 void FftCollins<T>::BackwardInPlace(BasicField<T>& field) const {
   this->CheckField(field, this->output_grid(), "backward");
   field.data /= *output_chirp_;
-  Fft2<T> fft(field.grid.ny, field.grid.nx);
+  Fft2<T> fft(field.grid.ny, field.grid.nx, this->fft_rigor());
   if (system_.b > 0) {
     fft.CentredInverse(field.data.data());
   } else {

@@ -2,7 +2,6 @@
 
 #include <random>
 
-#include "optics/fft.h"
 #include "scene/parse.h"
 #include "sim/system.h"
 
@@ -11,9 +10,6 @@ namespace nlcs {
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
                                 const std::function<void(int)>& progress) {
-  // FFTW_MEASURE chooses plans by timing them, so their round-off (and with
-  // it every Poisson draw) could differ between runs; a dataset must not.
-  SetFftRigor(FftRigor::kEstimate);
   const SystemSimulator sim(scene, frames);
   RunHeader header;
   header.scene_name = scene.name;

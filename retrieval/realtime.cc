@@ -51,7 +51,7 @@ struct RealtimeRetrieval::Prepared {
   std::vector<int> samples;          // pupil samples (row-major indices)
   RealArray<double> mask;            // the same as a 0/1 array (cold unwrapping)
   int max_roi = 0;
-  explicit Prepared(const Grid& g) : fft(g.ny, g.nx, FftRigor::kPatient) {}
+  Prepared(const Grid& g, FftRigor rigor) : fft(g.ny, g.nx, rigor) {}
 };
 
 RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const std::vector<RealtimeChannel>& channels,
@@ -64,7 +64,7 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
   if (pupil_amplitude.rows() != grid.ny || pupil_amplitude.cols() != grid.nx) {
     throw InvalidArgument("real-time retrieval pupil amplitude: shape differs from the grid");
   }
-  prepared_ = std::make_unique<Prepared>(grid);
+  prepared_ = std::make_unique<Prepared>(grid, options_.fft_rigor);
   Prepared& p = *prepared_;
   for (size_t c = 0; c < channels.size(); ++c) p.order.push_back(static_cast<int>(c));
   std::sort(p.order.begin(), p.order.end(),
@@ -111,7 +111,7 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     throw InvalidArgument("real-time retrieval pupil amplitude: all zero or not finite");
   }
   p.pupil = (pupil_amplitude / std::sqrt(power)).cast<float>();
-  p.pupil_band = internal::PupilRowBand<float>(pupil_amplitude, FftRigor::kPatient);
+  p.pupil_band = internal::PupilRowBand<float>(pupil_amplitude, options_.fft_rigor);
   p.mask = (pupil_amplitude > 0.999).cast<double>();
   for (Eigen::Index k = 0; k < p.mask.size(); ++k) {
     if (p.mask.data()[k] > 0.0) p.samples.push_back(static_cast<int>(k));

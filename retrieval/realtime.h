@@ -34,6 +34,7 @@
 #include <thread>
 #include <vector>
 
+#include "optics/fft.h"
 #include "optics/grid.h"
 
 namespace nlcs {
@@ -54,6 +55,10 @@ struct RealtimeChannel {
 struct RealtimeOptions {
   int iterations = 5;         // GS iterations per warm-started frame, >= 1
   int cold_iterations = 200;  // GS iterations of a Workspace's first frame, >= 1
+  // How the FFT plans are chosen (optics/fft.h): PATIENT-timed, the lowest
+  // latency for a long run (~1.3x MEASURE's at 128^2 float); they repeat
+  // from run to run through the process's FFT wisdom store.
+  FftRigor fft_rigor = FftRigor::kPatient;
   // Throws InvalidArgument naming the field: "realtime.iterations = 0: must be >= 1".
   void Validate() const;
 };

@@ -65,9 +65,8 @@ struct MultiPlaneRetrieval<T>::Prepared {
   double norm = 1.0;                 // sum_i sum w a^2
   // Work buffers: a 256^2 array is 1 MB and the iteration must not allocate.
   mutable ComplexArray<T> field, spectrum, back, back_focal, work;
-  // Measured plans: the loop runs thousands of transforms.
-  Prepared(int ny, int nx)
-      : fft(ny, nx, FftRigor::kMeasure), field(ny, nx), spectrum(ny, nx), back(ny, nx), back_focal(ny, nx), work(ny, nx) {}
+  Prepared(int ny, int nx, FftRigor rigor)
+      : fft(ny, nx, rigor), field(ny, nx), spectrum(ny, nx), back(ny, nx), back_focal(ny, nx), work(ny, nx) {}
 };
 
 template <typename T>
@@ -80,7 +79,7 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
   RequirePositive(wavelength, "wavelength (m)");
   options_.Validate();
   if (planes.empty()) throw InvalidArgument("retrieval needs at least one plane");
-  prepared_ = std::make_unique<Prepared>(grid.ny, grid.nx);
+  prepared_ = std::make_unique<Prepared>(grid.ny, grid.nx, options_.fft_rigor);
   Prepared& p = *prepared_;
   p.n = grid.nx * grid.ny;
   for (size_t i = 0; i < planes.size(); ++i) {
@@ -114,7 +113,7 @@ MultiPlaneRetrieval<T>::MultiPlaneRetrieval(const Grid& grid, double wavelength,
     const double power = pupil_amplitude.square().sum();
     if (!(power > 0.0)) throw InvalidArgument("retrieval pupil amplitude is all zero");
     p.pupil = (pupil_amplitude / std::sqrt(power)).template cast<T>();
-    p.pupil_band = internal::PupilRowBand<T>(pupil_amplitude, FftRigor::kMeasure);
+    p.pupil_band = internal::PupilRowBand<T>(pupil_amplitude, options_.fft_rigor);
   }
   SetMeasurements(planes);
 }
@@ -377,7 +376,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
   summary.algorithm = "lbfgs";
   RealArray<double> phase = start;
   const int ny = grid_.ny, nx = grid_.nx;
-  const Fft2<double> fft(ny, nx, FftRigor::kMeasure);
+  const Fft2<double> fft(ny, nx, options_.fft_rigor);
   const Prepared& p = *prepared_;
   for (double band : options_.stages) {
     // A stage below the full band fits phi = P theta, P the low-pass projection

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "optics/fft.h"
 #include "optics/grid.h"
 #include "retrieval/stretch.h"
 
@@ -34,6 +35,10 @@ struct RetrievalOptions {
   std::vector<double> stages = {0.0625, 0.125, 0.25, 1.0};
   int polish_gs_iterations = 0;     // GS iterations after "lbfgs"
   bool use_pupil_amplitude = true;  // impose the known pupil amplitude
+  // How the FFT plans are chosen (optics/fft.h): timed, as the iterations run
+  // thousands of transforms (up to ~12x faster than kEstimate's at 256^2);
+  // they repeat from run to run through the process's FFT wisdom store.
+  FftRigor fft_rigor = FftRigor::kMeasure;
   // Validates; messages name the field: "retrieval.iterations = 0: must be >= 1".
   void Validate() const;
 };

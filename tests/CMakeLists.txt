@@ -101,3 +101,9 @@ set_tests_properties(cli:loop PROPERTIES COST 45)
 set_tests_properties(cli:calibrate PROPERTIES COST 35)
 set_tests_properties(cli:retrieve cli:acquire cli:simulate PROPERTIES COST 22)
 set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
+
+# The CLI's FFT wisdom store (optics/fft.h) lives in the build tree, never in
+# the user's ~/.cache (every add_test above; the doctest suites open none).
+get_property(nlcs_command_tests DIRECTORY PROPERTY TESTS)
+set_property(TEST ${nlcs_command_tests} APPEND PROPERTY ENVIRONMENT
+             "NLCS_FFTW_WISDOM=${CMAKE_CURRENT_BINARY_DIR}/fftw-wisdom")

@@ -1,14 +1,13 @@
-// doctest main shared by every suite: plans are made with FFTW_ESTIMATE so the
-// tests spend their time on physics, not on planning. A run that executes no
-// test case fails: a test-case filter from CTest that matches nothing (a name
-// doctest could not parse) must not pass silently.
+// doctest main shared by every suite. A run that executes no test case fails:
+// a test-case filter from CTest that matches nothing (a name doctest could
+// not parse) must not pass silently. (FFT plans need no setting here: every
+// plan is estimated unless its caller asks for timed ones, optics/fft.h.)
 #define DOCTEST_CONFIG_IMPLEMENT
 #include <doctest/doctest.h>
 
 #include <cstring>
 #include <iostream>
 
-#include "optics/fft.h"
 
 namespace {
 
@@ -34,7 +33,6 @@ REGISTER_LISTENER("count", 1, CountingListener);
 }  // namespace
 
 int main(int argc, char** argv) {
-  nlcs::SetFftRigor(nlcs::FftRigor::kEstimate);
   doctest::Context context(argc, argv);
   const int result = context.run();
   if (context.shouldExit()) return result;

@@ -11,7 +11,6 @@
 #include "hw/sequencer.h"
 #include "hw/simulated.h"
 #include "io/pokes.h"
-#include "optics/fft.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "scene/units.h"
@@ -118,7 +117,6 @@ int RunAcquire(const std::vector<std::string>& args) {
 
   Scene scene = LoadScene(scene_path, overrides);
   scene.turbulence.enabled = false;  // calibration pokes are taken without turbulence
-  SetFftRigor(FftRigor::kEstimate);  // the same plans, the same frames on every run
 
   PokeHeader header;
   header.scene_name = scene.name;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "optics/fft.h"
 #include "tools/command.h"
 #include "tools/version.h"
 
@@ -76,6 +77,9 @@ int main(int argc, char** argv) {
   for (const Subcommand& s : kSubcommands) {
     if (command != s.name) continue;
     try {
+      // Timed FFT plans come from the machine's wisdom store, so that every
+      // command's numbers repeat from run to run (optics/fft.h).
+      nlcs::SetFftWisdomStore(nlcs::DefaultFftWisdomStore());
       return s.run(args);
     } catch (const boost::program_options::error& e) {
       std::cerr << "nlcs " << command << ": error: " << nlcs::OneLine(e.what()) << " (see 'nlcs "

@@ -1,8 +1,14 @@
 // Pins the FFT convention stated in optics/fft.h.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 #include <random>
+#include <string>
 
 #include "core/error.h"
 #include "optics/fft.h"
@@ -156,4 +162,50 @@ TEST_CASE("row-band transforms refuse an empty or out-of-range band") {
   CHECK_THROWS_AS(Fft2Band<double>(8, 8, -1, 4, FftRigor::kEstimate), InvalidArgument);
   CHECK_THROWS_AS(Fft2Band<double>(8, 8, 2, 9, FftRigor::kEstimate), InvalidArgument);
   CHECK_THROWS_AS(Fft2Band<float>(0, 8, 0, 1, FftRigor::kEstimate), InvalidArgument);
+}
+
+TEST_CASE("a wisdom store keeps each timed plan once and refuses what is not wisdom") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("nlcs-fft-test-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  struct Closed {
+    fs::path dir;
+    ~Closed() {  // pass or fail: no store left open, nothing left behind
+      SetFftWisdomStore("");
+      fs::remove_all(dir);
+    }
+  } closed{dir};
+  const fs::path store = dir / "store";
+  const auto read = [](const fs::path& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  SetFftWisdomStore(store.string());
+  CHECK(GetFftWisdomStore() == store.string());
+  const fs::path floats = store / "measure.fftwf";
+  CHECK_FALSE(fs::exists(floats));
+
+  // Shapes no other test plans, so the process's plan cache has none of them.
+  Fft2<float>(18, 30, FftRigor::kMeasure);
+  REQUIRE(fs::exists(floats));
+  const std::string first = read(floats);
+  CHECK(first.find("fftwf_wisdom") != std::string::npos);
+  Fft2<float>(30, 18, FftRigor::kMeasure);  // a new shape is added
+  const std::string second = read(floats);
+  CHECK(second.size() > first.size());
+  CHECK_FALSE(fs::exists(store / "measure.fftw"));  // each precision and rigour has its file
+  Fft2<float>(14, 22);  // estimated plans neither use nor change the store
+  CHECK(read(floats) == second);
+
+  std::ofstream(store / "patient.fftwf") << "not wisdom";
+  try {
+    Fft2<float>(18, 30, FftRigor::kPatient);
+    FAIL("a store file that is not wisdom was accepted");
+  } catch (const IoError& e) {
+    CHECK(std::string(e.what()).find("patient.fftwf: not FFTW wisdom this FFTW reads; delete it") !=
+          std::string::npos);
+  }
+  std::ofstream(dir / "file") << "a file, not a folder";
+  SetFftWisdomStore((dir / "file").string());
+  CHECK_THROWS_AS(Fft2<float>(22, 14, FftRigor::kMeasure), IoError);
 }
