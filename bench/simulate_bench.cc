@@ -25,7 +25,7 @@ void BM_SimulateFrame(benchmark::State& state) {
   std::mt19937_64 rng(1);
   int k = 0;
   for (auto _ : state) {
-    RunFrame frame = sim.Frame(k++ % 64, false, rng);
+    SimulatedFrame frame = sim.Frame(k++ % 64, false, rng);
     benchmark::DoNotOptimize(frame.adu.data());
   }
   state.counters["frames_per_s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);

@@ -1,11 +1,24 @@
 #include "pipeline/simulate.h"
 
 #include <random>
+#include <utility>
 
 #include "scene/parse.h"
 #include "sim/system.h"
 
 namespace nlcs {
+namespace {
+
+// The dataset's record of a simulated frame.
+RunFrame ToRunFrame(SimulatedFrame frame) {
+  RunFrame record;
+  record.adu = std::move(frame.adu);
+  record.adu_noiseless = std::move(frame.adu_noiseless);
+  record.pupil_phase = std::move(frame.pupil_phase);
+  return record;
+}
+
+}  // namespace
 
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
@@ -41,7 +54,7 @@ SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, 
   writer.WriteTruth(sim.pupil_amplitude(), command, surface);
   std::mt19937_64 noise(scene.simulation.noise_seed);
   for (int k = 0; k < frames; ++k) {
-    writer.Append(sim.Frame(k, noiseless, noise));
+    writer.Append(ToRunFrame(sim.Frame(k, noiseless, noise)));
     if (progress) progress(k + 1);
   }
   writer.Commit();

@@ -170,8 +170,8 @@ std::vector<RealArray<double>> SystemSimulator::ExposeChannels(const std::vector
   return out;
 }
 
-RunFrame SystemSimulator::Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const {
-  RunFrame frame;
+SimulatedFrame SystemSimulator::Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const {
+  SimulatedFrame frame;
   frame.pupil_phase = PupilPhase(k);
   const RealArray<double> electrons = DetectorElectrons(ChannelElectrons(frame.pupil_phase));
   if (noiseless) {

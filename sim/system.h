@@ -9,12 +9,12 @@
 // pixel (size/2, size/2), the origin of the retrieval's centred grids.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <random>
 #include <vector>
 
-#include "io/dataset.h"
 #include "optics/propagator.h"
 #include "scene/layout.h"
 #include "scene/scene.h"
@@ -23,6 +23,14 @@
 #include "sim/turbulence.h"
 
 namespace nlcs {
+
+// One simulated exposure of the whole detector and the truth behind it.
+// (pipeline/simulate.cc turns it into the dataset's record.)
+struct SimulatedFrame {
+  std::vector<std::uint16_t> adu;    // noisy frame in ADU, ny * nx row-major (empty when noiseless)
+  std::vector<float> adu_noiseless;  // or its expectation in ADU (noiseless runs), ny * nx
+  RealArray<double> pupil_phase;     // truth, rad, on the simulator's pupil grid
+};
 
 class SystemSimulator {
  public:
@@ -58,8 +66,8 @@ class SystemSimulator {
   // quantised to ADU and converted back (ROI pixels off the detector are 0).
   std::vector<RealArray<double>> ExposeChannels(const std::vector<RealArray<double>>& channels,
                                                 std::mt19937_64& rng) const;
-  // One frame for the dataset: noisy (rng drawn from) or noiseless.
-  RunFrame Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const;
+  // Frame k: noisy (noise_rng drawn from) or noiseless (noise_rng untouched).
+  SimulatedFrame Frame(int k, bool noiseless, std::mt19937_64& noise_rng) const;
 
  private:
   Scene scene_;
