@@ -26,6 +26,10 @@ nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
   unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
   LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval)
+# The layer rules of DESIGN.md on every include and every layer's links (issue 15, item 5).
+add_test(NAME unit:layers
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/unit/layers_test.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(unit:layers PROPERTIES LABELS unit)
 nlcs_add_test(physics_tests LABEL physics SOURCES
   physics/fresnel_test.cc physics/fraunhofer_test.cc physics/gaussian_test.cc
   physics/lens_equivalence_test.cc physics/slab_test.cc physics/turbulence_test.cc
