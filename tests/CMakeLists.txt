@@ -106,6 +106,12 @@ set_tests_properties(cli:calibrate PROPERTIES COST 35)
 set_tests_properties(cli:retrieve cli:acquire cli:simulate PROPERTIES COST 22)
 set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
 
+# Reproducibility: every command twice, the same bytes (issue 16, item 7).
+add_test(NAME cli:determinism
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/determinism.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-determinism)
+set_tests_properties(cli:determinism PROPERTIES LABELS cli COST 40)
+
 # The CLI's FFT wisdom store (optics/fft.h) lives in the build tree, never in
 # the user's ~/.cache (every add_test above; the doctest suites open none).
 get_property(nlcs_command_tests DIRECTORY PROPERTY TESTS)
