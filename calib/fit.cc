@@ -161,6 +161,16 @@ class Problem {
     return s;
   }
 
+  // Whether the model accepts `values`: every channel's plane where the
+  // layout takes it (a Fresnel plane off the focus, B != 0), the one thing
+  // the focal length and z offsets can break. The other quantities are
+  // feasible anywhere in their bounds (Validate keeps scales and the DM
+  // magnification > 0).
+  bool Accepts(const std::vector<double>& values) const {
+    const std::vector<ChannelPlane> planes = ChannelPlanes(SceneAt(values));
+    return std::all_of(planes.begin(), planes.end(), ChannelPlaneAccepted);
+  }
+
   // Model images (flux 1) of the used pokes ([k][c], k over used_) with only
   // the first `num_pokes` used pokes.
   Images Model(const std::vector<double>& values, size_t num_pokes) const {
@@ -313,13 +323,9 @@ double StageObjective(unsigned n, const double* x, double*, void* data) {
     const FitParameter& p = specs[st.free[i]].p;
     v[st.free[i]] = 0.5 * (p.lower + p.upper) + 0.5 * (p.upper - p.lower) * x[i];
   }
-  double chi2;
-  try {
-    chi2 = st.problem->Chi2(st.problem->Model(v, st.num_pokes));
-  } catch (const InvalidArgument&) {
-    // A parameter set the optics rejects (e.g. a plane pushed through focus).
-    chi2 = std::numeric_limits<double>::max();
-  }
+  // A parameter set the optics rejects (a plane pushed onto the focus) is worse than any other.
+  double chi2 = st.problem->Accepts(v) ? st.problem->Chi2(st.problem->Model(v, st.num_pokes))
+                                       : std::numeric_limits<double>::max();
   if (!std::isfinite(chi2)) chi2 = std::numeric_limits<double>::max();
   ++st.problem->evaluations;
   if (chi2 < st.best) {
@@ -377,7 +383,11 @@ void CalibrationFitOptions::Validate() const {
   positive(dm_shift_range, "dm_shift_range");
   positive(dm_rotation_range, "dm_rotation_range");
   positive(dm_magnification_range, "dm_magnification_range");
+  // Below 0.5, f, the pixel scales and the DM magnification keep their sign
+  // across the search range and the Jacobian's steps beyond it.
   if (focal_range >= 0.5) throw InvalidArgument(Concat("calibration fit.focal_range = ", focal_range, ": must be < 0.5"));
+  if (pixel_scale_range >= 0.5) throw InvalidArgument(Concat("calibration fit.pixel_scale_range = ", pixel_scale_range, ": must be < 0.5"));
+  if (dm_magnification_range >= 0.5) throw InvalidArgument(Concat("calibration fit.dm_magnification_range = ", dm_magnification_range, ": must be < 0.5"));
   if (max_pokes < 0) throw InvalidArgument(Concat("calibration fit.max_pokes = ", max_pokes, ": must be >= 0"));
   if (global_evaluations < 0) throw InvalidArgument(Concat("calibration fit.global_evaluations = ", global_evaluations, ": must be >= 0"));
   if (local_evaluations < 1) throw InvalidArgument(Concat("calibration fit.local_evaluations = ", local_evaluations, ": must be >= 1"));
@@ -511,14 +521,10 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
       const FitParameter& p = specs[free[a]].p;
       trial[free[a]] = std::clamp(values[free[a]] + step(a), p.lower, p.upper);
     }
+    if (!problem.Accepts(trial)) break;
     std::vector<double> trial_fluxes;
-    Images trial_model;
-    double chi2 = std::numeric_limits<double>::infinity();
-    try {
-      trial_model = problem.Model(trial, all_pokes);
-      chi2 = problem.Chi2(trial_model, &trial_fluxes);
-    } catch (const InvalidArgument&) {
-    }
+    Images trial_model = problem.Model(trial, all_pokes);
+    const double chi2 = problem.Chi2(trial_model, &trial_fluxes);
     if (!(chi2 < summary.final_chi2)) break;
     const bool converged = summary.final_chi2 - chi2 < 1e-3;  // chi^2 units: far below 1
     values = trial;

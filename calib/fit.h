@@ -42,13 +42,13 @@ namespace nlcs {
 struct CalibrationFitOptions {
   // Search bounds around the nominal scene.
   double z_range = 10e-3;              // m, each z offset
-  double focal_range = 0.05;           // fraction of f
+  double focal_range = 0.05;           // fraction of f, < 0.5
   double shift_range = 10.0;           // pixels
   double rotation_range = 0.035;       // rad (2 deg), channels 2..n
-  double pixel_scale_range = 0.02;     // fraction
+  double pixel_scale_range = 0.02;     // fraction, < 0.5
   double dm_shift_range = 1.0;         // actuator pitches
   double dm_rotation_range = 0.05;     // rad (~3 deg)
-  double dm_magnification_range = 0.05;  // fraction
+  double dm_magnification_range = 0.05;  // fraction, < 0.5
   // What is fitted (z offsets and flux always are).
   bool fit_focal_length = true;        // needs a [lens] focal_length
   bool fit_shift = true;

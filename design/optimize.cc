@@ -34,16 +34,26 @@ struct Problem {
   }
 };
 
+// The first channel whose plane a candidate puts where the layout refuses it
+// (a Fresnel plane at the focus), or 0 if there is none. The planes are all
+// the variables can break: OptimizeSplitter refuses up front what is fixed.
+size_t RefusedChannel(const Scene& scene) {
+  const std::vector<ChannelPlane> planes = ChannelPlanes(scene);
+  for (size_t i = 0; i < planes.size(); ++i) {
+    if (!ChannelPlaneAccepted(planes[i])) return i + 1;
+  }
+  return 0;
+}
+
 // Each constraint as (name, g) with g <= 0 when satisfied, in mm or relative units.
 std::vector<ConstraintMargin> Constraints(const Scene& scene) {
   std::vector<ConstraintMargin> out;
-  DesignReport report;
-  try {
-    report.layout = DeriveLayout(scene);
-  } catch (const Error& e) {
-    out.push_back({Concat("valid geometry (", e.what(), ")"), -1e3, ""});
+  if (const size_t refused = RefusedChannel(scene); refused != 0) {
+    out.push_back({Concat("valid geometry (channel ", refused, " at the focus)"), -1e3, ""});
     return out;
   }
+  DesignReport report;
+  report.layout = DeriveLayout(scene);
   const SensorLayout& L = report.layout;
   const auto& ch = L.channels;
   const DesignConfig& d = scene.design;
@@ -91,11 +101,8 @@ std::vector<ConstraintMargin> Constraints(const Scene& scene) {
 }
 
 double Volume(const Scene& scene) {
-  try {
-    return DeriveLayout(scene).footprint.volume;
-  } catch (const Error&) {
-    return std::numeric_limits<double>::infinity();
-  }
+  if (RefusedChannel(scene) != 0) return std::numeric_limits<double>::infinity();
+  return DeriveLayout(scene).footprint.volume;
 }
 
 double Objective(unsigned n, const double* x, double* grad, void* data) {
@@ -153,6 +160,18 @@ OptimizeSummary OptimizeSplitter(const Scene& scene) {
     throw InvalidArgument(Concat("--optimize needs design.target_z_eff with one target per channel (",
                                  scene.splitter.num_channels, "), has ",
                                  scene.design.target_z_eff.size()));
+  }
+  // What no choice of cubes and gaps can change is refused here, so that a
+  // candidate's layout fails only where its channel planes do.
+  for (size_t i = 0; i < scene.splitter.kinds.size(); ++i) {
+    if (scene.splitter.kinds[i] == ChannelKind::kFocal) {
+      throw InvalidArgument(Concat("--optimize targets every channel's z_eff, and channel ", i + 1,
+                                   " is focal (it has none): optimise a layout of Fresnel channels"));
+    }
+  }
+  if (!scene.detector.rois.empty()) {
+    throw InvalidArgument("--optimize moves every channel's ROI with its cube, and the scene pins "
+                          "ROIs (detector.roi): remove them to optimise the splitter");
   }
   OptimizeSummary summary;
   summary.scene = scene;

@@ -31,8 +31,9 @@ struct OptimizeSummary {
   std::string message;          // one line: what was found, or why nothing is feasible
 };
 
-// Throws InvalidArgument unless the scene is a cascade with design.target_z_eff
-// holding one target per channel.
+// Throws InvalidArgument unless the scene is a cascade of Fresnel channels
+// without ROI overrides (the optimiser moves every ROI) and with
+// design.target_z_eff holding one target per channel.
 OptimizeSummary OptimizeSplitter(const Scene& scene);
 
 }  // namespace nlcs

@@ -135,6 +135,18 @@ std::vector<PlannedChannel> ExplicitChannels(const SplitterConfig& sp) {
   return out;
 }
 
+std::vector<PlannedChannel> PlannedChannels(const SplitterConfig& sp) {
+  return sp.layout == SplitterConfig::Layout::kCascade ? CascadeChannels(sp) : ExplicitChannels(sp);
+}
+
+// Channel i's path to the detector: the drawn path, then a measured
+// detector-plane error as air after it.
+std::vector<PathSegment> DetectorPath(const PlannedChannel& p, const CalibrationConfig& cal, size_t i) {
+  std::vector<PathSegment> path = p.path;
+  if (const double dz = CalibrationConfig::At(cal.z_offset, i, 0.0); dz != 0.0) path.push_back(Air(dz));
+  return path;
+}
+
 bool Overlap(const Roi& a, const Roi& b) {
   return a.x < b.x + b.size && b.x < a.x + a.size && a.y < b.y + b.size && b.y < a.y + a.size;
 }
@@ -144,6 +156,28 @@ std::string Describe(const Roi& r) {
 }
 
 }  // namespace
+
+std::vector<ChannelPlane> ChannelPlanes(const Scene& scene) {
+  const Abcd lens = LensMatrix(scene.lens);
+  const std::vector<PlannedChannel> planned = PlannedChannels(scene.splitter);
+  const std::vector<double>& z_offset = scene.calibration.z_offset;
+  if (!z_offset.empty() && z_offset.size() != planned.size()) {
+    throw LayoutError("calibration.z_offset", Concat("calibration.z_offset has ", z_offset.size(),
+                                                     " entries: give one per channel (", planned.size(), ")"));
+  }
+  std::vector<ChannelPlane> planes;
+  for (size_t i = 0; i < planned.size(); ++i) {
+    planes.push_back({planned[i].kind, PathMatrix(DetectorPath(planned[i], scene.calibration, i)) * lens});
+  }
+  return planes;
+}
+
+bool ChannelPlaneAccepted(const ChannelPlane& plane) {
+  const Abcd& m = plane.matrix;
+  if (!m.AllFinite() || std::abs(m.Determinant() - 1.0) > 1e-9 || m.b == 0.0) return false;
+  return plane.kind == ChannelKind::kFresnel ? std::abs(m.a) >= kFocusTolerance
+                                             : std::abs(m.a) < kFocalTolerance;
+}
 
 double DepthOfFocus(const SensorLayout& layout) {
   if (layout.lens.c == 0.0) return 0.0;  // no focusing power: no focus to be near
@@ -157,8 +191,7 @@ SensorLayout DeriveLayout(const Scene& scene) {
   layout.pupil_radius = 0.5 * scene.relay.beam_diameter;
   layout.wavelength = scene.source.wavelength;
   const SplitterConfig& sp = scene.splitter;
-  const std::vector<PlannedChannel> planned =
-      sp.layout == SplitterConfig::Layout::kCascade ? CascadeChannels(sp) : ExplicitChannels(sp);
+  const std::vector<PlannedChannel> planned = PlannedChannels(sp);
 
   const DetectorConfig& det = scene.detector;
   const CalibrationConfig& cal = scene.calibration;
@@ -180,12 +213,7 @@ SensorLayout DeriveLayout(const Scene& scene) {
       throw LayoutError(p.key, Concat("channel ", i + 1, " (", p.name, ") ends inside glass: the "
                                       "detector must sit in air after the last segment"));
     }
-    // A measured detector-plane error is air after the drawn path.
-    if (const double dz = CalibrationConfig::At(cal.z_offset, i, 0.0); dz != 0.0) {
-      PathSegment air;
-      air.length = dz;
-      p.path.push_back(air);
-    }
+    p.path = DetectorPath(p, cal, i);
     ChannelLayout ch;
     ch.name = p.name;
     ch.kind = p.kind;
@@ -204,17 +232,16 @@ SensorLayout DeriveLayout(const Scene& scene) {
       throw LayoutError(p.key, Concat("channel ", i + 1, " (", p.name, "): ", e.what()));
     }
     const double a = m.a;
-    if (p.kind == ChannelKind::kFresnel && ch.optics.regime == Regime::kAtFocus) {
-      throw LayoutError(p.key, Concat("channel ", i + 1, " (", p.name, ") is at the focus (A = ", a,
-                                      "): a Fresnel channel needs its plane away from focus; move "
-                                      "it or declare kind = \"focal\""));
+    if (!ChannelPlaneAccepted({p.kind, m})) {
+      // AnalyseChannel has refused a matrix of the wrong form: only the regime is left.
+      throw LayoutError(p.key, p.kind == ChannelKind::kFresnel
+                                   ? Concat("channel ", i + 1, " (", p.name, ") is at the focus (A = ", a,
+                                            "): a Fresnel channel needs its plane away from focus; "
+                                            "move it or declare kind = \"focal\"")
+                                   : Concat("channel ", i + 1, " (", p.name, ") is declared focal but "
+                                            "A = ", a, " (not at the focus; |A| must be < 1e-3)"));
     }
     if (p.kind == ChannelKind::kFocal) {
-      // A focal channel tolerates |A| < 1e-3: the Fourier relation then holds to 0.1 %.
-      if (std::abs(a) >= 1e-3) {
-        throw LayoutError(p.key, Concat("channel ", i + 1, " (", p.name, ") is declared focal but "
-                                        "A = ", a, " (not at the focus; |A| must be < 1e-3)"));
-      }
       ch.optics.regime = Regime::kAtFocus;
       ch.optics.z_eff.reset();
       ch.optics.scale.reset();

@@ -75,6 +75,26 @@ struct SensorLayout {
 // overlap or leave the chip.
 SensorLayout DeriveLayout(const Scene& scene);
 
+// A focal channel tolerates |A| < kFocalTolerance: the Fourier relation then holds to 0.1 %.
+inline constexpr double kFocalTolerance = 1e-3;
+
+// One channel's detector plane as the scene puts it, not yet judged: the
+// channel's kind and its ray matrix from the pupil (lens, path, z offset).
+struct ChannelPlane {
+  ChannelKind kind = ChannelKind::kFresnel;
+  Abcd matrix;
+};
+// Every channel's plane, in channel order, as DeriveLayout derives it. Throws
+// LayoutError only for what does not depend on the planes: flux fractions
+// adding to more than 1, a calibration.z_offset list of the wrong length.
+std::vector<ChannelPlane> ChannelPlanes(const Scene& scene);
+// Whether DeriveLayout accepts a channel's plane: a finite matrix of
+// determinant 1 with B != 0, a Fresnel channel off the focus (|A| >=
+// kFocusTolerance), a focal one at it (|A| < kFocalTolerance). Searches over
+// the geometry (calib/fit, design/optimize) ask this before deriving a
+// candidate's layout.
+bool ChannelPlaneAccepted(const ChannelPlane& plane);
+
 // The depth of focus 2 lambda (f/#)^2 of the lens (f = -1/C) at the relay beam.
 double DepthOfFocus(const SensorLayout& layout);
 
