@@ -705,13 +705,18 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
 
 Rgb SeriesColour(std::size_t index) { return kSeriesColours[index % std::size(kSeriesColours)]; }
 
-LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& series,
-                        const LinePlotOptions& options) {
-  CheckLinePlotOptions(options);
+namespace {
+
+// The drawable points' range over every series. Throws InvalidArgument (naming
+// `path` and the series) for series of unequal lengths, without points or
+// without a drawable point.
+struct DataRange {
+  double x_lo, x_hi, y_lo, y_hi;
+};
+DataRange CheckSeries(const std::string& path, const std::vector<LineSeries>& series, bool log_y) {
   if (series.empty()) throw InvalidArgument(Concat(path, ": no series to plot"));
-  const bool log_y = options.log_y;
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  double x_lo = kInf, x_hi = -kInf, y_lo = kInf, y_hi = -kInf;
+  DataRange range{kInf, -kInf, kInf, -kInf};
   for (std::size_t k = 0; k < series.size(); ++k) {
     const LineSeries& s = series[k];
     if (s.x.size() != s.y.size()) {
@@ -723,45 +728,72 @@ LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& 
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!Drawable(s.x[i], s.y[i], log_y)) continue;
       any = true;
-      x_lo = std::min(x_lo, s.x[i]);
-      x_hi = std::max(x_hi, s.x[i]);
-      y_lo = std::min(y_lo, s.y[i]);
-      y_hi = std::max(y_hi, s.y[i]);
+      range.x_lo = std::min(range.x_lo, s.x[i]);
+      range.x_hi = std::max(range.x_hi, s.x[i]);
+      range.y_lo = std::min(range.y_lo, s.y[i]);
+      range.y_hi = std::max(range.y_hi, s.y[i]);
     }
     if (!any) {
       throw InvalidArgument(Concat(path, ": ", SeriesName(s, k), " has no finite point",
                                    log_y ? " with y > 0 (log y axis)" : ""));
     }
   }
+  return range;
+}
 
-  LinePlot plot;
-  const Axis x_axis = ChooseAxis('x', options.x_min, options.x_max, false, x_lo, x_hi, 0.0);
-  const Axis y_axis = ChooseAxis('y', options.y_min, options.y_max, log_y, y_lo, y_hi, 0.05);
-  plot.x_min = x_axis.lo;
-  plot.x_max = x_axis.hi;
-  plot.y_min = y_axis.lo;
-  plot.y_max = y_axis.hi;
-  plot.x_ticks = LinearTicks(x_axis.lo, x_axis.hi);
-  std::vector<double> y_minor_ticks;
-  if (log_y) {
-    LogTicks(y_axis.lo, y_axis.hi, &plot.y_ticks, &y_minor_ticks);
+// Data units -> pixel coordinates (not rounded): x_min at the area's left
+// column, y_min at its bottom row.
+struct PlotMapping {
+  Rect area;
+  Axis x, y;
+  double PixelX(double v) const { return area.x + x.Fraction(v) * (area.width - 1); }
+  double PixelY(double v) const { return area.y + (1.0 - y.Fraction(v)) * (area.height - 1); }
+};
+
+// The axes: their ranges, labelled ticks and labels into `plot`; the
+// unlabelled minor ticks of a log y axis into `y_minor`.
+PlotMapping ChooseAxes(const LinePlotOptions& options, const DataRange& data, LinePlot& plot,
+                       std::vector<double>& y_minor) {
+  PlotMapping map;
+  map.x = ChooseAxis('x', options.x_min, options.x_max, false, data.x_lo, data.x_hi, 0.0);
+  map.y = ChooseAxis('y', options.y_min, options.y_max, options.log_y, data.y_lo, data.y_hi, 0.05);
+  plot.x_min = map.x.lo;
+  plot.x_max = map.x.hi;
+  plot.y_min = map.y.lo;
+  plot.y_max = map.y.hi;
+  plot.x_ticks = LinearTicks(map.x.lo, map.x.hi);
+  if (options.log_y) {
+    LogTicks(map.y.lo, map.y.hi, &plot.y_ticks, &y_minor);
   } else {
-    plot.y_ticks = LinearTicks(y_axis.lo, y_axis.hi);
+    plot.y_ticks = LinearTicks(map.y.lo, map.y.hi);
   }
-  for (const double v : plot.x_ticks) {
-    plot.x_tick_labels.push_back(TickLabel(v, x_axis.hi - x_axis.lo));
-  }
+  for (const double v : plot.x_ticks) plot.x_tick_labels.push_back(TickLabel(v, map.x.hi - map.x.lo));
   for (const double v : plot.y_ticks) {
     // On a log axis no tick is near zero: the span must not snap one to it.
-    plot.y_tick_labels.push_back(TickLabel(v, log_y ? v : y_axis.hi - y_axis.lo));
+    plot.y_tick_labels.push_back(TickLabel(v, options.log_y ? v : map.y.hi - map.y.lo));
   }
+  return map;
+}
 
-  // Geometry, sized like WritePicture's text for a picture of this height.
-  const int text = options.plot_height < 240 ? 1 : options.plot_height < 720 ? 2 : 3;
-  const int title_text = text + 1;
-  const int margin = 8 * text;
-  const int tick_length = 3 * text;
-  const int pen = text;  // line width in pixels
+// Where everything goes, in pixels (sizes like WritePicture's text for a
+// picture of this height); the data area, legend box and picture size are
+// stored in the LinePlot.
+struct PlotGeometry {
+  int text = 1, title_text = 2;  // text scales
+  int margin = 0, tick_length = 0, pen = 1;
+  int title_y = 0, y_label_y = 0, x_tick_label_y = 0, x_label_y = 0;
+  int padding = 0, sample_length = 0;  // legend
+  std::vector<std::size_t> in_legend;  // the labelled series, in order
+};
+PlotGeometry LayOut(const std::string& path, const std::vector<LineSeries>& series,
+                    const LinePlotOptions& options, LinePlot& plot) {
+  PlotGeometry g;
+  g.text = options.plot_height < 240 ? 1 : options.plot_height < 720 ? 2 : 3;
+  g.title_text = g.text + 1;
+  g.margin = 8 * g.text;
+  g.tick_length = 3 * g.text;
+  g.pen = g.text;  // line width in pixels
+  const int text = g.text;
   int y_label_width = 0;
   for (const std::string& label : plot.y_tick_labels) {
     y_label_width = std::max(y_label_width, TextWidth(label, text));
@@ -769,86 +801,90 @@ LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& 
   Rect& area = plot.area;
   area.width = options.plot_width;
   area.height = options.plot_height;
-  area.x = margin + y_label_width + 2 * text + tick_length + 1;
+  area.x = g.margin + y_label_width + 2 * text + g.tick_length + 1;
 
-  int y = margin;
-  const int title_y = y;
-  if (!options.title.empty()) y += kLineHeight * title_text + margin / 2;
-  const int y_label_y = y;
+  int y = g.margin;
+  g.title_y = y;
+  if (!options.title.empty()) y += kLineHeight * g.title_text + g.margin / 2;
+  g.y_label_y = y;
   // Room for the y label, and for the top tick label centred on the top edge.
   y += options.y_label.empty() ? kCapHeight * text : kLineHeight * text + 6 * text;
   area.y = y;
-  const int x_tick_label_y = area.y + area.height + 1 + tick_length + 2 * text;
-  y = x_tick_label_y + kCapHeight * text;
-  const int x_label_y = y + margin / 2;
-  if (!options.x_label.empty()) y = x_label_y + kLineHeight * text;
+  g.x_tick_label_y = area.y + area.height + 1 + g.tick_length + 2 * text;
+  y = g.x_tick_label_y + kCapHeight * text;
+  g.x_label_y = y + g.margin / 2;
+  if (!options.x_label.empty()) y = g.x_label_y + kLineHeight * text;
 
-  std::vector<std::size_t> in_legend;
   int legend_text_width = 0;
   for (std::size_t k = 0; k < series.size(); ++k) {
     if (series[k].label.empty()) continue;
-    in_legend.push_back(k);
+    g.in_legend.push_back(k);
     legend_text_width = std::max(legend_text_width, TextWidth(series[k].label, text));
   }
-  const int padding = 4 * text;
-  const int sample_length = 16 * text;
-  if (!in_legend.empty()) {
+  g.padding = 4 * text;
+  g.sample_length = 16 * text;
+  if (!g.in_legend.empty()) {
     plot.legend = {
         area.x + area.width + 1 + 8 * text, area.y,
-        2 * padding + sample_length + 4 * text + legend_text_width,
-        2 * padding + static_cast<int>(in_legend.size()) * kLineHeight * text - 3 * text};
+        2 * g.padding + g.sample_length + 4 * text + legend_text_width,
+        2 * g.padding + static_cast<int>(g.in_legend.size()) * kLineHeight * text - 3 * text};
   }
   const int last_x_label_half =
       plot.x_tick_labels.empty() ? 0 : TextWidth(plot.x_tick_labels.back(), text) / 2;
   const int right =
       std::max({area.x + area.width + last_x_label_half, plot.legend.x + plot.legend.width,
-                margin + TextWidth(options.y_label, text)});
+                g.margin + TextWidth(options.y_label, text)});
   Picture& picture = plot.picture;
-  picture.width = std::max(right + margin, TextWidth(options.title, title_text) + 2 * margin);
-  picture.height = std::max(y, plot.legend.y + plot.legend.height) + margin;
+  picture.width = std::max(right + g.margin, TextWidth(options.title, g.title_text) + 2 * g.margin);
+  picture.height = std::max(y, plot.legend.y + plot.legend.height) + g.margin;
   constexpr int kMaxSide = 1 << 15;  // as RenderPicture's
   if (picture.width > kMaxSide || picture.height > kMaxSide) {
     throw InvalidArgument(Concat(path, ": a ", picture.width, "x", picture.height,
                                  " px plot is too large; shorten the title, labels or legend"));
   }
+  return g;
+}
 
-  // Value -> pixel coordinates (not rounded): x_min at the left column, y_min at the bottom row.
-  const auto pixel_x = [&](double v) { return area.x + x_axis.Fraction(v) * (area.width - 1); };
-  const auto pixel_y = [&](double v) {
-    return area.y + (1.0 - y_axis.Fraction(v)) * (area.height - 1);
-  };
-
-  // Drawing: grid, frame, ticks and labels, then the series clipped to the area, then the legend.
-  Canvas canvas(picture);
-  canvas.Text((picture.width - TextWidth(options.title, title_text)) / 2, title_y, options.title,
-              title_text, kInk);
-  canvas.Text(margin, y_label_y, options.y_label, text, kInk);
-  canvas.Text(area.x + (area.width - TextWidth(options.x_label, text)) / 2, x_label_y,
+// Title, axis labels, grid lines, ticks with their labels, and the frame.
+void DrawAxes(Canvas& canvas, const LinePlot& plot, const PlotMapping& map, const PlotGeometry& g,
+              const std::vector<double>& y_minor, const LinePlotOptions& options) {
+  const int text = g.text;
+  const Rect& area = plot.area;
+  canvas.Text((plot.picture.width - TextWidth(options.title, g.title_text)) / 2, g.title_y,
+              options.title, g.title_text, kInk);
+  canvas.Text(g.margin, g.y_label_y, options.y_label, text, kInk);
+  canvas.Text(area.x + (area.width - TextWidth(options.x_label, text)) / 2, g.x_label_y,
               options.x_label, text, kInk);
   const int tick_thickness = text <= 2 ? 1 : 2;
   for (std::size_t k = 0; k < plot.x_ticks.size(); ++k) {
-    const int px = static_cast<int>(std::lround(pixel_x(plot.x_ticks[k])));
+    const int px = static_cast<int>(std::lround(map.PixelX(plot.x_ticks[k])));
     canvas.Fill(px, area.y, 1, area.height, kGridLine);
-    canvas.Fill(px - tick_thickness / 2, area.y + area.height + 1, tick_thickness, tick_length,
+    canvas.Fill(px - tick_thickness / 2, area.y + area.height + 1, tick_thickness, g.tick_length,
                 kFrame);
-    canvas.Text(px - TextWidth(plot.x_tick_labels[k], text) / 2, x_tick_label_y,
+    canvas.Text(px - TextWidth(plot.x_tick_labels[k], text) / 2, g.x_tick_label_y,
                 plot.x_tick_labels[k], text, kInk);
   }
-  for (const double v : y_minor_ticks) {
-    const int py = static_cast<int>(std::lround(pixel_y(v)));
-    canvas.Fill(area.x - 1 - tick_length / 2, py, tick_length / 2, 1, kFrame);
+  for (const double v : y_minor) {
+    const int py = static_cast<int>(std::lround(map.PixelY(v)));
+    canvas.Fill(area.x - 1 - g.tick_length / 2, py, g.tick_length / 2, 1, kFrame);
   }
   for (std::size_t k = 0; k < plot.y_ticks.size(); ++k) {
-    const int py = static_cast<int>(std::lround(pixel_y(plot.y_ticks[k])));
+    const int py = static_cast<int>(std::lround(map.PixelY(plot.y_ticks[k])));
     canvas.Fill(area.x, py, area.width, 1, kGridLine);
-    canvas.Fill(area.x - 1 - tick_length, py - tick_thickness / 2, tick_length, tick_thickness,
+    canvas.Fill(area.x - 1 - g.tick_length, py - tick_thickness / 2, g.tick_length, tick_thickness,
                 kFrame);
     const std::string& label = plot.y_tick_labels[k];
-    canvas.Text(area.x - 1 - tick_length - 2 * text - TextWidth(label, text),
+    canvas.Text(area.x - 1 - g.tick_length - 2 * text - TextWidth(label, text),
                 py - kCapHeight * text / 2, label, text, kInk);
   }
   canvas.Outline(area, kFrame);
+}
 
+// Each series in its colour, clipped to the data area: segments between
+// drawable neighbours, a dot for a point alone between gaps.
+void DrawSeries(Canvas& canvas, const std::vector<LineSeries>& series, const PlotMapping& map,
+                const PlotGeometry& g, bool log_y) {
+  const Rect& area = map.area;
   // A square pen of `size` pixels at (x, y), kept inside the area so the frame stays clean.
   const auto dab = [&](int px, int py, int size, Rgb c) {
     const int x0 = std::max(area.x, px - (size - 1) / 2);
@@ -866,8 +902,8 @@ LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& 
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!drawable(i)) continue;
       if (drawable(i + 1)) {
-        double x0 = pixel_x(s.x[i]), y0 = pixel_y(s.y[i]);
-        double x1 = pixel_x(s.x[i + 1]), y1 = pixel_y(s.y[i + 1]);
+        double x0 = map.PixelX(s.x[i]), y0 = map.PixelY(s.y[i]);
+        double x1 = map.PixelX(s.x[i + 1]), y1 = map.PixelY(s.y[i + 1]);
         // Pixel coordinates beyond a double (|x| near 1e308 in data units) are skipped.
         const bool finite =
             std::isfinite(x0) && std::isfinite(y0) && std::isfinite(x1) && std::isfinite(y1);
@@ -875,31 +911,51 @@ LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& 
                                   area.y + area.height - 1)) {
           RasterLine(static_cast<int>(std::lround(x0)), static_cast<int>(std::lround(y0)),
                      static_cast<int>(std::lround(x1)), static_cast<int>(std::lround(y1)),
-                     [&](int px, int py) { dab(px, py, pen, colour); });
+                     [&](int px, int py) { dab(px, py, g.pen, colour); });
         }
       } else if (i == 0 || !drawable(i - 1)) {  // alone between gaps: a dot
-        const double px = pixel_x(s.x[i]), py = pixel_y(s.y[i]);
+        const double px = map.PixelX(s.x[i]), py = map.PixelY(s.y[i]);
         if (px >= area.x && px <= area.x + area.width - 1 && py >= area.y &&
             py <= area.y + area.height - 1) {
-          dab(static_cast<int>(std::lround(px)), static_cast<int>(std::lround(py)), 3 * pen,
+          dab(static_cast<int>(std::lround(px)), static_cast<int>(std::lround(py)), 3 * g.pen,
               colour);
         }
       }
     }
   }
+}
 
-  if (!in_legend.empty()) {
-    const Rect& legend = plot.legend;
-    canvas.Outline(legend, kFrame);
-    for (std::size_t row = 0; row < in_legend.size(); ++row) {
-      const int row_y = legend.y + padding + static_cast<int>(row) * kLineHeight * text;
-      const int line_y = row_y + kCapHeight * text / 2;
-      canvas.Fill(legend.x + padding, line_y - (pen - 1) / 2, sample_length, pen,
-                  SeriesColour(in_legend[row]));
-      canvas.Text(legend.x + padding + sample_length + 4 * text, row_y,
-                  series[in_legend[row]].label, text, kInk);
-    }
+// The legend box: a line sample in each labelled series' colour and its label.
+void DrawLegend(Canvas& canvas, const std::vector<LineSeries>& series, const LinePlot& plot,
+                const PlotGeometry& g) {
+  if (g.in_legend.empty()) return;
+  const Rect& legend = plot.legend;
+  canvas.Outline(legend, kFrame);
+  for (std::size_t row = 0; row < g.in_legend.size(); ++row) {
+    const int row_y = legend.y + g.padding + static_cast<int>(row) * kLineHeight * g.text;
+    const int line_y = row_y + kCapHeight * g.text / 2;
+    canvas.Fill(legend.x + g.padding, line_y - (g.pen - 1) / 2, g.sample_length, g.pen,
+                SeriesColour(g.in_legend[row]));
+    canvas.Text(legend.x + g.padding + g.sample_length + 4 * g.text, row_y,
+                series[g.in_legend[row]].label, g.text, kInk);
   }
+}
+
+}  // namespace
+
+LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& series,
+                        const LinePlotOptions& options) {
+  CheckLinePlotOptions(options);
+  const DataRange data = CheckSeries(path, series, options.log_y);
+  LinePlot plot;
+  std::vector<double> y_minor;
+  PlotMapping map = ChooseAxes(options, data, plot, y_minor);
+  const PlotGeometry geometry = LayOut(path, series, options, plot);
+  map.area = plot.area;
+  Canvas canvas(plot.picture);
+  DrawAxes(canvas, plot, map, geometry, y_minor, options);
+  DrawSeries(canvas, series, map, geometry, options.log_y);
+  DrawLegend(canvas, series, plot, geometry);
   return plot;
 }
 
