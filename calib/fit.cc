@@ -367,6 +367,172 @@ int RunStage(Stage& st, nlopt_algorithm algorithm, int max_evaluations, double t
   return st.problem->evaluations - before;
 }
 
+// The indices of the fitted parameters that `pick` (given a name) selects.
+template <typename Pick>
+std::vector<int> Fitted(Problem& problem, const Pick& pick) {
+  std::vector<int> free;
+  const std::vector<Spec>& specs = problem.specs();
+  for (size_t i = 0; i < specs.size(); ++i) {
+    if (specs[i].p.fitted && pick(specs[i].p.name)) free.push_back(static_cast<int>(i));
+  }
+  return free;
+}
+
+// (1) Each channel's centre shift moved by its flat-field centroid against the model's.
+void SeedShifts(Problem& problem, const PokeSet& pokes, std::vector<double>& values) {
+  const std::vector<Spec>& specs = problem.specs();
+  const Images flat = problem.Model(values, 1);
+  for (size_t c = 0; c < problem.num_channels(); ++c) {
+    const auto [mx, my] = Centroid(flat[0][c]);
+    const auto [dx, dy] = Centroid(pokes.images[0][c]);
+    for (size_t i = 0; i < specs.size(); ++i) {
+      const FitParameter& p = specs[i].p;
+      if (p.name == Indexed("shift_x", c)) values[i] = std::clamp(values[i] + dx - mx, p.lower, p.upper);
+      if (p.name == Indexed("shift_y", c)) values[i] = std::clamp(values[i] + dy - my, p.lower, p.upper);
+    }
+  }
+}
+
+// Pseudo-inverse of J^T J, column-scaled: a degenerate direction shows as a
+// huge sigma, not a crash.
+Eigen::MatrixXd PseudoInverse(const Eigen::MatrixXd& normal) {
+  const Eigen::VectorXd scale = normal.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(scale.asDiagonal() * normal * scale.asDiagonal());
+  const Eigen::VectorXd ev = eig.eigenvalues();
+  Eigen::VectorXd inv(ev.size());
+  for (Eigen::Index i = 0; i < ev.size(); ++i) inv(i) = ev(i) > 1e-14 * ev.maxCoeff() ? 1.0 / ev(i) : 1e28;
+  return Eigen::MatrixXd(scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() *
+                         eig.eigenvectors().transpose() * scale.asDiagonal());
+}
+
+// The Jacobian of the whitened residuals at `values` (whose model is `best`)
+// over the `free` parameters by central differences (step 0.5 % of each
+// range: large against the model's float round-off, small against the
+// curvature), then the fluxes as linear columns. `step_done` is called after
+// each parameter's column.
+Eigen::MatrixXd Jacobian(Problem& problem, const std::vector<double>& values, const std::vector<int>& free,
+                         const Images& best, const std::vector<double>& fluxes,
+                         const std::function<void()>& step_done) {
+  const size_t nc = problem.num_channels(), all_pokes = problem.used().size();
+  Eigen::MatrixXd jac(problem.NumResiduals(), free.size() + nc);
+  for (size_t a = 0; a < free.size(); ++a) {
+    const FitParameter& p = problem.specs()[free[a]].p;
+    const double h = 0.005 * (p.upper - p.lower);
+    std::vector<double> plus = values, minus = values;
+    plus[free[a]] += h;
+    minus[free[a]] -= h;
+    jac.col(a) = (problem.Residuals(problem.Model(plus, all_pokes), fluxes) -
+                  problem.Residuals(problem.Model(minus, all_pokes), fluxes)) / (2 * h);
+    step_done();
+  }
+  const std::vector<double> zero(nc, 0.0);
+  const Eigen::VectorXd data_only = problem.Residuals(best, zero);
+  for (size_t c = 0; c < nc; ++c) {
+    std::vector<double> unit(nc, 0.0);
+    unit[c] = 1.0;
+    jac.col(free.size() + c) = problem.Residuals(best, unit) - data_only;  // sqrt(w) M_c
+  }
+  return jac;
+}
+
+// (4) The Gauss-Newton polish from `values` (moved to its end): weights from
+// the model, then up to three steps on one Jacobian, kept while chi^2 falls.
+// BOBYQA stops on a relative chi^2 change; along the narrow f-z valley a
+// Gauss-Newton step finishes the job exactly.
+struct Polished {
+  Eigen::MatrixXd jacobian;     // at the start: the covariance's
+  std::vector<double> fluxes;   // at the end
+  double chi2 = 0.0;
+};
+Polished Polish(Problem& problem, const std::vector<int>& free, std::vector<double>& values,
+                const std::function<void()>& jacobian_step_done) {
+  const size_t all_pokes = problem.used().size();
+  Polished out;
+  Images best = problem.Model(values, all_pokes);
+  problem.Chi2(best, &out.fluxes);
+  problem.ReweightFromModel(best, out.fluxes);
+  out.chi2 = problem.Chi2(best, &out.fluxes);
+  out.jacobian = Jacobian(problem, values, free, best, out.fluxes, jacobian_step_done);
+  const Eigen::MatrixXd& jac = out.jacobian;
+  for (int iteration = 0; iteration < 3 && !free.empty(); ++iteration) {
+    const Eigen::VectorXd r = problem.Residuals(best, out.fluxes);
+    const Eigen::VectorXd step = -PseudoInverse(jac.transpose() * jac) * (jac.transpose() * r);
+    std::vector<double> trial = values;
+    for (size_t a = 0; a < free.size(); ++a) {
+      const FitParameter& p = problem.specs()[free[a]].p;
+      trial[free[a]] = std::clamp(values[free[a]] + step(a), p.lower, p.upper);
+    }
+    if (!problem.Accepts(trial)) break;
+    std::vector<double> trial_fluxes;
+    Images trial_model = problem.Model(trial, all_pokes);
+    const double chi2 = problem.Chi2(trial_model, &trial_fluxes);
+    if (!(chi2 < out.chi2)) break;
+    const bool converged = out.chi2 - chi2 < 1e-3;  // chi^2 units: far below 1
+    values = trial;
+    out.fluxes = trial_fluxes;
+    best = std::move(trial_model);
+    out.chi2 = chi2;
+    // The Jacobian is kept (a frozen-Jacobian Gauss-Newton): these steps are
+    // tiny against the scale on which J changes, and each J costs 2n models.
+    if (converged) break;
+  }
+  return out;
+}
+
+// Every parameter's value and 1-sigma (from `cov`, over the free ones and
+// then the fluxes), the fluxes last.
+std::vector<FitParameter> Parameters(Problem& problem, const std::vector<double>& values,
+                                     const std::vector<int>& free, const std::vector<double>& fluxes,
+                                     const Eigen::MatrixXd& cov) {
+  std::vector<FitParameter> out;
+  const std::vector<Spec>& specs = problem.specs();
+  for (size_t i = 0; i < specs.size(); ++i) {
+    FitParameter p = specs[i].p;
+    p.value = values[i];
+    const auto it = std::find(free.begin(), free.end(), static_cast<int>(i));
+    if (it != free.end()) {
+      const Eigen::Index a = it - free.begin();
+      p.sigma = std::sqrt(std::max(cov(a, a), 0.0));
+      const double margin = 1e-3 * (p.upper - p.lower);
+      p.at_bound = p.value <= p.lower + margin || p.value >= p.upper - margin;
+    }
+    out.push_back(p);
+  }
+  for (size_t c = 0; c < fluxes.size(); ++c) {
+    FitParameter p;
+    p.name = Indexed("flux", c);
+    p.nominal = 1.0;
+    p.value = fluxes[c];
+    p.lower = 0.0;
+    p.upper = std::numeric_limits<double>::infinity();
+    p.fitted = true;
+    const Eigen::Index a = static_cast<Eigen::Index>(free.size() + c);
+    p.sigma = std::sqrt(std::max(cov(a, a), 0.0));
+    out.push_back(p);
+  }
+  return out;
+}
+
+// The calibrated scene: the nominal one with the fitted values and the
+// measured ROIs (the shifts are relative to them).
+Scene CalibratedScene(const Scene& nominal, const Scene& fitted, const std::vector<double>& fluxes) {
+  Scene s = nominal;
+  s.lens.focal_length = fitted.lens.focal_length;
+  s.calibration = fitted.calibration;
+  s.calibration.flux = fluxes;
+  s.dm.registration = fitted.dm.registration;
+  s.detector.rois = fitted.detector.rois;
+  return s;
+}
+
+// The model's products are small (ROI x pupil): Eigen's threads only add
+// contention (3x slower on a loaded 2-core machine), so the fit runs on one.
+struct SingleEigenThread {
+  int saved = Eigen::nbThreads();
+  SingleEigenThread() { Eigen::setNbThreads(1); }
+  ~SingleEigenThread() { Eigen::setNbThreads(saved); }
+};
+
 }  // namespace
 
 void CalibrationFitOptions::Validate() const {
@@ -407,173 +573,44 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
                                   const std::vector<Roi>& rois,
                                   const CalibrationFitOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  // The model's products are small (ROI x pupil): Eigen's threads only add
-  // contention (3x slower on a loaded 2-core machine), so the fit runs on one.
-  struct ThreadGuard {
-    int saved = Eigen::nbThreads();
-    ThreadGuard() { Eigen::setNbThreads(1); }
-    ~ThreadGuard() { Eigen::setNbThreads(saved); }
-  } single_thread;
+  const SingleEigenThread single_thread;
   Problem problem(nominal, pokes, rois, options);
-  auto& specs = problem.specs();
   std::vector<double> values;
-  for (const Spec& s : specs) values.push_back(s.p.nominal);
+  for (const Spec& s : problem.specs()) values.push_back(s.p.nominal);
   const size_t all_pokes = problem.used().size();
-
-  CalibrationSummary summary;
-  summary.pokes_used.assign(problem.used().begin() + 1, problem.used().end());
-  summary.initial_chi2 = problem.Chi2(problem.Model(values, all_pokes));
-
-  // (1) Centre shifts from the flat's centroids against the nominal model's.
-  if (options.fit_shift) {
-    const Images flat = problem.Model(values, 1);
-    for (size_t c = 0; c < problem.num_channels(); ++c) {
-      const auto [mx, my] = Centroid(flat[0][c]);
-      const auto [dx, dy] = Centroid(pokes.images[0][c]);
-      for (size_t i = 0; i < specs.size(); ++i) {
-        const FitParameter& p = specs[i].p;
-        if (p.name == Indexed("shift_x", c)) values[i] = std::clamp(values[i] + dx - mx, p.lower, p.upper);
-        if (p.name == Indexed("shift_y", c)) values[i] = std::clamp(values[i] + dy - my, p.lower, p.upper);
-      }
-    }
-  }
   auto report = [&](const std::string& stage) {
     if (options.progress) options.progress(stage, problem.evaluations, 0.0);
   };
 
+  CalibrationSummary summary;
+  summary.pokes_used.assign(problem.used().begin() + 1, problem.used().end());
+  summary.initial_chi2 = problem.Chi2(problem.Model(values, all_pokes));
+  if (options.fit_shift) SeedShifts(problem, pokes, values);  // (1)
+
   // (2) Global: f and the z offsets on the flat.
-  {
-    Stage st{&problem, &values, {}, 1, "global", std::numeric_limits<double>::infinity(), {}};
-    for (size_t i = 0; i < specs.size(); ++i) {
-      const std::string& n = specs[i].p.name;
-      if (specs[i].p.fitted && (n == "focal_length" || n.rfind("z_offset", 0) == 0)) st.free.push_back(static_cast<int>(i));
-    }
-    report("global");
-    summary.global_evaluations =
-        RunStage(st, NLOPT_GN_CRS2_LM, options.global_evaluations, 1e-6, options.seed, nullptr);
-  }
+  Stage global{&problem, &values,
+               Fitted(problem, [](const std::string& n) { return n == "focal_length" || n.rfind("z_offset", 0) == 0; }),
+               1, "global", std::numeric_limits<double>::infinity(), {}};
+  report("global");
+  summary.global_evaluations =
+      RunStage(global, NLOPT_GN_CRS2_LM, options.global_evaluations, 1e-6, options.seed, nullptr);
   // (3) Local: everything fitted, flat and pokes.
-  {
-    Stage st{&problem, &values, {}, all_pokes, "local", std::numeric_limits<double>::infinity(), {}};
-    for (size_t i = 0; i < specs.size(); ++i) {
-      if (specs[i].p.fitted) st.free.push_back(static_cast<int>(i));
-    }
-    report("local");
-    summary.local_evaluations = RunStage(st, NLOPT_LN_BOBYQA, options.local_evaluations,
-                                         options.local_tolerance, options.seed, &summary.termination);
-  }
+  const std::vector<int> free = Fitted(problem, [](const std::string&) { return true; });
+  Stage local{&problem, &values, free, all_pokes, "local", std::numeric_limits<double>::infinity(), {}};
+  report("local");
+  summary.local_evaluations = RunStage(local, NLOPT_LN_BOBYQA, options.local_evaluations,
+                                       options.local_tolerance, options.seed, &summary.termination);
 
-  // (4) Gauss-Newton polish and uncertainties. The Jacobian of the whitened
-  // residuals by central differences (step 0.5 % of each range: large
-  // against the model's float round-off, small against the curvature), the
-  // fluxes as linear columns. BOBYQA stops on a relative chi^2 change; along
-  // the narrow f-z valley a Gauss-Newton step finishes the job exactly.
-  std::vector<int> free;
-  for (size_t i = 0; i < specs.size(); ++i) {
-    if (specs[i].p.fitted) free.push_back(static_cast<int>(i));
-  }
-  const size_t nc = problem.num_channels();
-  const Eigen::Index num_residuals = problem.NumResiduals();
-  std::vector<double> fluxes;
-  Images best = problem.Model(values, all_pokes);
-  problem.Chi2(best, &fluxes);
-  problem.ReweightFromModel(best, fluxes);
-  summary.final_chi2 = problem.Chi2(best, &fluxes);
-
-  auto jacobian = [&]() {
-    Eigen::MatrixXd jac(num_residuals, free.size() + nc);
-    for (size_t a = 0; a < free.size(); ++a) {
-      const FitParameter& p = specs[free[a]].p;
-      const double h = 0.005 * (p.upper - p.lower);
-      std::vector<double> plus = values, minus = values;
-      plus[free[a]] += h;
-      minus[free[a]] -= h;
-      jac.col(a) = (problem.Residuals(problem.Model(plus, all_pokes), fluxes) -
-                    problem.Residuals(problem.Model(minus, all_pokes), fluxes)) / (2 * h);
-      report("jacobian");
-    }
-    const std::vector<double> zero(nc, 0.0);
-    const Eigen::VectorXd data_only = problem.Residuals(best, zero);
-    for (size_t c = 0; c < nc; ++c) {
-      std::vector<double> unit(nc, 0.0);
-      unit[c] = 1.0;
-      jac.col(free.size() + c) = problem.Residuals(best, unit) - data_only;  // sqrt(w) M_c
-    }
-    return jac;
-  };
-  // Pseudo-inverse of J^T J, column-scaled: a degenerate direction shows as
-  // a huge sigma, not a crash.
-  auto pseudo_inverse = [](const Eigen::MatrixXd& normal) {
-    const Eigen::VectorXd scale = normal.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(scale.asDiagonal() * normal * scale.asDiagonal());
-    const Eigen::VectorXd ev = eig.eigenvalues();
-    Eigen::VectorXd inv(ev.size());
-    for (Eigen::Index i = 0; i < ev.size(); ++i) inv(i) = ev(i) > 1e-14 * ev.maxCoeff() ? 1.0 / ev(i) : 1e28;
-    return Eigen::MatrixXd(scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() *
-                           eig.eigenvectors().transpose() * scale.asDiagonal());
-  };
-  Eigen::MatrixXd jac = jacobian();
-  for (int iteration = 0; iteration < 3 && !free.empty(); ++iteration) {
-    const Eigen::VectorXd r = problem.Residuals(best, fluxes);
-    const Eigen::VectorXd step = -pseudo_inverse(jac.transpose() * jac) * (jac.transpose() * r);
-    std::vector<double> trial = values;
-    for (size_t a = 0; a < free.size(); ++a) {
-      const FitParameter& p = specs[free[a]].p;
-      trial[free[a]] = std::clamp(values[free[a]] + step(a), p.lower, p.upper);
-    }
-    if (!problem.Accepts(trial)) break;
-    std::vector<double> trial_fluxes;
-    Images trial_model = problem.Model(trial, all_pokes);
-    const double chi2 = problem.Chi2(trial_model, &trial_fluxes);
-    if (!(chi2 < summary.final_chi2)) break;
-    const bool converged = summary.final_chi2 - chi2 < 1e-3;  // chi^2 units: far below 1
-    values = trial;
-    fluxes = trial_fluxes;
-    best = std::move(trial_model);
-    summary.final_chi2 = chi2;
-    // The Jacobian is kept (a frozen-Jacobian Gauss-Newton): these steps are
-    // tiny against the scale on which J changes, and each J costs 2n models.
-    if (converged) break;
-  }
-  summary.degrees_of_freedom = num_residuals - static_cast<long long>(free.size() + nc);
+  // (4) Gauss-Newton polish, then uncertainties: cov = (J^T J)^-1 chi^2 / dof.
+  const Polished polished = Polish(problem, free, values, [&] { report("jacobian"); });
+  summary.final_chi2 = polished.chi2;
+  summary.degrees_of_freedom =
+      problem.NumResiduals() - static_cast<long long>(free.size() + problem.num_channels());
   summary.reduced_chi2 = summary.final_chi2 / std::max<long long>(summary.degrees_of_freedom, 1);
-  const Eigen::MatrixXd cov =
-      pseudo_inverse(jac.transpose() * jac) * std::max(summary.reduced_chi2, 1e-300);
-
-  for (size_t i = 0; i < specs.size(); ++i) {
-    FitParameter p = specs[i].p;
-    p.value = values[i];
-    const auto it = std::find(free.begin(), free.end(), static_cast<int>(i));
-    if (it != free.end()) {
-      const Eigen::Index a = it - free.begin();
-      p.sigma = std::sqrt(std::max(cov(a, a), 0.0));
-      const double margin = 1e-3 * (p.upper - p.lower);
-      p.at_bound = p.value <= p.lower + margin || p.value >= p.upper - margin;
-    }
-    summary.parameters.push_back(p);
-  }
-  for (size_t c = 0; c < nc; ++c) {
-    FitParameter p;
-    p.name = Indexed("flux", c);
-    p.nominal = 1.0;
-    p.value = fluxes[c];
-    p.lower = 0.0;
-    p.upper = std::numeric_limits<double>::infinity();
-    p.fitted = true;
-    const Eigen::Index a = static_cast<Eigen::Index>(free.size() + c);
-    p.sigma = std::sqrt(std::max(cov(a, a), 0.0));
-    summary.parameters.push_back(p);
-  }
-
-  // The calibrated scene: the nominal one with the fitted values and the
-  // measured ROIs (the shifts are relative to them).
-  summary.calibrated = nominal;
-  Scene fitted = problem.SceneAt(values);
-  summary.calibrated.lens.focal_length = fitted.lens.focal_length;
-  summary.calibrated.calibration = fitted.calibration;
-  summary.calibrated.calibration.flux = fluxes;
-  summary.calibrated.dm.registration = fitted.dm.registration;
-  summary.calibrated.detector.rois = fitted.detector.rois;
+  const Eigen::MatrixXd& jac = polished.jacobian;
+  const Eigen::MatrixXd cov = PseudoInverse(jac.transpose() * jac) * std::max(summary.reduced_chi2, 1e-300);
+  summary.parameters = Parameters(problem, values, free, polished.fluxes, cov);
+  summary.calibrated = CalibratedScene(nominal, problem.SceneAt(values), polished.fluxes);
   summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
