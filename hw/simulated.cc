@@ -249,7 +249,6 @@ class SimulatedBackEnd : public BackEnd {
 std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) {
   if (!scene.dm.enabled) throw InvalidArgument("the scene has no [dm]: a calibration acquisition needs one");
   CheckResources(EstimateSimulation(scene, DeriveLayout(scene)), "the simulated bench", "", options.force);
-  SetFftRigor(FftRigor::kEstimate);  // the same plans, the same frames on every run
   return std::make_unique<SimulatedBackEnd>(scene, options);
 }
 

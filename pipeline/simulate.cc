@@ -1,14 +1,26 @@
 #include "pipeline/simulate.h"
 
 #include <random>
+#include <utility>
 
-#include "optics/fft.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "sim/estimate.h"
 #include "sim/system.h"
 
 namespace nlcs {
+namespace {
+
+// The dataset's record of a simulated frame.
+RunFrame ToRunFrame(SimulatedFrame frame) {
+  RunFrame record;
+  record.adu = std::move(frame.adu);
+  record.adu_noiseless = std::move(frame.adu_noiseless);
+  record.pupil_phase = std::move(frame.pupil_phase);
+  return record;
+}
+
+}  // namespace
 
 ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noiseless) {
   const SensorLayout layout = DeriveLayout(scene);
@@ -28,9 +40,6 @@ ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noi
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
                                 const std::function<void(int)>& progress) {
-  // FFTW_MEASURE chooses plans by timing them, so their round-off (and with
-  // it every Poisson draw) could differ between runs; a dataset must not.
-  SetFftRigor(FftRigor::kEstimate);
   const SystemSimulator sim(scene, frames);
   RunHeader header;
   header.scene_name = scene.name;
@@ -62,7 +71,7 @@ SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, 
   writer.WriteTruth(sim.pupil_amplitude(), command, surface);
   std::mt19937_64 noise(scene.simulation.noise_seed);
   for (int k = 0; k < frames; ++k) {
-    writer.Append(sim.Frame(k, noiseless, noise));
+    writer.Append(ToRunFrame(sim.Frame(k, noiseless, noise)));
     if (progress) progress(k + 1);
   }
   writer.Commit();
