@@ -168,7 +168,7 @@ TEST_CASE("EstimateSimulation bounds the simulator's measured peak memory, withi
   const double peak = ChildPeakBytes([&] {
     const SystemSimulator sim(scene, 1);
     std::mt19937_64 rng(1);
-    const RunFrame frame = sim.Frame(0, false, rng);
+    const SimulatedFrame frame = sim.Frame(0, false, rng);
     if (frame.adu.empty()) throw InternalError("no frame");
   });
   MESSAGE("estimate ", e.memory_bytes / 1e6, " MB, measured peak ", peak / 1e6, " MB (baseline ",
