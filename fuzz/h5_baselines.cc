@@ -66,7 +66,8 @@ void Detector(Tree& t, int nx, int ny) {
       .Dbl("pixel_pitch_m", kPitch)
       .Ints("size", {nx, ny})
       .Dbl("bias_adu", 100.0)
-      .Dbl("gain_e_per_adu", 0.5);
+      .Dbl("gain_e_per_adu", 0.5)
+      .Dbl("max_adu", 4095.0);  // stated, so readers need not parse the stored scene
 }
 
 }  // namespace
@@ -132,13 +133,15 @@ Tree PokeFileTree() {
       .Str("description", "mean of frames_per_poke detector frames");
   t.Data("/entry/pokes/applied_command", DataKind::kFloat64, {kPokes, kActuators},
          {0, 0, 0, 5e-8, 0, 0, 0, 5e-8, 0})
-      .Str("units", "m");
+      .Str("units", "m")
+      .Dbl("readback_tolerance_m", 3.5e-9);
   t.FixedStrings("/entry/pokes/utc_time",
                  {"2026-01-01T00:00:00Z", "2026-01-01T00:00:01Z", "2026-01-01T00:00:02Z"});
   t.Group("/entry/plan", "NXcollection");
   t.Data("/entry/plan/commands", DataKind::kFloat64, {kPokes, kActuators},
          {0, 0, 0, 5e-8, 0, 0, 0, 5e-8, 0})
-      .Str("units", "m");
+      .Str("units", "m")
+      .Dbl("readback_tolerance_m", 3.5e-9);
   t.Data("/entry/plan/patterns", DataKind::kFloat64, {kPokes, kActuators},
          {0, 0, 0, 1, 0, 0, 0, 1, 0})
       .Str("units", "1");

@@ -90,9 +90,9 @@ TEST_CASE(
   };
   CHECK(ReadFitsImage(scratch.Write("ok.fits", fits(4, 3, 2880))).data.size() == 12);
   CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.Write("claim.fits", fits(2147483647, 6, 2880))),
-                       doctest::Contains("more than the file's 5760 bytes hold"), IoError);
+                       doctest::Contains("beyond what nlcs reads as one detector frame"), IoError);
   CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.Write("short.fits", fits(40, 40, 100))),
-                       doctest::Contains("the file is truncated or its NAXIS cards are wrong"),
+                       doctest::Contains("truncated or damaged (2980 bytes"),
                        IoError);
 }
 
@@ -148,7 +148,7 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
     t.Find("/entry/truth/pupil_phase")->values = {0.1, kNaN};
     const RunReader reader(Written(t, scratch, "nan-truth.h5"));
     CHECK_THROWS_WITH_AS(reader.TruthPhase(1),
-                         doctest::Contains("pupil_phase: frame 1 holds NaN or infinite values"),
+                         doctest::Contains("pupil_phase: frame 1: the value at (x 1, y 0) is nan"),
                          IoError);
   }
   {
@@ -156,7 +156,7 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
     t.Find("/entry/truth/pupil_amplitude")->values = {1.0, std::numeric_limits<double>::infinity()};
     CHECK_THROWS_WITH_AS(
         RunReader(Written(t, scratch, "inf-amplitude.h5")).PupilAmplitude(),
-        doctest::Contains("pupil_amplitude: the amplitude holds NaN or infinite values"), IoError);
+        doctest::Contains("pupil_amplitude: the amplitude: the value at (x 1, y 0) is inf"), IoError);
   }
   {
     fuzz::Tree t = fuzz::RunFileTree();
@@ -164,7 +164,7 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
     const RunReader reader(Written(t, scratch, "nan-channel.h5"));
     CHECK_NOTHROW(reader.ChannelImage(0, 0));
     CHECK_THROWS_WITH_AS(reader.ChannelImage(1, 0),
-                         doctest::Contains("ch2/data: frame 0 holds NaN or infinite pixels"),
+                         doctest::Contains("ch2/data: frame 0: pixel (x 1, y 0) is nan"),
                          IoError);
   }
   for (const double gain : {kNaN, 0.0, -1.0}) {
@@ -198,14 +198,15 @@ TEST_CASE("fuzz_pokes: a poke file's NaN or infinite values are refused, never h
                          doctest::Contains("poke 1 holds a non-finite command"), IoError);
   }
   {
-    // 3e38 ADU times a gain of 1e300 electrons per ADU overflows.
+    // 3e38 ADU times a gain of 1e300 electrons per ADU would overflow; the
+    // ADC range refuses the value first.
     fuzz::Tree t = fuzz::PokeFileTree();
     t.Find("/entry/channels/ch1/data")->values = {3e38};
     for (fuzz::Attr& a : t.Find("/entry/detector")->attrs) {
       if (a.name == "gain_e_per_adu") a.numbers = {1e300};
     }
     const PokeReader reader(Written(t, scratch, "overflow.h5"));
-    CHECK_THROWS_WITH_AS(reader.ChannelImage(0, 0), doctest::Contains("holds a non-finite value"),
+    CHECK_THROWS_WITH_AS(reader.ChannelImage(0, 0), doctest::Contains("is outside the detector's range [0, 4095]"),
                          IoError);
   }
 }

@@ -76,8 +76,13 @@ ROOM=16384  # a little room: the HDF5 and PNG writers fail part-way through
 fill $ROOM
 expect_full simulate "$MNT/simulate.h5" -- \
   "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o "$MNT/simulate.h5" $(force simulate) "${small[@]}"
+# Without --force the disk estimate refuses at once; with it the writer meets the full disk.
+"$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o "$MNT/new.h5" "${small[@]}" 2> estimate.err \
+  && fail "simulate-new: the disk estimate let a 15 MB dataset onto a full disk"
+grep -q -- "--force" estimate.err || { cat estimate.err; fail "simulate-new: the estimate's refusal does not name --force"; }
+[ "$(wc -l < estimate.err)" -eq 1 ] || { cat estimate.err; fail "simulate-new: the refusal is not one line"; }
 expect_full simulate-new -- \
-  "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o "$MNT/new.h5" "${small[@]}"
+  "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o "$MNT/new.h5" $(force simulate) "${small[@]}"
 [ ! -e "$MNT/new.h5" ] || fail "simulate-new: a partial new.h5 was left"
 
 fill $ROOM
@@ -129,7 +134,7 @@ per_poke=$(((whole - header) / 65))
 rm -f "$MNT"/*.h5 "$MNT/filler"
 fill $((header + 5 * per_poke / 2 + ROOM))
 expect_full acquire -- \
-  "$NLCS" acquire "$IMAT" -o "$MNT/journal.h5" --noiseless --amplitude 25nm --settle 0
+  "$NLCS" acquire "$IMAT" -o "$MNT/journal.h5" $(force acquire) --noiseless --amplitude 25nm --settle 0
 grep -q "nlcs acquire --resume finishes it" acquire.err || fail "acquire: the error does not say how to finish"
 $PY "$SRC/tests/cli/check_pokes.py" valid "$MNT/journal.h5" --min-completed 1 || fail "acquire: the journal is damaged"
 "$NLCS" info "$MNT/journal.h5" > /dev/null || fail "acquire: nlcs info refuses the journal"

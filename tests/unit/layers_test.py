@@ -47,6 +47,7 @@ ALLOWED = {
     "python": ANY,
     "tests": ANY,
     "bench": ANY,
+    "fuzz": ANY,
 }
 
 # Arrows allowed to single files beyond their folder's row: (file regex, folder).
@@ -55,15 +56,13 @@ FILE_ARROWS = [
     (r"hw/simulated\.(h|cc)", "sim"),  # the simulated back end stands apart from the drivers
 ]
 
-# KNOWN VIOLATIONS, to be emptied when the sensor layer lands (and hw's
-# sequencer stops naming the DM model): each is (file or CMakeLists.txt,
+# KNOWN VIOLATIONS, to be emptied when the sensor layer lands: each is (file or CMakeLists.txt,
 # folder) and is forgiven exactly there. An entry that no longer occurs
 # fails the test, so the list only shrinks.
 KNOWN_VIOLATIONS = [
     ("calib/imat.cc", "pipeline"),         # pipeline/measured.h: moves to sensor/
     ("calib/CMakeLists.txt", "pipeline"),  # links nlcs::pipeline for it
     ("control/loop.cc", "pipeline"),       # pipeline/measured.h: moves to sensor/
-    ("hw/sequencer.h", "sim"),             # sim/dm.h: helper "tools" removes it
 ]
 
 # Third-party headers that one file wraps (STYLE.md habit 6): header -> the file.
@@ -74,7 +73,7 @@ OWNED_HEADERS = {
     "png.h": "io/png.cc",
 }
 # Folders that may include anything, the wrapped headers too (a test reads a PNG back).
-UNRESTRICTED = {"tests", "bench"}
+UNRESTRICTED = {"tests", "bench", "fuzz"}
 
 SOURCE_SUFFIXES = (".h", ".hh", ".hpp", ".cc", ".cpp", ".cxx", ".c", ".inc")
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^">]+)[">]')
@@ -117,6 +116,12 @@ def describe(folder):
     return "anything" if allowed is ANY else ", ".join(sorted(allowed)) or "the standard library only"
 
 
+def layer_of(target):
+    """The folder a linked target belongs to: nlcs::hw_simulated is hw's."""
+    head = target.split("_", 1)[0]
+    return head if head in ALLOWED else target
+
+
 def link_graph(root):
     """layer -> the nlcs layers its target nlcs_<layer> links (its CMakeLists.txt)."""
     graph = {}
@@ -127,9 +132,11 @@ def link_graph(root):
         with open(cmake, encoding="utf-8") as f:
             text = re.sub(r"#[^\n]*", "", f.read())
         graph[folder] = set()
+        # nlcs_<folder> and its parts (nlcs_hw_simulated is hw's simulated back end).
         for target, body in TARGET_LINKS.findall(text):
-            if target == folder:
-                graph[folder].update(LINKED_LAYER.findall(body))
+            if target == folder or target.startswith(folder + "_"):
+                graph[folder].update(layer_of(l) for l in LINKED_LAYER.findall(body))
+        graph[folder].discard(folder)
     return graph
 
 
