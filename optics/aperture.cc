@@ -38,4 +38,8 @@ RealArray<double> CircularAperture(const Grid& grid, double radius, double cx, d
   return mask;
 }
 
+RealArray<double> PupilMask(const RealArray<double>& amplitude) {
+  return amplitude.unaryExpr([](double a) { return InsidePupil(a) ? 1.0 : 0.0; });
+}
+
 }  // namespace nlcs

@@ -15,8 +15,10 @@
 // transpose of the discrete operator, a different thing from Backward.
 #pragma once
 
+#include <complex>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "optics/abcd.h"
 #include "optics/field.h"
@@ -54,8 +56,19 @@ class Propagator {
   double distance_;
 };
 
+// The Fresnel transfer function over z (m) at `wavelength` (m),
+//   H(fx, fy) = exp(-i pi lambda z (fx^2 + fy^2)),
+// separates: H(fx_j, fy_i) = h_y[i] h_x[j]. This is one axis' factor on an
+// n-point FFT grid of pitch `pitch` (m), in FFT order (element k at the
+// frequency FftFrequency(k, n) / (n pitch)), each times `scale`:
+//   h[k] = scale exp(-i pi lambda z f_k^2).
+// The one place the transfer function is written: FresnelTransferFunction
+// below and the retrieval's free-space hops (retrieval/) are built from it.
+std::vector<std::complex<double>> FresnelTransferAxis(int n, double pitch, double wavelength, double z,
+                                                      double scale = 1.0);
+
 // Fresnel transfer function (paraxial), same grid in and out:
-//   H(fx, fy) = exp(-i pi lambda z (fx^2 + fy^2)).
+//   H(fx, fy) = exp(-i pi lambda z (fx^2 + fy^2)) (FresnelTransferAxis).
 // Periodic on the grid; unitary (Backward is exact and equals the adjoint).
 // Valid when z <= N dx^2 / lambda (Voelz & Roggemann 2009): otherwise the
 // transfer function's chirp is undersampled and the result aliases.

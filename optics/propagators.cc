@@ -74,19 +74,32 @@ BasicField<T> Propagator<T>::Backward(const BasicField<T>& out) const {
 
 // --------------------------------------------------- Fresnel transfer function
 
+std::vector<std::complex<double>> FresnelTransferAxis(int n, double pitch, double wavelength, double z,
+                                                      double scale) {
+  if (n < 1) throw InvalidArgument(Concat("Fresnel transfer function: ", n, " samples: must be >= 1"));
+  RequirePositive(pitch, "Fresnel transfer function: pitch (m)");
+  RequirePositive(wavelength, "Fresnel transfer function: wavelength (m)");
+  RequireFinite(z, "Fresnel transfer function: distance z (m)");
+  const double phase = -kPi * wavelength * z;
+  std::vector<std::complex<double>> h(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const double f = Frequency(k, n, pitch);
+    h[static_cast<size_t>(k)] = std::polar(scale, phase * f * f);
+  }
+  return h;
+}
+
 template <typename T>
 FresnelTransferFunction<T>::FresnelTransferFunction(const Grid& grid, double wavelength, double z)
     : Propagator<T>(grid, grid, wavelength, z) {
   RequireNonZeroDistance(z, "Fresnel transfer function");
   auto h = std::make_shared<ComplexArray<T>>(grid.ny, grid.nx);
-  const double scale = 1.0 / static_cast<double>(grid.NumSamples());
+  // H / N, the inverse FFT's normalisation carried by the y factor.
+  const std::vector<std::complex<double>> hy =
+      FresnelTransferAxis(grid.ny, grid.dy, wavelength, z, 1.0 / static_cast<double>(grid.NumSamples()));
+  const std::vector<std::complex<double>> hx = FresnelTransferAxis(grid.nx, grid.dx, wavelength, z);
   for (int i = 0; i < grid.ny; ++i) {
-    const double fy = Frequency(i, grid.ny, grid.dy);
-    for (int j = 0; j < grid.nx; ++j) {
-      const double fx = Frequency(j, grid.nx, grid.dx);
-      const double phase = -kPi * wavelength * z * (fx * fx + fy * fy);
-      (*h)(i, j) = std::complex<T>(std::polar(scale, phase));
-    }
+    for (int j = 0; j < grid.nx; ++j) (*h)(i, j) = std::complex<T>(hy[i] * hx[j]);
   }
   transfer_ = std::move(h);
 }

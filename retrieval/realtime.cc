@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "optics/aperture.h"
 #include "optics/fft.h"
 #include "optics/unwrap.h"
 #include "retrieval/internal/gs_kernels.h"
@@ -25,6 +26,13 @@ AxisWeights SinglePrecision(const OverlapBands& bands) {
   return {bands.first, bands.count, bands.offset, std::vector<float>(bands.weight.begin(), bands.weight.end())};
 }
 
+// A rotated stretch (stretch.h's OverlapMatrix) in single precision: cell k
+// sums weight[e] x input[index[e]], e in [start[k], start[k + 1]).
+struct CellWeights {
+  std::vector<int> start, index;
+  std::vector<float> weight;
+};
+
 }  // namespace
 
 void RealtimeOptions::Validate() const {
@@ -38,7 +46,9 @@ struct RealtimeRetrieval::Prepared {
   Fft2<float> fft;
   struct Channel {
     int n_in = 0;
+    bool separable = true;
     AxisWeights wx, wy;   // output columns from input columns; output rows from input rows
+    CellWeights cells;    // a rotated channel's weights instead
     RealArray<float> coverage;  // the plane's weight: the fraction of each cell the ROI covers
     RealArray<float> flux_scale;  // 1 / that fraction (0 off the ROI): flux over the area covered
   };
@@ -80,15 +90,22 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
     }
     RequireFinite(ch.axis_x, who + " axis shift x (pixels)");
     RequireFinite(ch.axis_y, who + " axis shift y (pixels)");
+    RequireFinite(ch.rotation, who + " rotation (rad)");
     Prepared::Channel out;
     out.n_in = ch.roi_size;
-    const OverlapBands wx = OverlapWeightBands(grid.nx, grid.dx, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_x);
-    const OverlapBands wy = OverlapWeightBands(grid.ny, grid.dy, ch.roi_size, ch.pixel_pitch, ch.scale, ch.axis_y);
-    out.wx = SinglePrecision(wx);
-    out.wy = SinglePrecision(wy);
+    // The full retrieval's stretch (stretch.h), its weights in single precision.
+    const StretchPlan plan(ch.roi_size, ch.roi_size, {ch.pixel_pitch, ch.scale, ch.axis_x, ch.axis_y, ch.rotation},
+                           grid);
+    out.separable = plan.separable();
+    if (out.separable) {
+      out.wx = SinglePrecision(plan.bands_x());
+      out.wy = SinglePrecision(plan.bands_y());
+    } else {
+      const OverlapMatrix& m = plan.matrix();
+      out.cells = {m.start, m.index, std::vector<float>(m.weight.begin(), m.weight.end())};
+    }
     // As StretchToCommonGrid does for an image without unusable pixels.
-    const RealArray<double> coverage =
-        ImageCoverage(ch.roi_size, ch.roi_size, ch.pixel_pitch, grid, ch.scale, ch.axis_x, ch.axis_y);
+    const RealArray<double>& coverage = plan.coverage();
     out.coverage = WeightFromCoverage(coverage).cast<float>();
     out.flux_scale = CoveredAreaScale(coverage).cast<float>();
     p.max_roi = std::max(p.max_roi, ch.roi_size);
@@ -112,11 +129,13 @@ RealtimeRetrieval::RealtimeRetrieval(const Grid& grid, double wavelength, const 
   }
   p.pupil = (pupil_amplitude / std::sqrt(power)).cast<float>();
   p.pupil_band = internal::PupilRowBand<float>(pupil_amplitude, FftRigor::kPatient);
-  p.mask = (pupil_amplitude > 0.999).cast<double>();
+  p.mask = PupilMask(pupil_amplitude);
   for (Eigen::Index k = 0; k < p.mask.size(); ++k) {
     if (p.mask.data()[k] > 0.0) p.samples.push_back(static_cast<int>(k));
   }
-  if (p.samples.empty()) throw InvalidArgument("real-time retrieval: no pupil sample has amplitude > 0.999");
+  if (p.samples.empty()) {
+    throw InvalidArgument(Concat("real-time retrieval: no pupil sample has amplitude > ", kPupilMaskThreshold));
+  }
 }
 
 RealtimeRetrieval::~RealtimeRetrieval() = default;
@@ -163,38 +182,52 @@ bool RealtimeRetrieval::Reconstruct(Workspace& w, const float* const* images, Ei
   const int ny = grid_.ny, nx = grid_.nx;
   const Eigen::Index count = static_cast<Eigen::Index>(ny) * nx;
 
-  // 1. The stretch: rows of the ROI onto the grid's columns, then columns onto its rows.
+  // 1. The stretch: rows of the ROI onto the grid's columns, then columns
+  // onto its rows (or, rotated, each cell from its pixels).
   for (size_t s = 0; s < p.channels.size(); ++s) {
     const Prepared::Channel& ch = p.channels[s];
     const float* image = images[p.order[s]];
-    const int n = ch.n_in;
-    for (int i = 0; i < n; ++i) {
-      const float* row = image + static_cast<std::ptrdiff_t>(i) * n;
-      float* out = w.pass.data() + static_cast<std::ptrdiff_t>(i) * nx;
-      for (int k = 0; k < nx; ++k) {
-        const float* wt = ch.wx.weight.data() + ch.wx.offset[k];
-        const float* in = row + ch.wx.first[k];
-        float sum = 0.0f;
-        for (int j = 0; j < ch.wx.count[k]; ++j) sum += wt[j] * std::max(in[j], 0.0f);
-        out[k] = sum;
-      }
-    }
     RealArray<float>& a = w.amplitude[s];
     double total = 0.0;
-    for (int k = 0; k < ny; ++k) {
-      float* out = a.data() + static_cast<std::ptrdiff_t>(k) * nx;
-      std::fill(out, out + nx, 0.0f);
-      const float* wt = ch.wy.weight.data() + ch.wy.offset[k];
-      for (int j = 0; j < ch.wy.count[k]; ++j) {
-        const float* in = w.pass.data() + static_cast<std::ptrdiff_t>(ch.wy.first[k] + j) * nx;
-        const float c = wt[j];
-        for (int x = 0; x < nx; ++x) out[x] += c * in[x];
+    if (!ch.separable) {
+      const CellWeights& cw = ch.cells;
+      float* out = a.data();
+      const float* scale = ch.flux_scale.data();
+      for (Eigen::Index k = 0; k < count; ++k) {
+        float sum = 0.0f;
+        for (int e = cw.start[k]; e < cw.start[k + 1]; ++e) sum += cw.weight[e] * std::max(image[cw.index[e]], 0.0f);
+        // Over the area the ROI covers, as StretchToCommonGrid does.
+        out[k] = sum * scale[k];
+        total += out[k];
       }
-      // Over the area the ROI covers, as StretchToCommonGrid does.
-      const float* scale = ch.flux_scale.data() + static_cast<std::ptrdiff_t>(k) * nx;
-      for (int x = 0; x < nx; ++x) {
-        out[x] *= scale[x];
-        total += out[x];
+    } else {
+      const int n = ch.n_in;
+      for (int i = 0; i < n; ++i) {
+        const float* row = image + static_cast<std::ptrdiff_t>(i) * n;
+        float* out = w.pass.data() + static_cast<std::ptrdiff_t>(i) * nx;
+        for (int k = 0; k < nx; ++k) {
+          const float* wt = ch.wx.weight.data() + ch.wx.offset[k];
+          const float* in = row + ch.wx.first[k];
+          float sum = 0.0f;
+          for (int j = 0; j < ch.wx.count[k]; ++j) sum += wt[j] * std::max(in[j], 0.0f);
+          out[k] = sum;
+        }
+      }
+      for (int k = 0; k < ny; ++k) {
+        float* out = a.data() + static_cast<std::ptrdiff_t>(k) * nx;
+        std::fill(out, out + nx, 0.0f);
+        const float* wt = ch.wy.weight.data() + ch.wy.offset[k];
+        for (int j = 0; j < ch.wy.count[k]; ++j) {
+          const float* in = w.pass.data() + static_cast<std::ptrdiff_t>(ch.wy.first[k] + j) * nx;
+          const float c = wt[j];
+          for (int x = 0; x < nx; ++x) out[x] += c * in[x];
+        }
+        // Over the area the ROI covers, as StretchToCommonGrid does.
+        const float* scale = ch.flux_scale.data() + static_cast<std::ptrdiff_t>(k) * nx;
+        for (int x = 0; x < nx; ++x) {
+          out[x] *= scale[x];
+          total += out[x];
+        }
       }
     }
     if (!(total > 0.0) || !std::isfinite(total)) {

@@ -6,9 +6,9 @@
 // One frame (RealtimeRetrieval::Reconstruct):
 //  1. each channel's ROI (electrons above dark, row-major) becomes its plane
 //     on the common grid by the flux-conserving stretch of stretch.h
-//     (ResampleFlux: the same box-overlap weights, applied as two sparse
-//     separable passes); negative pixels (read noise below the bias) count
-//     as zero; the plane is normalised to unit power and square-rooted. The
+//     (StretchPlan: the same box-overlap weights, applied as two sparse
+//     separable passes, or as one sparse row per cell for a rotated
+//     channel); negative pixels (read noise below the bias) count as zero; the plane is normalised to unit power and square-rooted. The
 //     cells the ROI covers only in part keep their fractional weight, as in
 //     StretchToCommonGrid. Saturated pixels are NOT masked: the path trusts
 //     every pixel, so keep the exposure below the full well.
@@ -17,7 +17,7 @@
 //     pupil amplitude at the pupil) from the pupil field the Workspace holds
 //     from its previous frame: the warm start. A new or Reset() Workspace
 //     starts flat and runs `cold_iterations` instead.
-//  3. the phase at the pupil samples (amplitude > 0.999), unwrapped against
+//  3. the phase at the pupil samples (PupilMask), unwrapped against
 //     the Workspace's previous frame (valid while no sample moves by pi or
 //     more between its frames), piston removed.
 // Workspaces are independent, so N threads with one Workspace each run N
@@ -41,7 +41,8 @@ namespace nlcs {
 // One channel as the real-time path reads it: a square ROI of roi_size
 // pixels of pitch pixel_pitch (binned as the camera delivers them, and
 // divided by any calibrated pixel scale) at free-space distance z_eff,
-// stretched by S; the optical axis at pixel (roi_size/2 + axis_x, roi_size/2 + axis_y).
+// stretched by S; the optical axis at pixel (roi_size/2 + axis_x, roi_size/2 +
+// axis_y), the image turned back by the calibrated rotation (StretchGeometry).
 struct RealtimeChannel {
   std::string name;
   int roi_size = 0;
@@ -49,6 +50,7 @@ struct RealtimeChannel {
   double z_eff = 0.0;        // m, != 0
   double scale = 0.0;        // S, != 0
   double axis_x = 0.0, axis_y = 0.0;
+  double rotation = 0.0;     // rad
 };
 
 struct RealtimeOptions {
@@ -86,7 +88,7 @@ class RealtimeRetrieval {
   int num_channels() const;
   int roi_size(int channel) const;
   // The pupil samples the phase is reported at, as row-major indices on
-  // grid() (amplitude > 0.999, the mask of calib/imat's phase space).
+  // grid() (PupilMask of the pupil amplitude, the mask of the sensor's phase space).
   const std::vector<int>& pupil_samples() const;
 
   std::unique_ptr<Workspace> NewWorkspace() const;

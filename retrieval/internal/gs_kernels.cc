@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "optics/fft.h"
+#include "optics/propagator.h"
 
 // The loops are branch-free (selects, an inverse square root by Newton steps)
 // so that GCC vectorises them (`omp simd`; retrieval/CMakeLists.txt gives the
@@ -427,17 +428,12 @@ void AddSeparableProduct(std::complex<T>* sum, const std::complex<T>* v, const s
 template <typename T>
 void SeparableFresnelHop(int ny, int nx, double dy, double dx, double wavelength, double dz,
                          std::vector<std::complex<T>>* hy, std::vector<std::complex<T>>* hx) {
-  const double phase = -std::numbers::pi * wavelength * dz;
-  hy->resize(static_cast<size_t>(ny));
-  hx->resize(static_cast<size_t>(nx));
-  for (int i = 0; i < ny; ++i) {
-    const double f = FftFrequency(i, ny) / (ny * dy);
-    (*hy)[i] = std::complex<T>(std::polar(1.0 / (double(nx) * ny), phase * f * f));
-  }
-  for (int j = 0; j < nx; ++j) {
-    const double f = FftFrequency(j, nx) / (nx * dx);
-    (*hx)[j] = std::complex<T>(std::polar(1.0, phase * f * f));
-  }
+  // The transfer function's own factors (optics/propagator.h), the 1/(nx ny)
+  // of the unscaled inverse FFT carried by hy.
+  const std::vector<std::complex<double>> y = FresnelTransferAxis(ny, dy, wavelength, dz, 1.0 / (double(nx) * ny));
+  const std::vector<std::complex<double>> x = FresnelTransferAxis(nx, dx, wavelength, dz);
+  hy->assign(y.begin(), y.end());
+  hx->assign(x.begin(), x.end());
 }
 
 template <typename T>

@@ -2,6 +2,7 @@
 // (light leaving the ROI) are measured and reported per plane.
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -176,4 +177,96 @@ TEST_CASE("the banded flux-conserving stretch equals the dense product, conserve
   const RealArray<double> mirrored = ResampleFlux(square, pitch, grid, -scale);
   const RealArray<double> direct = ResampleFlux(flipped, pitch, grid, scale);
   CHECK((mirrored - direct).abs().maxCoeff() <= 1e-12 * direct.abs().maxCoeff());
+}
+
+// The rotated stretch's weights (polygon overlaps) at rotation 0 are the
+// separable box overlaps: the same image gives the same cells.
+TEST_CASE("the rotated stretch at rotation 0 is the separable one") {
+  const RealArray<double> image = test::RandomReal(37, 41, 7).abs();
+  const Grid grid = Grid::Square(64, 24e-6);
+  const StretchGeometry g{10e-6, -1.7, 0.3, -1.25, 0.0};
+  const OverlapMatrix m = RotatedOverlapWeights(37, 41, grid, g);
+  RealArray<double> cells(grid.ny, grid.nx);
+  for (Eigen::Index k = 0; k < cells.size(); ++k) {
+    double sum = 0.0;
+    for (int e = m.start[k]; e < m.start[k + 1]; ++e) sum += m.weight[e] * image.data()[m.index[e]];
+    cells.data()[k] = sum / grid.CellArea();
+  }
+  const RealArray<double> separable = ResampleFlux(image, g.pixel_pitch, grid, g.scale, g.axis_x, g.axis_y);
+  // Clipped areas against products of overlaps: round-off of O(1) sums.
+  CHECK((cells - separable).abs().maxCoeff() <= 1e-12 * separable.abs().maxCoeff());
+}
+
+// A pattern turned by -theta on the detector (as the simulator makes a
+// channel rotated by theta) is turned back by the stretch: an elongated
+// Gaussian's covariance comes out diagonal, S^2 diag(sa^2, sb^2), and a
+// stretch that ignores the rotation leaves the closed-form cross term
+// -S^2 (sa^2 - sb^2) sin(2 theta) / 2. Flux is conserved to round-off.
+TEST_CASE("the stretch undoes a calibrated rotation, flux-conserving (rotated Gaussian)") {
+  const int n = 101;  // +-5.6 sigma along the long axis: the truncation is ~1e-7 of the moments
+  const double pitch = 10e-6, scale = 1.6, theta = 0.35;  // 20 degrees
+  const double sa = 9.0 * pitch, sb = 4.0 * pitch;        // m, on the detector
+  RealArray<double> image(n, n);
+  const double c = std::cos(theta), s = std::sin(theta);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const double ux = (j - n / 2) * pitch, uy = (i - n / 2) * pitch;
+      // I(u) = I0(R(theta) u): the unrotated pattern I0 turned by -theta.
+      const double x = c * ux - s * uy, y = s * ux + c * uy;
+      image(i, j) = std::exp(-0.5 * (x * x / (sa * sa) + y * y / (sb * sb)));
+    }
+  }
+  // 2.3 mm holds the stretched image (1.6 mm square, 2.1 mm across once turned by 20 degrees).
+  const Grid grid = Grid::Square(192, 12e-6);
+  auto moments = [&](const RealArray<double>& out) {
+    double sum = 0, xx = 0, yy = 0, xy = 0;
+    for (int i = 0; i < grid.ny; ++i) {
+      for (int j = 0; j < grid.nx; ++j) {
+        sum += out(i, j);
+        xx += out(i, j) * grid.X(j) * grid.X(j);
+        yy += out(i, j) * grid.Y(i) * grid.Y(i);
+        xy += out(i, j) * grid.X(j) * grid.Y(i);
+      }
+    }
+    return std::array<double, 4>{sum, xx / sum, yy / sum, xy / sum};
+  };
+  const std::array<double, 4> back = moments(ResampleFlux(image, pitch, grid, scale, 0.0, 0.0, theta));
+  const std::array<double, 4> ignored = moments(ResampleFlux(image, pitch, grid, scale));
+  const double split = scale * scale * (sa * sa - sb * sb);  // xx - yy of the unrotated pattern
+  // Every input pixel lands inside the grid: the flux is the image's (round-off).
+  CHECK(back[0] * grid.CellArea() == doctest::Approx(image.sum()).epsilon(1e-12));
+  // Pixel and cell boxes add isotropic variance (p^2/12, d^2/12), which
+  // cancels in xx - yy and never enters xy; what is left is the Gaussian's
+  // sampling at 4-9 pixels per sigma: 1e-3 of the split.
+  CHECK(std::abs(back[3]) < 1e-3 * split);
+  CHECK(back[1] - back[2] == doctest::Approx(split).epsilon(1e-3));
+  // Ignored, the cross term is the closed form's (a sign error would double it).
+  CHECK(ignored[3] == doctest::Approx(-0.5 * split * std::sin(2 * theta)).epsilon(1e-3));
+  // The prepared plan's coverage and on-grid fractions agree with the weights.
+  const StretchPlan plan(n, n, {pitch, scale, 0.0, 0.0, theta}, grid);
+  CHECK(!plan.separable());
+  CHECK((plan.pixels_on_grid() - 1.0).abs().maxCoeff() < 1e-12);
+  const double covered = plan.coverage().sum() * grid.CellArea();
+  CHECK(covered == doctest::Approx(n * n * std::pow(scale * pitch, 2)).epsilon(1e-12));
+}
+
+TEST_CASE("light the stretch puts off the retrieval grid is measured and warned about") {
+  MeasuredChannel ch = Spot("z220");
+  ch.electrons.setConstant(100.0);  // uniform over 64 x 10 um = 0.64 mm on the detector
+  ch.scale = 2.4;                   // 1.54 mm on a 1.28 mm grid: 1 - (1.28/1.536)^2 = 30.6 % off
+  const std::vector<Plane> planes = StretchToCommonGrid({ch}, kGrid, 633e-9);
+  CHECK(planes[0].off_grid == doctest::Approx(1.0 - std::pow(1.28 / 1.536, 2)).epsilon(1e-9));
+  const std::vector<std::string> w = PlaneWarnings(planes);
+  REQUIRE(w.size() == 2);  // and the ROI border's
+  CHECK(w[0] == "channel z220: 30.6 % of its light falls off the retrieval grid once stretched by S and is "
+                "lost to the retrieval; widen retrieval.grid or retrieval.pitch");
+  // Zero-mean read noise off the grid is not counted as lost light.
+  MeasuredChannel noisy = Spot("noisy");
+  noisy.scale = 2.4;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 10.0);
+  for (Eigen::Index k = 0; k < noisy.electrons.size(); ++k) noisy.electrons.data()[k] += noise(rng);
+  // The spot (sigma 5 px = 120 um on the grid) is well inside; the noise's
+  // sum off the grid is 0 +- 10 sqrt(1900) = 440 e- against 1.6e6 e-.
+  CHECK(StretchToCommonGrid({noisy}, kGrid, 633e-9)[0].off_grid < 1e-3);
 }
