@@ -4,7 +4,10 @@
 #include <chrono>
 #include <cmath>
 #include <nlopt.hpp>
+#include <exception>
+#include <limits>
 #include <optional>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "optics/fft.h"
@@ -315,6 +318,15 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
 
 namespace {
 
+// The relative cost change that ends an L-BFGS stage: the requested one, but
+// no finer than the arithmetic resolves. In float, the cost (a double sum of
+// float misfits) changes by round-off alone at ~1e-7 of itself; asking for
+// less only runs the line search into that noise.
+template <typename T>
+double StageTolerance(double requested) {
+  return std::max(requested, 16.0 * static_cast<double>(std::numeric_limits<T>::epsilon()));
+}
+
 std::string NloptReason(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS: return "success";
@@ -379,7 +391,9 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
   const int ny = grid_.ny, nx = grid_.nx;
   const Fft2<double> fft(ny, nx, FftRigor::kMeasure);
   const Prepared& p = *prepared_;
-  for (double band : options_.stages) {
+  std::string stalled_stages;  // stages before the last that ended at round-off
+  for (size_t stage = 0; stage < options_.stages.size(); ++stage) {
+    const double band = options_.stages[stage];
     // A stage below the full band fits phi = P theta, P the low-pass projection
     // onto the frequencies within `band` of Nyquist. L-BFGS on theta (gradient
     // P g) moves theta only within P's range, so it runs here on coordinates in
@@ -401,41 +415,75 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
       }
     }
     StageVariables variables(std::move(basis), std::move(lit), fft);
+    // Every evaluation is watched for the best point, so that a stop NLopt
+    // reports as a failure (its line search finding no decrease: the cost's
+    // round-off, in float, on noiseless data) keeps it; an exception of our
+    // own is carried out of NLopt (which would report it as a failure) and
+    // rethrown as it was.
     struct Context {
       const MultiPlaneRetrieval<T>* self;
       StageVariables* variables;
       RealArray<double>* phase;  // the current phase (samples that are not variables kept)
       RetrievalSummary* summary;
-    } context{this, &variables, &phase, &summary};
+      double best_cost = std::numeric_limits<double>::infinity();
+      std::vector<double> best_x;
+      std::exception_ptr error;
+    } context{this, &variables, &phase, &summary, std::numeric_limits<double>::infinity(), {}, nullptr};
     auto objective = [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
       auto* c = static_cast<Context*>(data);
-      c->variables->Scatter(x.data(), c->phase);
-      RealArray<double> g;
-      const double cost = c->self->CostAndGradient(*c->phase, grad.empty() ? nullptr : &g);
-      if (!grad.empty()) c->variables->Gather(g, grad.data());
-      c->summary->cost_history.push_back(cost);
-      return cost;
+      try {
+        c->variables->Scatter(x.data(), c->phase);
+        RealArray<double> g;
+        const double cost = c->self->CostAndGradient(*c->phase, grad.empty() ? nullptr : &g);
+        if (!grad.empty()) c->variables->Gather(g, grad.data());
+        c->summary->cost_history.push_back(cost);
+        if (cost < c->best_cost) {
+          c->best_cost = cost;
+          c->best_x = x;
+        }
+        return cost;
+      } catch (...) {
+        c->error = std::current_exception();
+        throw nlopt::forced_stop();
+      }
     };
     std::vector<double> x(variables.size());
     variables.Gather(phase, x.data());
     nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(x.size()));
     opt.set_min_objective(objective, &context);
     opt.set_maxeval(options_.iterations);
-    opt.set_ftol_rel(options_.tolerance);
+    opt.set_ftol_rel(StageTolerance<T>(options_.tolerance));
     opt.set_vector_storage(10);
     double value = 0.0;
-    nlopt::result r = nlopt::FAILURE;
+    bool stalled = false;  // NLopt ended at round-off: its x need not be the best point
     try {
-      r = opt.optimize(x, value);
-      summary.termination = NloptReason(r);
+      summary.termination = NloptReason(opt.optimize(x, value));
     } catch (const nlopt::roundoff_limited&) {
-      summary.termination = "round-off limited (converged to machine precision)";
-    } catch (const std::exception& e) {
-      throw Error(Concat("NLopt L-BFGS failed in the retrieval: ", e.what()));
+      stalled = true;
+      summary.termination = "round-off limited (converged to machine precision); kept the best point";
+    } catch (const nlopt::forced_stop&) {
+      if (context.error) std::rethrow_exception(context.error);
+      throw Error("NLopt L-BFGS stopped in the retrieval without a reason");
+    } catch (const std::runtime_error& e) {
+      // NLOPT_FAILURE: no decrease found along the search direction.
+      if (!std::isfinite(context.best_cost)) {
+        throw Error(Concat("NLopt L-BFGS failed in the retrieval before any finite cost: ", e.what()));
+      }
+      stalled = true;
+      summary.termination = Concat("line search stalled at the cost's round-off (NLopt: ", e.what(),
+                                   "); kept the best point");
     }
-    // The phase at NLopt's best point (the last evaluation need not be it).
+    // The phase at NLopt's point, or after a round-off stop at the best point seen.
+    if (stalled && !context.best_x.empty()) x = context.best_x;
+    if (stalled && stage + 1 < options_.stages.size()) {
+      stalled_stages += Concat(stalled_stages.empty() ? "" : ", ", stage + 1);
+    }
     variables.Scatter(x.data(), &phase);
     summary.iterations += opt.get_numevals();
+  }
+  if (!stalled_stages.empty()) {
+    summary.termination += Concat("; stage(s) ", stalled_stages, " of ", options_.stages.size(),
+                                  " ended at the cost's round-off, their best point kept");
   }
   if (!summary.cost_history.empty()) summary.initial_cost = summary.cost_history.front();
   summary.final_cost = CostAndGradient(phase, nullptr);
