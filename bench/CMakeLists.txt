@@ -21,5 +21,5 @@ target_compile_definitions(bench_calibrate PRIVATE NLCS_SOURCE_DIR="${PROJECT_SO
 
 # The real-time path: reconstructions per second and latency percentiles (a plain timed program).
 add_executable(bench_realtime realtime_bench.cc)
-target_link_libraries(bench_realtime PRIVATE nlcs::pipeline nlcs::sim)
+target_link_libraries(bench_realtime PRIVATE nlcs::sensor nlcs::sim)
 target_compile_definitions(bench_realtime PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -29,10 +29,9 @@
 
 #include "optics/fft.h"
 #include "optics/resample.h"
-#include "pipeline/measured.h"
 #include "retrieval/realtime.h"
 #include "scene/parse.h"
-#include "sim/pupil.h"
+#include "sensor/sensor.h"
 #include "sim/system.h"
 
 using namespace nlcs;
@@ -89,12 +88,12 @@ int main(int argc, char** argv) {
   // Frames (untimed): noisy open-loop frozen flow, floats above dark; truth at the pupil samples.
   auto t = Clock::now();
   const SystemSimulator sim(scene, num_frames);
-  const Grid grid = RetrievalGrid(scene);
-  const RealArray<double> pupil = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid);
+  const Sensor sensor(scene);
+  const Grid grid = sensor.grid();
+  const RealArray<double>& pupil = sensor.pupil();
   RealtimeOptions options;
   options.iterations = iterations;
-  const RealtimeRetrieval retrieval(grid, scene.source.wavelength, RealtimeChannels(scene, sim.layout()), pupil,
-                                    options);
+  const RealtimeRetrieval retrieval(grid, scene.source.wavelength, sensor.RealtimeChannels(), pupil, options);
   const std::vector<int>& samples = retrieval.pupil_samples();
   const int m = static_cast<int>(samples.size()), k = sim.dm()->num_actuators();
   std::mt19937_64 noise(7);

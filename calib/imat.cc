@@ -7,11 +7,8 @@
 #include <limits>
 
 #include "core/error.h"
-#include "optics/unwrap.h"
-#include "pipeline/measured.h"
 #include "scene/parse.h"
 #include "sim/dm.h"
-#include "sim/pupil.h"
 
 namespace nlcs {
 namespace {
@@ -242,47 +239,6 @@ Eigen::VectorXd Reconstruct(const InteractionMatrix& m, const Eigen::VectorXd& d
 
 // ------------------------------------------------------------------ sensing
 
-PhaseSensor::PhaseSensor(const Scene& scene, RetrievalOptions cold, RetrievalOptions warm)
-    : scene_(scene),
-      layout_(DeriveLayout(scene)),
-      grid_(RetrievalGrid(scene)),
-      cold_(std::move(cold)),
-      warm_(std::move(warm)) {
-  cold_.Validate();
-  warm_.Validate();
-  pupil_ = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid_);
-  mask_ = (pupil_ > 0.999).cast<double>();
-}
-
-PhaseSensor::~PhaseSensor() = default;
-
-std::vector<Plane> PhaseSensor::Stretch(const std::vector<RealArray<double>>& electrons) const {
-  return StretchToCommonGrid(MeasuredChannels(scene_, layout_, electrons), grid_,
-                             scene_.source.wavelength);
-}
-
-RealArray<double> PhaseSensor::Phase(const std::vector<Plane>& planes, const RealArray<double>& start,
-                                     RetrievalSummary* summary, RealArray<double>* full) {
-  const bool warm = start.size() > 0;
-  std::unique_ptr<MultiPlaneRetrieval<double>>& retrieval = warm ? warm_retrieval_ : cold_retrieval_;
-  if (!retrieval) {
-    retrieval = std::make_unique<MultiPlaneRetrieval<double>>(grid_, scene_.source.wavelength, planes,
-                                                              pupil_, warm ? warm_ : cold_);
-  } else {
-    retrieval->SetMeasurements(planes);
-  }
-  RetrievalResult result = retrieval->Run(start);
-  RealArray<double> phase = std::move(result.phase);
-  if (result.phase_is_wrapped) {
-    // A warm-started result is close to its start: unwrap the difference.
-    phase = warm ? RealArray<double>(start + WrapPhase(phase - start)) : UnwrapReliability(phase, mask_);
-  }
-  if (summary) *summary = result.summary;
-  if (full) *full = phase;
-  const double piston = (phase * mask_).sum() / mask_.sum();
-  return (phase - piston) * mask_;
-}
-
 Eigen::VectorXd PhaseMeasurement(const ImatRecord& record, const RealArray<double>& phase) {
   if (phase.rows() != record.grid.ny || phase.cols() != record.grid.nx) {
     throw InvalidArgument(Concat("phase measurement: ", phase.cols(), "x", phase.rows(),
@@ -400,18 +356,18 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
   for (Eigen::Index q = 0; q < p; ++q) {
     std::vector<Plane> planes;
     try {
-      planes = sensor.Stretch(pokes.images[static_cast<size_t>(q)]);
+      planes = sensor.Stretch(pokes.images[static_cast<size_t>(q)], q == 0 ? &r.warnings : nullptr);
     } catch (const InvalidArgument& e) {
       throw InvalidArgument(Concat("pokes: poke ", q, ": ", e.what()));
     }
-    if (q == 0) r.warnings = PlaneWarnings(planes);
     if (options.intensity) {
       if (q == 0) {
         for (const Plane& plane : planes) {
           const RealArray<double> intensity = plane.amplitude.square();
           const RealArray<double> lit =
               (intensity > options.support_fraction * intensity.maxCoeff()).cast<double>();
-          r.plane_support.push_back(Grow(lit, options.support_growth) * (plane.weight > 0.999).cast<double>());
+          // Trusted cells only: weight 1 (WeightFromCoverage, retrieval/stretch.h).
+          r.plane_support.push_back(Grow(lit, options.support_growth) * (plane.weight == 1.0).cast<double>());
         }
       }
       const Eigen::VectorXd v = IntensityMeasurement(r, planes);

@@ -1,11 +1,11 @@
 // Interaction and control matrices from DM pokes (issue 6).
 //
-// Measurement. Every poke's channel images are stretched by S onto the
-// retrieval grid (pipeline/measured.h, retrieval/stretch.h), as `nlcs
-// retrieve` does. Two measurement spaces:
+// Measurement. Every poke's channel images go through the scene's sensor
+// (sensor/sensor.h: dark removed, calibrated geometry, stretched by S onto
+// the retrieval grid), as `nlcs retrieve` does. Two measurement spaces:
 //  * phase: the pupil phase (rad) retrieved from the planes, the flat cold
 //    (the scene's retrieval) and every poke warm-started from the flat's
-//    solution; samples inside the pupil (TelescopePupil > 0.999), piston
+//    solution; samples inside the pupil (the sensor's PupilMask), piston
 //    removed;
 //  * intensity: the stretched planes' intensities (fraction of each plane's
 //    power per grid sample) on a support around the flat's beam, all planes
@@ -38,6 +38,7 @@
 #include "retrieval/stretch.h"
 #include "scene/layout.h"
 #include "scene/scene.h"
+#include "sensor/sensor.h"
 
 namespace nlcs {
 
@@ -107,43 +108,10 @@ Eigen::MatrixXd DecodePatterns(const Eigen::MatrixXd& measurements, const Eigen:
                                Eigen::VectorXd* intercept = nullptr,
                                double* residual_rms = nullptr);
 
-// Channel images -> planes on the retrieval grid -> pupil phase, with one
-// prepared retrieval reused for every call (plans and transfer functions
-// built once, on the first call).
-class PhaseSensor {
- public:
-  // `warm` holds the options of warm-started calls (Measure with a start).
-  PhaseSensor(const Scene& scene, RetrievalOptions cold, RetrievalOptions warm);
-  ~PhaseSensor();
-  const Grid& grid() const { return grid_; }
-  const SensorLayout& layout() const { return layout_; }
-  const RealArray<double>& pupil() const { return pupil_; }  // amplitude on grid()
-  const RealArray<double>& mask() const { return mask_; }    // pupil > 0.999
-
-  // Electrons above bias of each channel's ROI -> stretched planes.
-  std::vector<Plane> Stretch(const std::vector<RealArray<double>>& electrons) const;
-  // The pupil phase (rad, on grid(), unwrapped; piston removed inside mask(),
-  // zero outside it) of `planes`, from `start` (empty = flat, the cold
-  // options; else the warm ones). With GS the wrapped result is unwrapped
-  // against `start` (or by reliability sorting without one). `full`, if
-  // given, receives the unwrapped phase on the whole grid (the warm start
-  // for the next call).
-  RealArray<double> Phase(const std::vector<Plane>& planes, const RealArray<double>& start = {},
-                          RetrievalSummary* summary = nullptr, RealArray<double>* full = nullptr);
-
- private:
-  Scene scene_;
-  SensorLayout layout_;
-  Grid grid_;
-  RealArray<double> pupil_, mask_;
-  RetrievalOptions cold_, warm_;
-  std::unique_ptr<MultiPlaneRetrieval<double>> cold_retrieval_, warm_retrieval_;
-};
-
 // Phase-space measurement vector of a pupil phase (rad, on record.grid): the
 // pupil-mask samples, row-major, their mean removed.
 Eigen::VectorXd PhaseMeasurement(const ImatRecord& record, const RealArray<double>& phase);
-// Intensity-space measurement vector of stretched planes (as PhaseSensor::Stretch
+// Intensity-space measurement vector of stretched planes (as Sensor::Stretch
 // gives them): each plane's intensity on its support, planes stacked.
 Eigen::VectorXd IntensityMeasurement(const ImatRecord& record, const std::vector<Plane>& planes);
 

@@ -3,6 +3,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "scene/detector.h"
 
 namespace nlcs {
 
@@ -35,7 +36,7 @@ PokeSet SimulatePokes(const SystemSimulator& sim, const Eigen::MatrixXd& pattern
   set.patterns = patterns;
   set.commands = (amplitude * patterns).rowwise() + sim.BaseCommand().transpose();
   std::mt19937_64 rng(noise.seed);
-  const DetectorConfig& dc = sim.scene().detector;
+  const DetectorConfig& dc = sim.scene().detector;  // the bias and gain the poke files record
   for (Eigen::Index p = 0; p < patterns.rows(); ++p) {
     std::vector<RealArray<double>> channels = sim.ChannelElectrons(sim.DmPhaseOf(set.commands.row(p).transpose()));
     if (noise.frames > 0) {
@@ -46,11 +47,9 @@ PokeSet SimulatePokes(const SystemSimulator& sim, const Eigen::MatrixXd& pattern
         for (Eigen::Index i = 0; i < mean.size(); ++i) mean.data()[i] += adu[i];
       }
       mean /= noise.frames;
+      const RealArray<double> electrons_above_bias = AduToElectrons(mean, dc.bias, dc.gain);
       channels.clear();
-      for (const ChannelLayout& ch : sim.layout().channels) {
-        const Roi& r = ch.roi;
-        channels.push_back((mean.block(r.y, r.x, r.size, r.size) - dc.bias) * dc.gain);
-      }
+      for (const ChannelLayout& ch : sim.layout().channels) channels.push_back(CutRoi(electrons_above_bias, ch.roi));
     }
     set.images.push_back(std::move(channels));
   }

@@ -6,9 +6,9 @@
 
 #include "calib/simulated_pokes.h"
 #include "core/error.h"
+#include "optics/aperture.h"
 #include "optics/resample.h"
-#include "pipeline/measured.h"
-#include "sim/pupil.h"
+#include "sensor/sensor.h"
 
 namespace nlcs {
 
@@ -39,7 +39,7 @@ double PupilRms(const SystemSimulator& sim, const RealArray<double>& phase) {
   NLCS_CHECK(phase.rows() == a.rows() && phase.cols() == a.cols(), "pupil phase shape");
   double n = 0.0, sum = 0.0, sum2 = 0.0;
   for (Eigen::Index i = 0; i < a.size(); ++i) {
-    if (a.data()[i] <= 0.999) continue;
+    if (!InsidePupil(a.data()[i])) continue;
     const double v = phase.data()[i];
     n += 1.0;
     sum += v;
@@ -81,14 +81,12 @@ class RetrievalSensor : public LoopSensor {
   }
   const ImatRecord& imat() const override { return imat_; }
   bool Measure(const std::vector<RealArray<double>>& electrons, Eigen::VectorXd* y, LoopFrame* t) override {
-    RetrievalSummary summary;
-    RealArray<double> full;
-    const RealArray<double> phase = sensor_.Phase(sensor_.Stretch(electrons), start_, &summary, &full);
-    t->iterations = summary.iterations;
-    t->seconds = summary.seconds;
-    if (!phase.allFinite() || !full.allFinite()) return false;
-    start_ = std::move(full);
-    *y = PhaseMeasurement(imat_, phase) - imat_.phase->reference;
+    SensorPhase p = sensor_.Retrieve(sensor_.Stretch(electrons), start_);
+    t->iterations = p.summary.iterations;
+    t->seconds = p.summary.seconds;
+    if (!p.finite) return false;
+    start_ = std::move(p.full);
+    *y = PhaseMeasurement(imat_, p.phase) - imat_.phase->reference;
     return true;
   }
 
@@ -108,34 +106,6 @@ class RetrievalSensor : public LoopSensor {
   const ImatRecord& imat_;
   PhaseSensor sensor_;
   RealArray<double> start_;  // the previous frame's solution (warm start)
-};
-
-// Channel images (double electrons above bias) -> the real-time path's floats above dark.
-class RealtimeInput {
- public:
-  RealtimeInput(const Scene& scene, const RealtimeRetrieval& retrieval)
-      : dark_(static_cast<float>(scene.detector.DarkElectrons())) {
-    for (int c = 0; c < retrieval.num_channels(); ++c) {
-      const int n = retrieval.roi_size(c);
-      images_.emplace_back(static_cast<size_t>(n) * n);
-      pointers_.push_back(images_.back().data());
-    }
-  }
-  const float* const* Convert(const std::vector<RealArray<double>>& electrons) {
-    NLCS_CHECK(electrons.size() == images_.size(), "real-time input: channel count");
-    for (size_t c = 0; c < images_.size(); ++c) {
-      NLCS_CHECK(static_cast<size_t>(electrons[c].size()) == images_[c].size(), "real-time input: ROI size");
-      for (Eigen::Index k = 0; k < electrons[c].size(); ++k) {
-        images_[c][static_cast<size_t>(k)] = static_cast<float>(electrons[c].data()[k]) - dark_;
-      }
-    }
-    return pointers_.data();
-  }
-
- private:
-  float dark_;
-  std::vector<std::vector<float>> images_;
-  std::vector<const float*> pointers_;
 };
 
 ImatRecord RealtimeImatRecord(const SystemSimulator& sim, const RealtimeRetrieval& retrieval) {
@@ -159,17 +129,16 @@ class RealtimeSensor : public LoopSensor {
  public:
   RealtimeSensor(const SystemSimulator& sim, const RealtimeOptions& realtime, double amplitude,
                  const ImatOptions& imat)
-      : retrieval_(RetrievalGrid(sim.scene()), sim.scene().source.wavelength,
-                   RealtimeChannels(sim.scene(), sim.layout()),
-                   TelescopePupil(sim.scene().telescope, sim.scene().relay.beam_diameter, RetrievalGrid(sim.scene())),
-                   realtime),
-        imat_(RealtimePushPullImat(sim, retrieval_, amplitude, imat)),
-        input_(sim.scene(), retrieval_),
+      : sensor_(sim.scene()),
+        retrieval_(sensor_.grid(), sensor_.wavelength(), sensor_.RealtimeChannels(), sensor_.pupil(), realtime),
+        imat_(RealtimePushPullImat(sim, sensor_, retrieval_, amplitude, imat)),
+        input_(sensor_),
         workspace_(retrieval_.NewWorkspace()) {}
   const ImatRecord& imat() const override { return imat_; }
   bool Measure(const std::vector<RealArray<double>>& electrons, Eigen::VectorXd* y, LoopFrame* t) override {
     const auto t0 = std::chrono::steady_clock::now();
-    const bool ok = retrieval_.Reconstruct(*workspace_, input_.Convert(electrons), phase_);
+    const float* const* images = input_.Convert(electrons);
+    const bool ok = images != nullptr && retrieval_.Reconstruct(*workspace_, images, phase_);
     t->seconds = Seconds(t0);
     t->iterations = RealtimeRetrieval::LastIterations(*workspace_);
     if (!ok) return false;
@@ -178,6 +147,7 @@ class RealtimeSensor : public LoopSensor {
   }
 
  private:
+  Sensor sensor_;
   RealtimeRetrieval retrieval_;
   ImatRecord imat_;
   RealtimeInput input_;
@@ -198,8 +168,8 @@ std::unique_ptr<LoopSensor> RealtimeLoopSensor(const SystemSimulator& sim, const
   return std::make_unique<RealtimeSensor>(sim, realtime, poke_amplitude, imat);
 }
 
-ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrieval& retrieval, double amplitude,
-                                const ImatOptions& options) {
+ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const Sensor& sensor, const RealtimeRetrieval& retrieval,
+                                double amplitude, const ImatOptions& options) {
   if (!sim.dm()) throw InvalidArgument("loop: the scene has no [dm]: a closed loop needs one");
   RequirePositive(amplitude, "poke amplitude (m)");
   options.regularization.Validate();
@@ -211,7 +181,7 @@ ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrie
     patterns(1 + 2 * a, a) = 1.0;
     patterns(2 + 2 * a, a) = -1.0;
   }
-  RealtimeInput input(sim.scene(), retrieval);
+  RealtimeInput input(sensor);
   const int m = static_cast<int>(retrieval.pupil_samples().size());
   Eigen::MatrixXd measurements(patterns.rows(), m);
   std::unique_ptr<RealtimeRetrieval::Workspace> flat = retrieval.NewWorkspace();
@@ -220,6 +190,7 @@ ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrie
   for (Eigen::Index p = 0; p < patterns.rows(); ++p) {
     const Eigen::VectorXd command = base + amplitude * patterns.row(p).transpose();
     const float* const* images = input.Convert(sim.ChannelElectrons(sim.DmPhaseOf(command)));
+    if (images == nullptr) throw Error(Concat("real-time imat: poke ", p, " gave non-finite channel images"));
     bool ok = false;
     if (p == 0) {
       ok = retrieval.Reconstruct(*flat, images, phase);  // cold
@@ -279,7 +250,7 @@ LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOpt
   const Eigen::VectorXd base = sim.BaseCommand();
   const double stroke = scene.dm.stroke;
   const RealArray<double> base_phase = sim.DmPhaseOf(base);
-  const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();  // PupilRms's samples
+  const RealArray<double> inside = PupilMask(sim.pupil_amplitude());  // PupilRms's samples
   // commands[j] is the DM command of frame (current + j); the queue holds delay entries.
   std::deque<Eigen::VectorXd> queued(static_cast<size_t>(options.delay), base);
   Eigen::VectorXd integrator = Eigen::VectorXd::Zero(k);  // u, m of surface relative to base

@@ -20,8 +20,8 @@
 // also reports the open-loop residual of that frame (turbulence + base DM,
 // from the truth), so one run carries both curves.
 //
-// Statistics. The residual RMS is over the simulator's pupil samples with
-// amplitude > 0.999, piston removed; Strehl is the Marechal estimate
+// Statistics. The residual RMS is over the simulator's pupil samples inside
+// its PupilMask (optics/aperture.h), piston removed; Strehl is the Marechal estimate
 // exp(-sigma^2) (sigma in rad).
 //
 // Divergence. The loop stops (LoopResult::diverged) when the residual RMS
@@ -43,6 +43,7 @@
 
 #include "calib/imat.h"
 #include "retrieval/realtime.h"
+#include "sensor/sensor.h"
 #include "sim/system.h"
 
 namespace nlcs {
@@ -126,15 +127,16 @@ std::unique_ptr<LoopSensor> RetrievalLoopSensor(const Scene& scene, const ImatRe
 std::unique_ptr<LoopSensor> RealtimeLoopSensor(const SystemSimulator& sim, const RealtimeOptions& realtime,
                                                double poke_amplitude = 25e-9, const ImatOptions& imat = {});
 
-// The phase-space interaction and control matrices of the real-time path:
+// The phase-space interaction and control matrices of the real-time path
+// (`retrieval`, made from `sensor`, the measurement model of sim's scene):
 // noiseless push-pull pokes of `amplitude` (m of surface) about
 // BaseCommand(), the flat from cold and every poke continued from the
 // flat's workspace for imat.poke_iterations GS iterations (0 = the
 // retrieval's cold_iterations): a converged response, which the loop's
 // warm-started frames approach as they accumulate iterations; inverted under
 // imat.regularization.
-ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const RealtimeRetrieval& retrieval, double amplitude,
-                                const ImatOptions& imat = {});
+ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const Sensor& sensor, const RealtimeRetrieval& retrieval,
+                                double amplitude, const ImatOptions& imat = {});
 
 // Runs the loop on `sim` (which needs a [dm]) with `sensor`. Throws
 // InvalidArgument for invalid options, a scene without a DM, or a sensor
@@ -149,7 +151,7 @@ LoopResult RunLoop(const SystemSimulator& sim, const ImatRecord& imat, const Loo
 // imat` (MeasureInteractionMatrices; options.phase is forced on).
 ImatRecord SimulatedPushPullImat(const SystemSimulator& sim, double amplitude = 25e-9, ImatOptions options = {});
 
-// The RMS (rad) of `phase` over the simulator's pupil (amplitude > 0.999), piston removed.
+// The RMS (rad) of `phase` over the simulator's pupil (its PupilMask), piston removed.
 double PupilRms(const SystemSimulator& sim, const RealArray<double>& phase);
 
 }  // namespace nlcs

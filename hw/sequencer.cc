@@ -93,7 +93,7 @@ AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base
       const Grid& grid = dm.pupil_grid();
       const double radius = 0.5 * dm.pupil_diameter();
       const RealArray<double>& mask = dm.pupil_mask();
-      const double reflect = 2.0 * std::cos(dm.config().incidence_angle);
+      const double reflect = ReflectionFactor(dm.config().incidence_angle);
       for (int j = 2; j < modes + 2; ++j) {
         RealArray<double> z = ZernikeOnGrid(j, grid, radius);
         const double rms = std::sqrt((z * z * mask).sum() / mask.sum());

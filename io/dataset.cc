@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "scene/detector.h"
 
 namespace nlcs {
 namespace {
@@ -207,15 +208,8 @@ void RunWriter::Append(const RunFrame& frame) {
   }
   for (size_t c = 0; c < header_.channels.size(); ++c) {
     const Roi& r = header_.channels[c].roi;
-    std::vector<float> roi(static_cast<size_t>(r.size) * r.size, 0.0f);
-    for (int i = 0; i < r.size; ++i) {
-      const int y = r.y + i;
-      if (y < 0 || y >= header_.detector_ny) continue;
-      for (int j = 0; j < r.size; ++j) {
-        const int x = r.x + j;
-        if (x >= 0 && x < nx) roi[static_cast<size_t>(i) * r.size + j] = as_float[size_t(y) * nx + x];
-      }
-    }
+    std::vector<float> roi(static_cast<size_t>(r.size) * r.size);
+    CutRoi(as_float.data(), nx, header_.detector_ny, r, roi.data());
     channel_data_[c].Append(roi.data());
   }
   NLCS_CHECK(frame.pupil_phase.rows() == header_.pupil_grid.ny, "truth phase shape");
@@ -315,7 +309,7 @@ RealArray<double> RunReader::ChannelImage(int channel, int frame) const {
   const h5::Dataset d = file_.OpenGroup("entry").OpenGroup("channels").OpenGroup(c.name).OpenDataset("data");
   const std::vector<double> adu = d.ReadSlice<double>(static_cast<std::uint64_t>(frame));
   RealArray<double> image(c.roi.size, c.roi.size);
-  for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+  for (Eigen::Index k = 0; k < image.size(); ++k) image.data()[k] = AduToElectrons(adu[k], header_.bias, header_.gain);
   return image;
 }
 

@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/files.h"
+#include "scene/detector.h"
 
 namespace nlcs {
 namespace {
@@ -435,7 +436,7 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
       throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite value although it is "
                            "counted as completed; the file is damaged"));
     }
-    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+    image.data()[k] = AduToElectrons(adu[k], header_.bias, header_.gain);
   }
   return image;
 }

@@ -4,18 +4,16 @@
 #include <filesystem>
 #include <numbers>
 
+#include "core/error.h"
 #include "io/dataset.h"
 #include "io/fits.h"
 #include "io/png.h"
-#include "core/error.h"
 #include "optics/resample.h"
-#include "pipeline/measured.h"
 #include "optics/unwrap.h"
 #include "retrieval/metrics.h"
-#include "retrieval/stretch.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
-#include "sim/pupil.h"
+#include "sensor/sensor.h"
 
 namespace nlcs {
 namespace {
@@ -24,8 +22,8 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 // The scene's channels must be the dataset's: same names, ROIs and (unless a
 // calibrated scene is given on purpose) the same z_eff and S.
-void CheckChannels(const SensorLayout& layout, const RunHeader& header, bool strict_optics,
-                   const std::string& scene_origin) {
+void CheckChannels(const Scene& scene, const SensorLayout& layout, const RunHeader& header,
+                   bool strict_optics, const std::string& scene_origin) {
   if (layout.channels.size() != header.channels.size()) {
     throw SceneError(Concat(scene_origin, ": the scene has ", layout.channels.size(),
                             " channels, the dataset ", header.channels.size(),
@@ -38,6 +36,11 @@ void CheckChannels(const SensorLayout& layout, const RunHeader& header, bool str
       throw SceneError(Concat(scene_origin, ": channel ", c + 1, " is '", s.name, "' with a ",
                               s.roi.size, "-pixel ROI in the scene but '", d.name, "' with ",
                               d.roi.size, " pixels in the dataset"));
+    }
+    if (std::abs(scene.detector.pixel_pitch - d.pitch) > 1e-9 * d.pitch) {
+      throw SceneError(Concat(scene_origin, ": channel ", d.name, " has ", scene.detector.pixel_pitch * 1e6,
+                              " um pixels in the scene but ", d.pitch * 1e6,
+                              " um in the dataset; use the scene the data were taken with"));
     }
     if (strict_optics && s.optics.z_eff.has_value() != d.z_eff.has_value()) {
       throw SceneError(Concat(scene_origin, ": channel ", d.name, " is ",
@@ -53,44 +56,39 @@ void CheckChannels(const SensorLayout& layout, const RunHeader& header, bool str
   }
 }
 
-RetrievalResult Solve(const std::string& precision, const Grid& grid, double wavelength,
-                      const std::vector<Plane>& planes, const RealArray<double>& pupil,
-                      const RetrievalOptions& options) {
-  if (precision == "float") {
-    return MultiPlaneRetrieval<float>(grid, wavelength, planes, pupil, options).Run();
-  }
-  return MultiPlaneRetrieval<double>(grid, wavelength, planes, pupil, options).Run();
-}
-
-void CheckChoice(const char* field, const std::string& value, const auto& choices) {
-  std::string list;
-  for (const char* c : choices) {
-    if (value == c) return;
-    list += list.empty() ? Concat("\"", c, "\"") : Concat(" or \"", c, "\"");
-  }
-  throw InvalidArgument(Concat(field, " = \"", value, "\": must be ", list));
-}
-
 }  // namespace
 
 void ValidateRetrieveRequest(const RetrieveRequest& request) {
-  CheckChoice("retrieve unwrap", request.unwrap, kUnwrapChoices);
-  CheckChoice("retrieve precision", request.precision, kPrecisionChoices);
+  PhaseSensorOptions options;
+  options.precision = request.precision;
+  options.unwrap = request.unwrap;
+  options.Validate();
 }
 
 namespace {
 
-// Channel images from any input, ready for the retrieval.
+// Channel images from any input, ready for the sensor.
 struct ChannelFrames {
-  std::string input;                        // where they came from (messages, result)
-  std::vector<RealArray<double>> electrons;  // per channel ROI: electrons, bias and dark removed
-  std::vector<std::string> origins;         // per channel: where, for messages
-  std::vector<double> pitch;                // per channel: detector pixel pitch, m
-  std::optional<Image> truth;               // pupil phase (rad) when the input holds it
+  std::string input;                         // where they came from (messages, result)
+  std::vector<RealArray<double>> electrons;  // per channel ROI: electrons above bias, or above dark
+  DarkSignal dark = DarkSignal::kInImages;   // which of the two
+  std::vector<std::string> origins;          // per channel: where, for messages
+  std::optional<Image> truth;                // pupil phase (rad) when the input holds it
 };
 
-ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
-                            const SensorLayout& layout, const ChannelFrames& frames,
+// The sensor of `scene` for `request`: its retrieval (algorithm, iterations,
+// precision, unwrapping) prepared for one cold run.
+PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& scene) {
+  PhaseSensorOptions o;
+  o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
+  o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
+  o.warm = o.cold;
+  o.precision = request.precision;
+  o.unwrap = request.unwrap;
+  return o;
+}
+
+ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,
                             const Provenance& provenance);
 
 }  // namespace
@@ -107,16 +105,15 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
   const Scene scene = request.scene_path ? LoadScene(*request.scene_path, request.overrides)
                                          : ParseSceneText(header.scene_toml, stored_origin,
                                                           request.overrides);
-  const SensorLayout layout = DeriveLayout(scene);
-  CheckChannels(layout, header, !request.scene_path.has_value(),
+  CheckChannels(scene, DeriveLayout(scene), header, !request.scene_path.has_value(),
                 request.scene_path.value_or(stored_origin));
-  // Electrons above bias -> minus the dark signal.
-  const double dark = scene.detector.DarkElectrons();
+  PhaseSensor sensor(scene, SensorOptions(request, scene));
+  const SensorLayout& layout = sensor.layout();
+  // Electrons above bias (the reader applies the dataset's bias and gain).
   ChannelFrames frames;
   frames.input = request.dataset_path;
   for (size_t c = 0; c < layout.channels.size(); ++c) {
-    frames.electrons.push_back(run.ChannelImage(static_cast<int>(c), request.frame) - dark);
-    frames.pitch.push_back(header.channels[c].pitch);
+    frames.electrons.push_back(run.ChannelImage(static_cast<int>(c), request.frame));
     frames.origins.push_back(Concat(request.dataset_path, ":/entry/channels/", layout.channels[c].name,
                                     "/data: frame ", request.frame));
   }
@@ -124,7 +121,7 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
     frames.truth = Image(header.pupil_grid);
     frames.truth->data = run.TruthPhase(request.frame);
   }
-  ResultRecord r = RetrieveImages(request, scene, layout, frames, provenance);
+  ResultRecord r = RetrieveImages(request, sensor, frames, provenance);
   r.frame = request.frame;
   return r;
 }
@@ -149,7 +146,8 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
                           "(detector bias, gain, ROIs and channel optics)");
   }
   const Scene scene = LoadScene(*request.scene_path, request.overrides);
-  const SensorLayout layout = DeriveLayout(scene);
+  PhaseSensor sensor(scene, SensorOptions(request, scene));
+  const SensorLayout& layout = sensor.layout();
   const DetectorConfig& det = scene.detector;
   const size_t num_channels = layout.channels.size();
   const size_t num_files = request.fits_paths.size();
@@ -174,80 +172,58 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
     }
     return std::move(image.data);
   };
-  // ADU -> electrons: minus the dark frame (which holds bias and dark signal),
-  // or minus the scene's bias and mean dark signal.
+  // ADU -> electrons above the dark frame (which holds bias and dark signal),
+  // or above the scene's bias (the sensor then removes the mean dark signal).
+  ChannelFrames frames;
+  frames.dark = request.dark_paths.empty() ? DarkSignal::kInImages : DarkSignal::kRemoved;
   std::vector<RealArray<double>> electrons;
   for (size_t k = 0; k < num_files; ++k) {
     const RealArray<double> adu = read(request.fits_paths[k], k);
-    if (!request.dark_paths.empty()) {
-      electrons.push_back((adu - read(request.dark_paths[k], k)) * det.gain);
-    } else {
-      electrons.push_back((adu - det.bias) * det.gain - det.DarkElectrons());
-    }
+    electrons.push_back(request.dark_paths.empty() ? sensor.sensor().Electrons(adu)
+                                                   : sensor.sensor().Electrons(adu, read(request.dark_paths[k], k)));
   }
-  ChannelFrames frames;
-  frames.pitch.assign(num_channels, det.pixel_pitch);
   for (size_t k = 0; k < num_files; ++k) {
     frames.input += Concat(k ? " " : "", request.fits_paths[k]);
   }
+  if (whole) {
+    frames.electrons = sensor.sensor().CutChannels(electrons[0]);
+  } else {
+    frames.electrons = std::move(electrons);
+  }
   for (size_t c = 0; c < num_channels; ++c) {
     const Roi& r = layout.channels[c].roi;
-    if (whole) {
-      // The ROI cut of the dataset writer: row i of the ROI is detector row r.y + i; off-chip is 0.
-      RealArray<double> roi = RealArray<double>::Zero(r.size, r.size);
-      for (int i = 0; i < r.size; ++i) {
-        const int y = r.y + i;
-        if (y < 0 || y >= det.ny) continue;
-        for (int j = 0; j < r.size; ++j) {
-          const int x = r.x + j;
-          if (x >= 0 && x < det.nx) roi(i, j) = electrons[0](y, x);
-        }
-      }
-      frames.electrons.push_back(std::move(roi));
-      frames.origins.push_back(Concat(request.fits_paths[0], ": channel ", layout.channels[c].name,
-                                      " (ROI x ", r.x, ", y ", r.y, ", ", r.size, " pixels)"));
-    } else {
-      frames.electrons.push_back(std::move(electrons[c]));
-      frames.origins.push_back(Concat(request.fits_paths[c], " (channel ", layout.channels[c].name, ")"));
-    }
+    frames.origins.push_back(whole ? Concat(request.fits_paths[0], ": channel ", layout.channels[c].name, " (ROI x ",
+                                            r.x, ", y ", r.y, ", ", r.size, " pixels)")
+                                   : Concat(request.fits_paths[c], " (channel ", layout.channels[c].name, ")"));
   }
-  ResultRecord r = RetrieveImages(request, scene, layout, frames, provenance);
+  ResultRecord r = RetrieveImages(request, sensor, frames, provenance);
   r.frame = 0;
   return r;
 }
 
 namespace {
 
-ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
-                            const SensorLayout& layout, const ChannelFrames& frames,
+ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,
                             const Provenance& provenance) {
-  const double saturation = SaturationElectrons(scene.detector);
-  std::vector<MeasuredChannel> channels;
-  std::vector<RealArray<double>> measured;
-  for (size_t c = 0; c < layout.channels.size(); ++c) {
-    const ChannelLayout& ch = layout.channels[c];
-    const RealArray<double>& image = frames.electrons[c];
-    if (!image.allFinite()) {
+  const Scene& scene = sensor.sensor().scene();
+  for (size_t c = 0; c < frames.electrons.size(); ++c) {
+    if (!frames.electrons[c].allFinite()) {
       throw IoError(Concat(frames.origins[c], " holds NaN or infinite pixels"));
     }
-    measured.push_back(image);
-    channels.push_back({ch.name, image, frames.pitch[c], ch.optics.z_eff, ch.optics.scale,
-                        ch.optics.fraunhofer_distance, saturation});
-    ApplyCalibration(scene.calibration, c, &channels.back());
   }
-  const Grid grid = RetrievalGrid(scene);
+  std::vector<std::string> warnings;
   std::vector<Plane> planes;
   try {
-    planes = StretchToCommonGrid(channels, grid, scene.source.wavelength);
+    planes = sensor.Stretch(frames.electrons, &warnings, frames.dark);
   } catch (const InvalidArgument& e) {
     throw IoError(Concat(frames.input, ": ", e.what()));
   }
-  const RealArray<double> pupil = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid);
-  RetrievalOptions options;
-  options.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
-  options.iterations = request.iterations.value_or(scene.retrieval.iterations);
-  const RetrievalResult result =
-      Solve(request.precision, grid, scene.source.wavelength, planes, pupil, options);
+  const SensorPhase result = sensor.Retrieve(planes);
+  if (!result.finite) {
+    throw Error(Concat(frames.input, ": the retrieval gave a non-finite phase or cost (",
+                       result.summary.termination, "); no result is written"));
+  }
+  const Grid& grid = sensor.grid();
 
   ResultRecord r;
   r.scene_name = scene.name;
@@ -255,28 +231,13 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
   r.input_path = frames.input;
   r.grid = grid;
   r.wavelength = scene.source.wavelength;
-  r.mask = (pupil > 0.999).cast<double>();
+  r.mask = sensor.mask();
   r.amplitude = result.amplitude;
   r.precision = request.precision;
   r.unwrap = request.unwrap;
-  if (result.phase_is_wrapped) {
-    r.phase_wrapped = result.phase;
-    if (request.unwrap == "least-squares") {
-      UnwrapSummary unwrap;
-      r.phase_unwrapped = UnwrapLeastSquares(result.phase, r.mask, {}, &unwrap);
-      r.unwrapper = Concat("Ghiglia & Romero 1994 (weighted least squares, ", unwrap.message, ")");
-    } else {
-      r.phase_unwrapped = UnwrapReliability(result.phase, r.mask);
-      r.unwrapper = "Herraez et al. 2002 (reliability sorting)";
-    }
-  } else {
-    r.phase_unwrapped = (result.phase * r.mask);
-    r.phase_wrapped = WrapPhase(result.phase) * r.mask;
-    r.unwrapper = "none needed (L-BFGS works on the continuous phase)";
-  }
-  // Piston out, inside the pupil.
-  const double piston = (r.phase_unwrapped * r.mask).sum() / r.mask.sum();
-  r.phase_unwrapped = (r.phase_unwrapped - piston) * r.mask;
+  r.phase_wrapped = result.raw_is_wrapped ? result.raw : RealArray<double>(WrapPhase(result.raw) * r.mask);
+  r.phase_unwrapped = result.phase;  // piston removed inside the mask
+  r.unwrapper = result.unwrapper;
   std::vector<double> z = ZernikeCoefficients(r.phase_unwrapped, r.mask, grid,
                                               0.5 * scene.relay.beam_diameter, request.num_zernike);
   for (double& c : z) c /= kTwoPi;
@@ -294,12 +255,12 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
     r.unusable_pixels.push_back(plane.unusable_pixels);
     r.edge_light.push_back(plane.edge_light);
   }
-  r.warnings = PlaneWarnings(planes);
+  r.warnings = std::move(warnings);
 
   std::optional<RealArray<double>> truth_on_grid;
   if (frames.truth) {
     truth_on_grid = SampleScaled(*frames.truth, grid, 1.0);
-    const PhaseResidual residual = ComparePhase(result.phase, *truth_on_grid, r.mask, grid);
+    const PhaseResidual residual = ComparePhase(result.raw, *truth_on_grid, r.mask, grid);
     r.residual = residual.residual;
     r.residual_rms_waves = residual.rms_rad / kTwoPi;
     r.residual_rms_waves_no_tilt = residual.rms_rad_no_tilt / kTwoPi;
@@ -310,8 +271,12 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, const Scene& scene,
     const std::string dir = request.png_dir + "/";
     PictureOptions o;
     std::vector<std::string> names;
-    std::vector<RealArray<double>> stretched;
+    std::vector<RealArray<double>> measured, stretched;
     for (size_t c = 0; c < planes.size(); ++c) {
+      // Electrons above dark, as the sensor measures them.
+      measured.push_back(frames.dark == DarkSignal::kInImages
+                             ? RealArray<double>(frames.electrons[c] - sensor.sensor().dark_electrons())
+                             : frames.electrons[c]);
       names.push_back(planes[c].name);
       stretched.push_back(planes[c].amplitude.square());
     }

@@ -1,6 +1,8 @@
-// The retrieval pipeline on a dataset: frames -> dark/bias/ROI -> stretch by S
-// onto one grid -> multi-plane retrieval -> unwrap -> Zernike (-> residual
-// against truth when the dataset has it). Used by `nlcs retrieve` and `nlcs run`.
+// The retrieval pipeline on a dataset or FITS lab frames: the scene's sensor
+// (sensor/sensor.h: counts -> dark/bias/ROI -> calibrated geometry -> stretch
+// by S onto one grid -> multi-plane retrieval -> unwrap -> piston) ->
+// Zernike (-> residual against truth when the dataset has it). Used by
+// `nlcs retrieve` and `nlcs run`.
 #pragma once
 
 #include <optional>
@@ -9,6 +11,7 @@
 #include "io/result.h"
 #include "retrieval/solver.h"
 #include "scene/scene.h"
+#include "sensor/sensor.h"
 
 namespace nlcs {
 
@@ -34,9 +37,8 @@ struct RetrieveRequest {
   std::vector<std::string> dark_paths;
 };
 
-// The accepted values of RetrieveRequest::unwrap and ::precision.
-inline constexpr const char* kUnwrapChoices[] = {"reliability", "least-squares"};
-inline constexpr const char* kPrecisionChoices[] = {"double", "float"};
+// The accepted values of RetrieveRequest::unwrap and ::precision are the
+// sensor's kUnwrapChoices and kPrecisionChoices (sensor/sensor.h).
 // Throws InvalidArgument naming the field, its value and the choices.
 void ValidateRetrieveRequest(const RetrieveRequest& request);
 
@@ -53,7 +55,9 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
 // The same from FITS lab frames (request.fits_paths, .dark_paths) and the
 // scene they were taken with (request.scene_path, required): ADU -> electrons
 // with the dark frame, or with the scene's detector bias and dark current;
-// gain from the scene; a whole frame is cut at the scene's ROIs. Throws
+// gain from the scene; a whole frame is cut at the scene's ROIs, whose pixel
+// (n/2, n/2) (integer division) has the optical axis at its centre (or at
+// the calibrated shift from it). Throws
 // IoError naming the file for a missing or bad file, a shape that is neither
 // the detector's nor the channel's ROI, or NaN pixels.
 ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& provenance);

@@ -50,7 +50,7 @@ std::vector<std::uint16_t> Detector::Expose(const RealArray<double>& signal,
     }
     electrons = std::min(electrons, config_.full_well);
     if (config_.read_noise > 0.0) electrons += read(rng);
-    const double adu = std::round(electrons / config_.gain + config_.bias);
+    const double adu = std::round(ElectronsToAdu(electrons, config_));
     frame[k] = static_cast<std::uint16_t>(std::clamp(adu, 0.0, max_adu));
   }
   return frame;
@@ -62,7 +62,7 @@ std::vector<float> Detector::ExposeNoiseless(const RealArray<double>& signal) co
   std::vector<float> frame(signal.size());
   for (Eigen::Index k = 0; k < signal.size(); ++k) {
     const double electrons = std::min(signal.data()[k] + dark, config_.full_well);
-    frame[k] = static_cast<float>(std::min(electrons / config_.gain + config_.bias, MaxAdu()));
+    frame[k] = static_cast<float>(std::min(ElectronsToAdu(electrons, config_), MaxAdu()));
   }
   return frame;
 }

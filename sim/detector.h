@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "optics/grid.h"
+#include "scene/detector.h"
 #include "scene/scene.h"
 
 namespace nlcs {
@@ -28,7 +29,7 @@ class Detector {
   std::vector<std::uint16_t> Expose(const RealArray<double>& signal, std::mt19937_64& rng) const;
   std::vector<float> ExposeNoiseless(const RealArray<double>& signal) const;
   // ADU back to electrons above bias (for readers of the frames).
-  double AduToElectrons(double adu) const { return (adu - config_.bias) * config_.gain; }
+  double AduToElectrons(double adu) const { return nlcs::AduToElectrons(adu, config_.bias, config_.gain); }
 
   const DetectorConfig& config() const { return config_; }
 

@@ -233,8 +233,15 @@ const RealArray<double>& DeformableMirror::Surface() const {
   return surface_;
 }
 
+double ReflectionFactor(double incidence_angle) { return 2.0 * std::cos(incidence_angle); }
+
 RealArray<double> DeformableMirror::Wavefront() const {
-  return 2.0 * std::cos(config_.incidence_angle) * Surface();
+  return ReflectionFactor(config_.incidence_angle) * Surface();
+}
+
+RealArray<double> DeformableMirror::PhaseOf(const Eigen::VectorXd& command, double wavelength) const {
+  RequirePositive(wavelength, "dm phase wavelength (m)");
+  return SurfaceOf(command) * (ReflectionFactor(config_.incidence_angle) * 2.0 * std::numbers::pi / wavelength);
 }
 
 RealArray<double> DeformableMirror::Phase(double wavelength) const {
@@ -291,7 +298,7 @@ DeformableMirror::Fit DeformableMirror::FitWavefront(const RealArray<double>& ta
   const int k = num_actuators();
   const double stroke = config_.stroke;
   // Fit the surface t / (2 cos theta): the same minimiser, in command units.
-  const double reflect = 2.0 * std::cos(config_.incidence_angle);
+  const double reflect = ReflectionFactor(config_.incidence_angle);
   // A^T t: b_p = sum_ij gyk(p, i) t(i, j) gxk(p, j).
   const Eigen::VectorXd b =
       ((gyk_ * (target.matrix() / reflect)).array() * gxk_.array()).rowwise().sum();

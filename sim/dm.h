@@ -30,9 +30,9 @@
 // no per-actuator images stored.
 //
 // Reflection. At angle of incidence theta the reflected wavefront (optical
-// path, m) is 2 cos(theta) surface and the phase 2 (2 pi / lambda) cos(theta)
-// surface, applied as exp(+i phase) (the propagators' sign: a wavefront
-// W = x sin(t) tilts the beam towards +x).
+// path, m) is 2 cos(theta) surface (ReflectionFactor) and the phase
+// 2 (2 pi / lambda) cos(theta) surface, applied as exp(+i phase) (the
+// propagators' sign: a wavefront W = x sin(t) tilts the beam towards +x).
 #pragma once
 
 #include <Eigen/Core>
@@ -44,6 +44,11 @@
 #include "scene/scene.h"
 
 namespace nlcs {
+
+// Optical path of the reflected wavefront per metre of DM surface at angle of
+// incidence `incidence_angle` (rad): 2 cos(theta). The one place this rule
+// lives; everything that turns a DM surface into a wavefront or back uses it.
+double ReflectionFactor(double incidence_angle);
 
 // Options of DeformableMirror::FitWavefront.
 struct DmFitOptions {
@@ -102,10 +107,13 @@ class DeformableMirror {
   // The surface an arbitrary command would give, unclipped and ignoring dead
   // actuators, without applying it. Same checks as SetCommand.
   RealArray<double> SurfaceOf(const Eigen::VectorXd& command) const;
-  // Reflected wavefront (m of optical path): 2 cos(incidence_angle) Surface().
+  // Reflected wavefront (m of optical path): ReflectionFactor x Surface().
   RealArray<double> Wavefront() const;
-  // Reflected phase (rad) at `wavelength` (m): 2 (2 pi / lambda) cos(theta) Surface().
+  // Reflected phase (rad) at `wavelength` (m): (2 pi / lambda) ReflectionFactor Surface().
   RealArray<double> Phase(double wavelength) const;
+  // The reflected phase (rad) an arbitrary command would give (SurfaceOf),
+  // without applying it.
+  RealArray<double> PhaseOf(const Eigen::VectorXd& command, double wavelength) const;
   // The field after reflection: in * exp(i Phase(in.wavelength)). Throws
   // InvalidArgument unless in.grid is the pupil grid.
   Field Forward(const Field& in) const;

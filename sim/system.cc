@@ -4,6 +4,8 @@
 
 #include "core/error.h"
 #include "optics/resample.h"
+#include "scene/detector.h"
+#include "scene/pupil.h"
 #include "sim/pupil.h"
 
 namespace nlcs {
@@ -75,8 +77,7 @@ Eigen::VectorXd SystemSimulator::BaseCommand() const {
 
 RealArray<double> SystemSimulator::DmPhaseOf(const Eigen::VectorXd& command) const {
   if (!dm_) throw InvalidArgument("the scene has no [dm]: a DM command needs one");
-  const double cos_theta = std::cos(scene_.dm.incidence_angle);
-  return dm_->SurfaceOf(command) * (2.0 * cos_theta * 2.0 * M_PI / scene_.source.wavelength);
+  return dm_->PhaseOf(command, scene_.source.wavelength);
 }
 
 RealArray<double> SystemSimulator::PupilPhase(int k) const {
@@ -135,38 +136,21 @@ std::vector<RealArray<double>> SystemSimulator::ChannelElectrons(
 RealArray<double> SystemSimulator::DetectorElectrons(
     const std::vector<RealArray<double>>& channels) const {
   RealArray<double> frame = RealArray<double>::Zero(scene_.detector.ny, scene_.detector.nx);
-  for (size_t c = 0; c < channels.size(); ++c) {
-    const Roi& r = layout_.channels[c].roi;
-    for (int i = 0; i < r.size; ++i) {
-      const int y = r.y + i;
-      if (y < 0 || y >= frame.rows()) continue;
-      for (int j = 0; j < r.size; ++j) {
-        const int x = r.x + j;
-        if (x >= 0 && x < frame.cols()) frame(y, x) += channels[c](i, j);
-      }
-    }
-  }
+  NLCS_CHECK(channels.size() == layout_.channels.size(), "one image per channel");
+  for (size_t c = 0; c < channels.size(); ++c) PasteRoi(channels[c], layout_.channels[c].roi, &frame);
   return frame;
 }
 
 std::vector<RealArray<double>> SystemSimulator::ExposeChannels(const std::vector<RealArray<double>>& channels,
                                                               std::mt19937_64& rng) const {
   const std::vector<std::uint16_t> adu = detector_.Expose(DetectorElectrons(channels), rng);
-  const int nx = scene_.detector.nx, ny = scene_.detector.ny;
-  std::vector<RealArray<double>> out;
-  for (const ChannelLayout& ch : layout_.channels) {
-    const Roi& r = ch.roi;
-    RealArray<double> roi = RealArray<double>::Zero(r.size, r.size);
-    for (int i = 0; i < r.size; ++i) {
-      const int y = r.y + i;
-      if (y < 0 || y >= ny) continue;
-      for (int j = 0; j < r.size; ++j) {
-        const int x = r.x + j;
-        if (x >= 0 && x < nx) roi(i, j) = detector_.AduToElectrons(adu[static_cast<size_t>(y) * nx + x]);
-      }
-    }
-    out.push_back(std::move(roi));
+  const DetectorConfig& det = scene_.detector;
+  RealArray<double> electrons(det.ny, det.nx);
+  for (Eigen::Index k = 0; k < electrons.size(); ++k) {
+    electrons.data()[k] = AduToElectrons(adu[static_cast<size_t>(k)], det.bias, det.gain);
   }
+  std::vector<RealArray<double>> out;
+  for (const ChannelLayout& ch : layout_.channels) out.push_back(CutRoi(electrons, ch.roi));
   return out;
 }
 

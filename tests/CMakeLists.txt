@@ -25,7 +25,8 @@ nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/core_test.cc unit/grid_test.cc unit/fft_test.cc unit/abcd_test.cc unit/zernike_test.cc
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
   unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
-  LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval)
+  unit/rules_test.cc unit/sensor_test.cc
+  LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval nlcs::sensor)
 nlcs_add_test(physics_tests LABEL physics SOURCES
   physics/fresnel_test.cc physics/fraunhofer_test.cc physics/gaussian_test.cc
   physics/lens_equivalence_test.cc physics/slab_test.cc physics/turbulence_test.cc
@@ -39,11 +40,15 @@ nlcs_add_test(badinput_tests LABEL badinput SOURCES
 nlcs_add_test(imat_physics_tests LABEL physics SOURCES physics/imat_test.cc LIBS nlcs::calib nlcs::sim COST 30)
 nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_test.cc LIBS nlcs::calib nlcs::sim)
 
+# The sensor layer on the lab scene: calibrated rotation and shift undone, float L-BFGS (issue 15).
+nlcs_add_test(sensor_physics_tests LABEL physics SOURCES physics/sensor_test.cc
+  LIBS nlcs::calib nlcs::sensor nlcs::sim COST 25)
+
 # Closed loop (issue 7, item 1).
 nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim COST 40)
 # The real-time reconstructor (issue 7): its own program, because it counts
 # every allocation (a replaced global operator new).
-nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::pipeline nlcs::sim)
+nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::sensor nlcs::sim)
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
 nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw)

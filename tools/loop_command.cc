@@ -14,6 +14,7 @@
 #include "control/loop.h"
 #include "control/telemetry.h"
 #include "io/png.h"
+#include "optics/aperture.h"
 #include "core/error.h"
 #include "scene/parse.h"
 #include "tools/arguments.h"
@@ -121,7 +122,7 @@ int RunLoop(const std::vector<std::string>& args) {
       return (std::filesystem::path(png_dir) / name).string();
     };
     if (run.mean_residual.size() > 0) {
-      const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
+      const RealArray<double> inside = PupilMask(sim.pupil_amplitude());
       PictureOptions picture;
       picture.title = Concat("mean residual phase, frames ", run.mean_from, "..",
                              run.frames.size() - 1, " (gain ", loop.gain, ")");

@@ -8,7 +8,7 @@
 #include "calib/fit.h"
 #include "calib/simulated_pokes.h"
 #include "calib/scene_update.h"
-#include "pipeline/measured.h"
+#include "sensor/sensor.h"
 #include "retrieval/stretch.h"
 #include "scene/parse.h"
 #include "sim/system.h"
@@ -186,15 +186,15 @@ TEST_CASE("the stretch puts a calibrated axis shift and pixel scale back on the 
       image(i, j) = std::exp(-(std::pow(j - n / 2 - 3.0, 2) + std::pow(i - n / 2 + 2.0, 2)) / 8.0);
     }
   }
-  CalibrationConfig cal;
-  cal.shift_x = {3.0};
-  cal.shift_y = {-2.0};
-  cal.pixel_scale = {1.25};
-  MeasuredChannel ch{"c", image, pitch, 0.1, 1.0, 0.1, 0.0};
-  ApplyCalibration(cal, 0, &ch);
-  CHECK(ch.pixel_pitch == doctest::Approx(8e-6));
+  // The scene's sensor (its pixels halved, the chip doubled to hold the ROIs) gives the geometry.
+  const Scene scene = LoadScene(kScene, {"detector.pixel_pitch = \"10 um\"", "detector.size = [960, 240]",
+                                         "calibration.shift_x = [3, 0, 0, 0]",
+                                         "calibration.shift_y = [-2, 0, 0, 0]",
+                                         "calibration.pixel_scale = [1.25, 1, 1, 1]"});
+  const SensorChannel& ch = Sensor(scene).channels()[0];
+  CHECK(ch.pixel_pitch == doctest::Approx(pitch / 1.25));
   const Grid grid = Grid::Square(128, 4e-6);
-  const RealArray<double> out = ResampleFlux(ch.electrons, ch.pixel_pitch, grid, 1.0, ch.axis_x, ch.axis_y);
+  const RealArray<double> out = ResampleFlux(image, ch.pixel_pitch, grid, 1.0, ch.axis_x, ch.axis_y);
   double sum = 0, sx = 0, sy = 0;
   for (int i = 0; i < grid.ny; ++i) {
     for (int j = 0; j < grid.nx; ++j) {

@@ -13,10 +13,9 @@
 
 #include "core/error.h"
 #include "optics/resample.h"
-#include "pipeline/measured.h"
 #include "retrieval/realtime.h"
 #include "scene/parse.h"
-#include "sim/pupil.h"
+#include "sensor/sensor.h"
 #include "sim/system.h"
 
 using namespace nlcs;
@@ -59,9 +58,10 @@ constexpr int kFrames = 30;
 struct Fixture {
   Scene scene = LoadScene(Source("tests/scenes/loop-lab.toml"));
   SystemSimulator sim{scene, kFrames};
-  Grid grid = RetrievalGrid(scene);
-  RealArray<double> pupil = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid);
-  RealtimeRetrieval retrieval{grid, scene.source.wavelength, RealtimeChannels(scene, sim.layout()), pupil};
+  Sensor sensor{scene};
+  Grid grid = sensor.grid();
+  RealArray<double> pupil = sensor.pupil();
+  RealtimeRetrieval retrieval{grid, scene.source.wavelength, sensor.RealtimeChannels(), pupil};
 
   // Frame k's noiseless channel images as floats, and its truth at the pupil samples.
   std::vector<std::vector<float>> Images(int k) const {
@@ -154,7 +154,7 @@ TEST_CASE("real-time pipeline: two workers give each frame exactly what one work
 
 TEST_CASE("real-time path refuses bad channels and reports a dark frame") {
   Fixture f;
-  std::vector<RealtimeChannel> channels = RealtimeChannels(f.scene, f.sim.layout());
+  std::vector<RealtimeChannel> channels = f.sensor.RealtimeChannels();
   channels[1].scale = 0.0;
   CHECK_THROWS_WITH_AS(RealtimeRetrieval(f.grid, 633e-9, channels, f.pupil), doctest::Contains("z250"),
                        InvalidArgument);
@@ -167,4 +167,56 @@ TEST_CASE("real-time path refuses bad channels and reports a dark frame") {
   const std::vector<const float*> images = Pointers(dark);
   Eigen::VectorXf phase;
   CHECK_FALSE(f.retrieval.Reconstruct(*w, images.data(), phase));
+}
+
+// A channel rotated by 1.5 degrees about an axis 2 pixels off its ROI
+// centre (the simulator turns its image): the real-time path built from the
+// calibrated scene (its sparse rotated stretch) tracks the frames as well as
+// on the unrotated sensor, and allocates nothing per frame; built as if the
+// channel were not rotated, it does worse.
+TEST_CASE("real-time path undoes a calibrated channel rotation, allocating nothing per frame") {
+  constexpr int kRun = 12;
+  const std::vector<std::string> calibrated = {"calibration.rotation = [0, \"1.5 deg\", 0, 0]",
+                                               "calibration.shift_x = [0, 2, 0, 0]"};
+  const Scene rotated = LoadScene(Source("tests/scenes/loop-lab.toml"), calibrated);
+  const SystemSimulator sim(rotated, kRun);
+  Scene unaware = rotated;
+  unaware.calibration.rotation.clear();
+  auto worst_error = [&](const SystemSimulator& frames, const Scene& sensor_scene, long* allocations) {
+    const Sensor sensor(sensor_scene);
+    const RealtimeRetrieval retrieval(sensor.grid(), sensor.wavelength(), sensor.RealtimeChannels(), sensor.pupil());
+    auto w = retrieval.NewWorkspace();
+    Eigen::VectorXf phase;
+    double worst = 0.0;
+    for (int k = 0; k < kRun; ++k) {
+      std::vector<std::vector<float>> images;
+      for (const RealArray<double>& roi : frames.ChannelElectrons(frames.PupilPhase(k))) {
+        images.emplace_back(roi.data(), roi.data() + roi.size());
+      }
+      const std::vector<const float*> pointers = Pointers(images);
+      const long before = g_allocations.load();
+      REQUIRE(retrieval.Reconstruct(*w, pointers.data(), phase));
+      if (k > 0 && allocations) *allocations += g_allocations.load() - before;
+      Image truth(frames.pupil_grid());
+      truth.data = frames.PupilPhase(k);
+      const RealArray<double> on_grid = SampleScaled(truth, sensor.grid(), 1.0);
+      Eigen::VectorXd t(static_cast<Eigen::Index>(retrieval.pupil_samples().size()));
+      for (size_t i = 0; i < retrieval.pupil_samples().size(); ++i) t(i) = on_grid.data()[retrieval.pupil_samples()[i]];
+      t.array() -= t.mean();
+      if (k >= 5) worst = std::max(worst, RmsWaves(phase.cast<double>() - t));
+    }
+    return worst;
+  };
+  Fixture f;
+  const double plain = worst_error(f.sim, f.scene, nullptr);
+  long allocations = 0;
+  const double undone = worst_error(sim, rotated, &allocations);
+  const double ignored = worst_error(sim, unaware, nullptr);
+  MESSAGE("worst error from frame 5 (waves RMS): unrotated sensor ", plain, ", rotated channel undone ", undone,
+          ", rotation ignored ", ignored);
+  // The issue's goal for this path, and no worse than 10 % above the unrotated sensor.
+  CHECK(undone <= 0.05);
+  CHECK(undone <= 1.10 * plain);
+  CHECK(ignored > undone);
+  CHECK(allocations == 0);
 }

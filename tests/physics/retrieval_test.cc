@@ -13,7 +13,8 @@
 #include "retrieval/solver.h"
 #include "retrieval/stretch.h"
 #include "scene/parse.h"
-#include "sim/pupil.h"
+#include "optics/aperture.h"
+#include "scene/pupil.h"
 #include "sim/system.h"
 
 using namespace nlcs;
@@ -59,7 +60,7 @@ Trial RetrieveSimulated(const Scene& scene, const std::string& algorithm) {
   Image truth_image(sim.pupil_grid());
   truth_image.data = truth;
   const RealArray<double> truth_on_grid = SampleScaled(truth_image, grid, 1.0);
-  const RealArray<double> mask = (pupil > 0.999).cast<double>();
+  const RealArray<double> mask = PupilMask(pupil);
   Trial t;
   t.residual = ComparePhase(result.phase, truth_on_grid, mask, grid);
   t.summary = result.summary;
@@ -106,7 +107,7 @@ TEST_CASE("lab case: 2 waves PV horizontal coma (Noll Z8) from the 12x12 DM is r
       grid, scene.source.wavelength, StretchToCommonGrid(channels, grid, scene.source.wavelength),
       pupil, options);
   const RetrievalResult result = retrieval.Run();
-  const RealArray<double> mask = (pupil > 0.999).cast<double>();
+  const RealArray<double> mask = PupilMask(pupil);
   Image truth_image(sim.pupil_grid());
   truth_image.data = truth;
   const RealArray<double> truth_on_grid = SampleScaled(truth_image, grid, 1.0);
@@ -225,7 +226,7 @@ TEST_CASE("warm start, float and double: a self-consistent problem is solved fro
   gs.iterations = 1;
   const MultiPlaneRetrieval<double> model(grid, 633e-9, planes, pupil, gs);
   planes = SyntheticPlanes(model, pupil, truth, planes);
-  const RealArray<double> mask = (pupil > 0.999).cast<double>();
+  const RealArray<double> mask = PupilMask(pupil);
   // Warm start at the answer: one GS iteration leaves it there (round-off only).
   const MultiPlaneRetrieval<double> warm(grid, 633e-9, planes, pupil, gs);
   const RetrievalResult at_answer = warm.Run(truth);
