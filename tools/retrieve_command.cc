@@ -101,9 +101,16 @@ int RunRetrieve(const std::vector<std::string>& args) {
       "       nlcs retrieve --scene SCENE.toml --fits FRAME.fits [--dark DARK.fits] -o RESULT.h5\n\n"
       "Retrieves the pupil wavefront from a dataset's channel images (or from FITS\n"
       "lab frames taken with SCENE.toml): dark and bias removed, each image stretched\n"
-      "by its S onto one grid (flux-conserving), a multi-plane retrieval in the\n"
-      "free-space frame, unwrapping, Zernike terms, and the residual against the\n"
-      "truth when the dataset holds it.\n\noptions");
+      "by its S onto one grid (flux-conserving, about its calibrated axis, at its\n"
+      "calibrated pixel scale, turned back by its calibrated rotation), a multi-plane\n"
+      "retrieval in the free-space frame, unwrapping, Zernike terms, and the residual\n"
+      "against the truth when the dataset holds it.\n\n"
+      "The optical axis meets each channel's ROI at the centre of its pixel\n"
+      "(n/2, n/2) (0-based, n/2 rounded down; row = y), or off it by the scene's\n"
+      "[calibration] shift_x / shift_y pixels: half a pixel in x and y unaccounted\n"
+      "for costs 0.0119 -> 0.0154 waves RMS on the paper's scene (mostly tip/tilt),\n"
+      "so calibrate a lab sensor (nlcs calibrate) and retrieve with its calibrated\n"
+      "scene (--scene).\n\noptions");
   options.add_options()
       ("help,h", "show this help")
       ("output,o", po::value(&output_path), "the result to write (HDF5, required)")

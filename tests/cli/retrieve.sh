@@ -111,6 +111,12 @@ damage pitch.h5 "f['entry/channels/z300/data'].attrs['pitch_m'] = -1.0"
 expect_error "pitch.h5:/entry/channels/z300/data: attribute pitch_m = -1: must be finite and > 0" pitch.h5
 damage zero.h5 "d = f['entry/channels/z200/data']; d[...] = 0"
 expect_error "channel z200: the image holds no light" zero.h5
+# A scene that sends one channel all the light leaves the others nothing but
+# noise: refused, naming the first dark channel, rather than retrieved from noise.
+"$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o dark.h5 "${small[@]}" --set 'splitter.channel=[
+  {name = "z200", path = [{air = "200 mm"}], flux_fraction = 1.0}, {name = "z250", path = [{air = "250 mm"}]},
+  {name = "z300", path = [{air = "300 mm"}]}, {name = "z350", path = [{air = "350 mm"}]}]' > /dev/null
+expect_error "channel z250: the scene sends it no light (flux fraction 0" dark.h5
 damage nan.h5 "d = f['entry/channels/z350/data']; d[0, 10, 10] = np.nan"
 expect_error "nan.h5:/entry/channels/z350/data: frame 0 holds NaN or infinite pixels" nan.h5
 expect_error "channel 1 is 'z100' with a 542-pixel ROI in the scene but 'z200' with 488 pixels" \
