@@ -192,6 +192,10 @@ PYEOF
 expect_fits_error 1 "fits/nan.fits: 1 pixel(s) are NaN, infinite or BLANK (first at x = 1, y = 1" \
   "${scene[@]}" --fits fits/z200.fits fits/z250.fits fits/nan.fits fits/z350.fits
 
+# --help says where the optical axis sits in an ROI.
+"$NLCS" retrieve --help | tr '\n' ' ' | grep -qF "The optical axis meets each channel's ROI at the centre of its pixel (n/2, n/2)" \
+  || { echo "nlcs retrieve --help does not say where the optical axis sits"; exit 1; }
+
 # nlcs run: simulate + retrieve + pictures in one folder.
 "$NLCS" run "$SRC/scenes/lab-f500.toml" -o run-out "${small[@]}" --unwrap least-squares > run.log
 grep -q "residual against truth" run.log
