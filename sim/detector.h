@@ -2,7 +2,8 @@
 //
 // Per pixel: electrons e ~ Poisson(signal + dark current x exposure), clipped
 // at the full well, plus Gaussian read noise; ADU = round(e / gain + bias),
-// clipped to [0, 2^bit_depth - 1]. Noiseless mode returns the expectation
+// clipped to [0, 2^bit_depth - 1] (ElectronsToAdu, scene/detector.h, which
+// also holds the way back). Noiseless mode returns the expectation
 // (saturation kept, no noise, no rounding) for validation.
 #pragma once
 
@@ -28,8 +29,6 @@ class Detector {
   // `signal` holds photo-electrons per pixel (ny x nx, without dark current).
   std::vector<std::uint16_t> Expose(const RealArray<double>& signal, std::mt19937_64& rng) const;
   std::vector<float> ExposeNoiseless(const RealArray<double>& signal) const;
-  // ADU back to electrons above bias (for readers of the frames).
-  double AduToElectrons(double adu) const { return nlcs::AduToElectrons(adu, config_.bias, config_.gain); }
 
   const DetectorConfig& config() const { return config_; }
 
