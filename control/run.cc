@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "io/png.h"
+#include "optics/aperture.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "sim/estimate.h"
@@ -34,7 +35,7 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
   };
   CreateOutputFolder(request.png_dir, "picture folder");
   if (run.mean_residual.size() > 0) {
-    const RealArray<double> inside = (sim.pupil_amplitude() > 0.999).cast<double>();
+    const RealArray<double> inside = PupilMask(sim.pupil_amplitude());
     PictureOptions picture;
     picture.title = Concat("mean residual phase, frames ", run.mean_from, "..",
                            run.frames.size() - 1, " (gain ", request.loop.gain, ")");

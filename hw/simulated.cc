@@ -202,7 +202,7 @@ PlanDm PlanDmOf(const DeformableMirror& dm) {
     const RealArray<double>& mask = dm.pupil_mask();
     RealArray<double> z = ZernikeOnGrid(noll, dm.pupil_grid(), 0.5 * dm.pupil_diameter());
     const double rms = std::sqrt((z * z * mask).sum() / mask.sum());
-    z *= 2.0 * std::cos(dm.config().incidence_angle) * amplitude / rms;
+    z *= ReflectionFactor(dm.config().incidence_angle) * amplitude / rms;
     return Eigen::VectorXd(dm.FitWavefront(z).command);
   };
   return plan;

@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "scene/parse.h"
+#include "scene/detector.h"
 
 namespace nlcs {
 namespace {
@@ -620,7 +621,7 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
                 Concat("poke ", poke, " (channel ", c.name, ")"));
   RealArray<double> image(c.roi.size, c.roi.size);
   for (Eigen::Index k = 0; k < image.size(); ++k) {
-    image.data()[k] = (adu[k] - header_.bias) * header_.gain;
+    image.data()[k] = AduToElectrons(adu[k], header_.bias, header_.gain);
     if (!std::isfinite(image.data()[k])) {  // a NaN, or an ADU value that overflows in electrons
       throw IoError(Concat(d.Where(), ": poke ", poke, " holds a non-finite value although it is "
                            "counted as completed; the file is damaged"));

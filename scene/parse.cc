@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "scene/detector.h"
 #include "scene/internal/document.h"
 #include "scene/internal/reader.h"
 #include "scene/layout.h"
@@ -132,11 +133,6 @@ void CheckDm(const SceneDocument& doc, const Scene& s) {
   }
 }
 
-// Electrons from the dark level to saturation: the full well, or the top
-// ADU code above the bias, whichever comes first.
-double SignalRange(const DetectorConfig& d) {
-  return std::min(d.full_well, (d.MaxAdu() - d.bias) * d.gain) - d.DarkElectrons();
-}
 
 // The ADC leaves room for a signal between the dark level and saturation.
 void CheckDetector(const SceneDocument& doc, const Scene& s) {
@@ -154,7 +150,7 @@ void CheckDetector(const SceneDocument& doc, const Scene& s) {
                 "detector.full_well = ",
                 d.full_well, " (the dark signal alone would saturate)"));
   }
-  const double range = SignalRange(d);
+  const double range = SignalRangeElectrons(d);
   if (range < std::max(2.0 * d.gain, 10.0)) {
     Fail(Locate(doc, Given(doc, {"detector.gain", "detector.full_well", "detector.bias"})),
          Concat("detector: from the dark level (", dark,
@@ -176,7 +172,7 @@ void CheckDetector(const SceneDocument& doc, const Scene& s) {
 // Each channel collects light, and not so much that its beam saturates.
 void CheckFlux(const SceneDocument& doc, const Scene& s, const SensorLayout& layout) {
   const DetectorConfig& d = s.detector;
-  const double range = SignalRange(d);
+  const double range = SignalRangeElectrons(d);
   for (size_t c = 0; c < layout.channels.size(); ++c) {
     const ChannelLayout& ch = layout.channels[c];
     const double electrons = s.source.photons_per_frame * ch.flux_fraction * d.qe *

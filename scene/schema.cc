@@ -1058,7 +1058,8 @@ const std::vector<KeySpec>& Table() {
        .presence = P::kOptional,
        .range = Between(-1e4, 1e4),
        .size = {0, 0, Count::kPerChannel},
-       .doc = "the channel's optical axis on the detector minus its ROI centre, along x",
+       .doc = "the channel's optical axis on the detector minus its ROI centre, the centre of ROI "
+              "pixel (n/2, n/2) (0-based, n/2 rounded down), along x",
        .why = "the axis stays within its ROI, at most half its side from the centre (checked when "
               "the scene loads)",
        .field = NLCS_FIELD(calibration.shift_x),
@@ -1082,8 +1083,9 @@ const std::vector<KeySpec>& Table() {
        .presence = P::kOptional,
        .range = Between(-kPi, kPi),
        .size = {0, 0, Count::kPerChannel},
-       .doc = "image rotation about the channel axis, relative to channel 1 (the simulator rotates "
-              "the pupil field; the retrieval does not yet undo it)",
+       .doc = "the channel's rotation about its axis, counter-clockwise, relative to channel 1: its "
+              "detector image is the unrotated pattern turned by -rotation (the simulator turns the "
+              "pupil field by -rotation; the retrieval turns the image back)",
        .why = "half a turn either way",
        .field = NLCS_FIELD(calibration.rotation),
        .doc_default = "none (0)"},

@@ -9,22 +9,10 @@
 
 #include "core/error.h"
 #include "optics/zernike.h"
+#include "scene/layout.h"
 
 namespace nlcs {
 namespace {
-
-bool ActuatorActive(const std::string& mask, int n, int r, int c) {
-  if (mask == "square") return true;
-  if (mask == "square-minus-corners") {
-    const bool edge_r = r == 0 || r == n - 1;
-    const bool edge_c = c == 0 || c == n - 1;
-    return !(edge_r && edge_c);
-  }
-  // "circle": distances in pitches from the array centre.
-  const double dr = r - 0.5 * (n - 1);
-  const double dc = c - 0.5 * (n - 1);
-  return std::hypot(dr, dc) <= 0.5 * n;
-}
 
 void ValidateConfig(const DmConfig& config) {
   // The scene's range: the Gram matrix over actuator pairs grows as n^4.
@@ -111,7 +99,7 @@ DeformableMirror::DeformableMirror(const DmConfig& config, const Grid& pupil_gri
   const double sx = reg.shift_x * pitch / pupil_to_dm_, sy = reg.shift_y * pitch / pupil_to_dm_;
   for (int r = 0; r < n_; ++r) {
     for (int c = 0; c < n_; ++c) {
-      if (!ActuatorActive(config_.mask, n_, r, c)) continue;
+      if (!DmActuatorActive(config_.mask, n_, r, c)) continue;
       indices_.emplace_back(r, c);
       const double u = (c - 0.5 * (n_ - 1)) * pupil_pitch, v = (r - 0.5 * (n_ - 1)) * pupil_pitch;
       positions_.emplace_back(cos_r * u - sin_r * v + sx, sin_r * u + cos_r * v + sy);
@@ -233,8 +221,15 @@ const RealArray<double>& DeformableMirror::Surface() const {
   return surface_;
 }
 
+double ReflectionFactor(double incidence_angle) { return 2.0 * std::cos(incidence_angle); }
+
 RealArray<double> DeformableMirror::Wavefront() const {
-  return 2.0 * std::cos(config_.incidence_angle) * Surface();
+  return ReflectionFactor(config_.incidence_angle) * Surface();
+}
+
+RealArray<double> DeformableMirror::PhaseOf(const Eigen::VectorXd& command, double wavelength) const {
+  RequirePositive(wavelength, "dm phase wavelength (m)");
+  return SurfaceOf(command) * (ReflectionFactor(config_.incidence_angle) * 2.0 * std::numbers::pi / wavelength);
 }
 
 RealArray<double> DeformableMirror::Phase(double wavelength) const {
@@ -291,7 +286,7 @@ DeformableMirror::Fit DeformableMirror::FitWavefront(const RealArray<double>& ta
   const int k = num_actuators();
   const double stroke = config_.stroke;
   // Fit the surface t / (2 cos theta): the same minimiser, in command units.
-  const double reflect = 2.0 * std::cos(config_.incidence_angle);
+  const double reflect = ReflectionFactor(config_.incidence_angle);
   // A^T t: b_p = sum_ij gyk(p, i) t(i, j) gxk(p, j).
   const Eigen::VectorXd b =
       ((gyk_ * (target.matrix() / reflect)).array() * gxk_.array()).rowwise().sum();

@@ -59,11 +59,7 @@ FILE_ARROWS = [
 # KNOWN VIOLATIONS, to be emptied when the sensor layer lands: each is (file or CMakeLists.txt,
 # folder) and is forgiven exactly there. An entry that no longer occurs
 # fails the test, so the list only shrinks.
-KNOWN_VIOLATIONS = [
-    ("calib/imat.cc", "pipeline"),         # pipeline/measured.h: moves to sensor/
-    ("calib/CMakeLists.txt", "pipeline"),  # links nlcs::pipeline for it
-    ("control/loop.cc", "pipeline"),       # pipeline/measured.h: moves to sensor/
-]
+KNOWN_VIOLATIONS = []
 
 # Third-party headers that one file wraps (STYLE.md habit 6): header -> the file.
 OWNED_HEADERS = {
