@@ -114,11 +114,16 @@ expect_error "pitch.h5:/entry/channels/z300/data: attribute pitch_m = -1: must b
 damage zero.h5 "d = f['entry/channels/z200/data']; d[...] = 0"
 expect_error "channel z200: the image holds no light" zero.h5
 # A scene that sends one channel all the light leaves the others nothing but
-# noise: refused, naming the first dark channel, rather than retrieved from noise.
+# noise: refused when it loads, naming the first dark channel and its scene
+# line, rather than simulated and retrieved from noise.
+rc=0
 "$NLCS" simulate "$SRC/scenes/lab-f500.toml" -o dark.h5 "${small[@]}" --set 'splitter.channel=[
   {name = "z200", path = [{air = "200 mm"}], flux_fraction = 1.0}, {name = "z250", path = [{air = "250 mm"}]},
-  {name = "z300", path = [{air = "300 mm"}]}, {name = "z350", path = [{air = "350 mm"}]}]' > /dev/null
-expect_error "channel z250: the scene sends it no light (flux fraction 0" dark.h5
+  {name = "z300", path = [{air = "300 mm"}]}, {name = "z350", path = [{air = "350 mm"}]}]' > /dev/null 2> dark.err || rc=$?
+[ "$rc" -eq 1 ] || { echo "a scene with a dark channel: expected exit 1, got $rc"; cat dark.err; exit 1; }
+[ "$(wc -l < dark.err)" -eq 1 ] && grep -qF "channel 2 (z250) collects 0 electrons per frame" dark.err \
+  || { cat dark.err; exit 1; }
+[ ! -e dark.h5 ] || { echo "a refused simulate wrote dark.h5"; exit 1; }
 damage nan.h5 "d = f['entry/channels/z350/data']; d[0, 10, 10] = np.nan"
 expect_error "nan.h5:/entry/channels/z350/data: frame 0: pixel (x 10, y 10) is nan, not a finite ADU value" nan.h5
 expect_error "channel 1 is 'z100' with a 542-pixel ROI in the scene but 'z200' with 488 pixels" \
