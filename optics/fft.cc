@@ -15,6 +15,7 @@
 
 #include "core/error.h"
 #include "core/files.h"
+#include "core/log.h"
 
 namespace nlcs {
 namespace {
@@ -198,7 +199,16 @@ std::shared_ptr<const internal::FftPlan<T>> PlanOnScratchLocked(int threads, Fft
     if (rigor == FftRigor::kEstimate) {
       handle = PlanWithoutWisdom<T>(plan_now);
     } else if (!store.empty()) {
-      handle = PlanThroughStore<T>(store, rigor, plan_now);
+      try {
+        handle = PlanThroughStore<T>(store, rigor, plan_now);
+      } catch (const IoError& e) {
+        // A store that cannot be used (a read-only home, a damaged file)
+        // costs run-to-run reproducibility, never the run itself.
+        Warn(Concat(e.what(), "; planning without the store from now on, so results may differ in "
+                              "their last bits between runs"));
+        GlobalSettings().wisdom_store.clear();
+        handle = plan_now();
+      }
     } else {
       handle = plan_now();
     }

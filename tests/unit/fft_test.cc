@@ -11,6 +11,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/log.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 
@@ -164,7 +165,7 @@ TEST_CASE("row-band transforms refuse an empty or out-of-range band") {
   CHECK_THROWS_AS(Fft2Band<float>(0, 8, 0, 1, FftRigor::kEstimate), InvalidArgument);
 }
 
-TEST_CASE("a wisdom store keeps each timed plan once and refuses what is not wisdom") {
+TEST_CASE("a wisdom store keeps each timed plan once; one it cannot use costs a warning, not the plan") {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("nlcs-fft-test-" + std::to_string(::getpid()));
   fs::remove_all(dir);
@@ -197,15 +198,19 @@ TEST_CASE("a wisdom store keeps each timed plan once and refuses what is not wis
   Fft2<float>(14, 22);  // estimated plans neither use nor change the store
   CHECK(read(floats) == second);
 
+  std::vector<std::string> warnings;
+  const WarningHandler previous =
+      SetWarningHandler([&](const std::string& m) { warnings.push_back(m); });
   std::ofstream(store / "patient.fftwf") << "not wisdom";
-  try {
-    Fft2<float>(18, 30, FftRigor::kPatient);
-    FAIL("a store file that is not wisdom was accepted");
-  } catch (const IoError& e) {
-    CHECK(std::string(e.what()).find("patient.fftwf: not FFTW wisdom this FFTW reads; delete it") !=
-          std::string::npos);
-  }
+  CHECK_NOTHROW(Fft2<float>(18, 30, FftRigor::kPatient));
+  REQUIRE(warnings.size() == 1);
+  CHECK(warnings[0].find("patient.fftwf: not FFTW wisdom this FFTW reads; delete it") != std::string::npos);
+  CHECK(warnings[0].find("planning without the store") != std::string::npos);
+  CHECK(GetFftWisdomStore().empty());  // given up for the rest of the process
   std::ofstream(dir / "file") << "a file, not a folder";
   SetFftWisdomStore((dir / "file").string());
-  CHECK_THROWS_AS(Fft2<float>(22, 14, FftRigor::kMeasure), IoError);
+  CHECK_NOTHROW(Fft2<float>(22, 14, FftRigor::kMeasure));
+  REQUIRE(warnings.size() == 2);
+  CHECK(warnings[1].find("cannot make the FFT wisdom store") != std::string::npos);
+  SetWarningHandler(previous);
 }
