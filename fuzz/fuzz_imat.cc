@@ -33,23 +33,9 @@ std::string Path() { return fuzz::ScratchDir("imat") + "/imat.h5"; }
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  if (!fuzz::ImatFileTree().Write(Path()))
-    fuzz::Finding("the baseline imat file cannot be written");
-  try {
-    Read(Path());
-  } catch (const InputError& e) {
-    fuzz::Finding(std::string("ReadImat refuses the baseline (update fuzz/h5_baselines.cc): ") +
-                  e.what());
-  }
-  return 0;
+  return fuzz::InitializeStructuredTarget(fuzz::ImatFileTree, Path(), Read, "ReadImat");
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  fuzz::Tree tree = fuzz::ImatFileTree();
-  fuzz::Bytes bytes(data, size);
-  tree.Mutate(bytes);
-  std::filesystem::remove(Path());
-  if (!tree.Write(Path())) return -1;  // HDF5 cannot hold it: tests nothing, kept out of the corpus
-  fuzz::Guard([] { Read(Path()); });
-  return 0;
+  return fuzz::RunStructuredInput(data, size, fuzz::ImatFileTree, Path(), Read);
 }

@@ -38,23 +38,9 @@ std::string Path() { return fuzz::ScratchDir("pokes") + "/pokes.h5"; }
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  if (!fuzz::PokeFileTree().Write(Path()))
-    fuzz::Finding("the baseline poke file cannot be written");
-  try {
-    Read(Path());
-  } catch (const InputError& e) {
-    fuzz::Finding(std::string("PokeReader refuses the baseline (update fuzz/h5_baselines.cc): ") +
-                  e.what());
-  }
-  return 0;
+  return fuzz::InitializeStructuredTarget(fuzz::PokeFileTree, Path(), Read, "PokeReader");
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  fuzz::Tree tree = fuzz::PokeFileTree();
-  fuzz::Bytes bytes(data, size);
-  tree.Mutate(bytes);
-  std::filesystem::remove(Path());
-  if (!tree.Write(Path())) return -1;  // HDF5 cannot hold it: tests nothing, kept out of the corpus
-  fuzz::Guard([] { Read(Path()); });
-  return 0;
+  return fuzz::RunStructuredInput(data, size, fuzz::PokeFileTree, Path(), Read);
 }

@@ -1,9 +1,12 @@
 #include "fuzz/h5_tree.h"
 
+#include <filesystem>
+
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <optional>
@@ -514,6 +517,28 @@ bool Tree::Write(const std::string& path) const {
   } catch (const IoError&) {
     return false;
   }
+}
+
+int InitializeStructuredTarget(Tree (*baseline)(), const std::string& path, void (*read)(const std::string&),
+                               const std::string& reader) {
+  if (!baseline().Write(path)) Finding("the baseline file for " + reader + " cannot be written");
+  try {
+    read(path);
+  } catch (const InputError& e) {
+    Finding(reader + " refuses the baseline (update fuzz/h5_baselines.cc): " + e.what());
+  }
+  return 0;
+}
+
+int RunStructuredInput(const std::uint8_t* data, std::size_t size, Tree (*baseline)(), const std::string& path,
+                       void (*read)(const std::string&)) {
+  Tree tree = baseline();
+  Bytes bytes(data, size);
+  tree.Mutate(bytes);
+  std::filesystem::remove(path);
+  if (!tree.Write(path)) return -1;  // HDF5 cannot hold it: tests nothing, kept out of the corpus
+  Guard([&] { read(path); });
+  return 0;
 }
 
 }  // namespace nlcs::fuzz

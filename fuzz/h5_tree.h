@@ -94,4 +94,15 @@ Tree RunFileTree();   // nlcs.run: 2 frames, 2 channels, truth
 Tree PokeFileTree();  // nlcs.pokes: 3 pokes (all complete) of 3 actuators, 2 channels, 1 fault
 Tree ImatFileTree();  // nlcs.imat: phase and intensity spaces, 3 actuators, 2 planes
 
+// The two libFuzzer entry points of a structure-aware HDF5 target: `baseline`
+// makes the valid file, `read` runs the reader under test on a path
+// (`reader` names it in findings). Initialize checks the reader still
+// accepts the baseline (else the schema moved: update h5_baselines.cc);
+// TestOneInput edits the baseline with the fuzz bytes, writes it to `path`
+// and reads it under Guard.
+int InitializeStructuredTarget(Tree (*baseline)(), const std::string& path, void (*read)(const std::string&),
+                               const std::string& reader);
+int RunStructuredInput(const std::uint8_t* data, std::size_t size, Tree (*baseline)(), const std::string& path,
+                       void (*read)(const std::string&));
+
 }  // namespace nlcs::fuzz

@@ -1,13 +1,61 @@
 // Helpers shared by the test suites.
 #pragma once
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <random>
+#include <string>
 
 #include "optics/aperture.h"
 #include "optics/field.h"
 
 namespace nlcs::test {
+
+// A fresh folder of the test's own under the system's temporary folder
+// ("nlcs-<name>-<pid>"), removed when it goes out of scope, pass or fail.
+struct ScratchFolder {
+  std::filesystem::path path;
+  explicit ScratchFolder(const std::string& name)
+      : path(std::filesystem::temp_directory_path() / ("nlcs-" + name + "-" + std::to_string(::getpid()))) {
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~ScratchFolder() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+  ScratchFolder(const ScratchFolder&) = delete;
+  ScratchFolder& operator=(const ScratchFolder&) = delete;
+  // The path of `name` inside the folder.
+  std::string operator/(const std::string& name) const { return (path / name).string(); }
+  // Writes `text` (bytes as given) to `name` inside the folder, making its folders; returns its path.
+  std::string Write(const std::string& name, const std::string& text) const {
+    const std::filesystem::path p = path / name;
+    std::filesystem::create_directories(p.parent_path());
+    std::ofstream(p, std::ios::binary) << text;
+    return p.string();
+  }
+};
+
+// The whole of a file, as bytes ("" if it cannot be read).
+inline std::string ReadText(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// The message of the `E` that `call` throws, or "(no error)".
+template <typename E, typename Call>
+std::string MessageOf(Call&& call) {
+  try {
+    call();
+  } catch (const E& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
 
 // A smooth-edged random field (seeded): complex Gaussian noise inside a
 // disk of `radius_fraction` of the half-extent, zero outside.

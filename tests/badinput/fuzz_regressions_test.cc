@@ -18,33 +18,14 @@
 #include "io/pokes.h"
 #include "scene/parse.h"
 #include "scene/units.h"
+#include "test_util.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
 
 namespace {
 
-// A folder of the test's own, removed when it ends, pass or fail.
-struct Scratch {
-  fs::path dir;
-  explicit Scratch(const std::string& name)
-      : dir(fs::temp_directory_path() /
-            ("nlcs-fuzz-regression-" + std::to_string(::getpid()) + "-" + name)) {
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-  std::string Write(const std::string& name, const std::string& text) const {
-    const fs::path p = dir / name;
-    fs::create_directories(p.parent_path());
-    std::ofstream(p, std::ios::binary) << text;
-    return p.string();
-  }
-};
-
+using Scratch = test::ScratchFolder;
 }  // namespace
 
 TEST_CASE("fuzz_units: a quantity finite as written but not in SI is refused") {
@@ -56,7 +37,7 @@ TEST_CASE("fuzz_units: a quantity finite as written but not in SI is refused") {
 }
 
 TEST_CASE("fuzz_fits: a compressed or non-FITS file is refused before cfitsio opens it") {
-  const Scratch scratch("fits");
+  const Scratch scratch("fuzz-regression-fits");
   // fuzz/corpus/fuzz_fits/regression-gzip-size-claim: 155 bytes of gzip whose
   // trailer claims 3.4 GB; cfitsio allocated that much to decompress it.
   const std::string gzip =
@@ -67,7 +48,7 @@ TEST_CASE("fuzz_fits: a compressed or non-FITS file is refused before cfitsio op
   const std::string text = scratch.Write("notes.fits", "not a FITS file\n");
   CHECK_THROWS_WITH_AS(ReadFitsImage(text), doctest::Contains("does not start with SIMPLE ="),
                        IoError);
-  CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.dir.string()), doctest::Contains("not a regular file"),
+  CHECK_THROWS_WITH_AS(ReadFitsImage(scratch.path.string()), doctest::Contains("not a regular file"),
                        IoError);
 }
 
@@ -75,7 +56,7 @@ TEST_CASE(
     "fuzz_fits: a header claiming more pixels than the file holds is refused before allocating") {
   // fuzz/corpus/fuzz_fits/regression-naxis-beyond-file: 6 KB claiming
   // 2147483647 x 6 16-bit pixels; the reader allocated 100 GB of doubles.
-  const Scratch scratch("fits-size");
+  const Scratch scratch("fuzz-regression-fits-size");
   const auto fits = [](long nx, long ny, std::size_t data_bytes) {
     std::string header;
     for (const std::string& card :
@@ -98,17 +79,17 @@ TEST_CASE(
 
 TEST_CASE(
     "fuzz_manifest: out-of-range metadata and unusable names are refused with the manifest named") {
-  const Scratch scratch("manifest");
+  const Scratch scratch("fuzz-regression-manifest");
   RealArray<double> frame = RealArray<double>::Constant(12, 24, 100.0);
-  WriteFitsImage(OutputTarget((scratch.dir / "f0.fits").string()), frame, 16, {});
-  WriteFitsImage(OutputTarget((scratch.dir / "f1.fits").string()), frame, 16, {});
+  WriteFitsImage(OutputTarget((scratch.path / "f0.fits").string()), frame, 16, {});
+  WriteFitsImage(OutputTarget((scratch.path / "f1.fits").string()), frame, 16, {});
   DetectorConfig detector;
   detector.nx = 24;
   detector.ny = 12;
   detector.pixel_pitch = 3.45e-6;
   const auto load = [&](const std::string& manifest) {
     scratch.Write("manifest.csv", manifest);
-    return hw::LoadFitsFolderRecording(scratch.dir.string(), detector);
+    return hw::LoadFitsFolderRecording(scratch.path.string(), detector);
   };
   CHECK(load("# amplitude_m = 5e-8\n# frames_per_poke = 4\nfile,a0\nf0.fits,0\nf1.fits,5e-8\n")
             .frames_per_poke == 4);
@@ -133,14 +114,14 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // The fuzz targets' baseline file (fuzz/h5_baselines.cc) with one change.
 std::string Written(fuzz::Tree tree, const Scratch& scratch, const std::string& name) {
-  const std::string path = (scratch.dir / name).string();
+  const std::string path = (scratch.path / name).string();
   REQUIRE(tree.Write(path));
   return path;
 }
 }  // namespace
 
 TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never handed on") {
-  const Scratch scratch("run");
+  const Scratch scratch("fuzz-regression-run");
   CHECK_NOTHROW(RunReader(Written(fuzz::RunFileTree(), scratch, "baseline.h5")));
   {
     // fuzz/corpus/fuzz_run/regression-nan-truth-phase: TruthPhase returned NaN.
@@ -179,7 +160,7 @@ TEST_CASE("fuzz_run: a run file's NaN or infinite values are refused, never hand
 }
 
 TEST_CASE("fuzz_pokes: a poke file's NaN or infinite values are refused, never handed on") {
-  const Scratch scratch("pokes");
+  const Scratch scratch("fuzz-regression-pokes");
   CHECK(PokeReader(Written(fuzz::PokeFileTree(), scratch, "baseline.h5")).complete());
   {
     fuzz::Tree t = fuzz::PokeFileTree();
@@ -214,7 +195,7 @@ TEST_CASE("fuzz_pokes: a poke file's NaN or infinite values are refused, never h
 TEST_CASE("fuzz_pokes: fault tables of different lengths are refused, not read past their end") {
   // fuzz/corpus/fuzz_pokes/regression-fault-tables-differ: Faults() indexed
   // attempt[] by poke[]'s length (UBSan: reference binding to null pointer).
-  const Scratch scratch("faults");
+  const Scratch scratch("fuzz-regression-faults");
   CHECK(PokeReader(Written(fuzz::PokeFileTree(), scratch, "baseline.h5")).Faults().size() == 1);
   for (const char* table :
        {"/entry/faults/attempt", "/entry/faults/kind", "/entry/faults/recovered"}) {
@@ -227,7 +208,7 @@ TEST_CASE("fuzz_pokes: fault tables of different lengths are refused, not read p
 }
 
 TEST_CASE("fuzz_imat: an interaction-matrix file's NaN or infinite values are refused") {
-  const Scratch scratch("imat");
+  const Scratch scratch("fuzz-regression-imat");
   CHECK(ReadImat(Written(fuzz::ImatFileTree(), scratch, "baseline.h5")).phase.has_value());
   for (const char* path : {"/entry/phase/control", "/entry/intensity/singular_values",
                            "/entry/pupil/mask", "/entry/planes/support"}) {
@@ -242,15 +223,15 @@ TEST_CASE("fuzz_imat: an interaction-matrix file's NaN or infinite values are re
 TEST_CASE("fuzz_scene: an include that is not a regular file is refused, not read without end") {
   // fuzz/corpus/fuzz_scene/regression-include-device: include = ["/dev/zero"]
   // read until the fuzzer's memory limit. A FIFO made here stands for it.
-  const Scratch scratch("scene");
+  const Scratch scratch("fuzz-regression-scene");
   const std::string minimal = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/minimal.toml";
-  REQUIRE(::mkfifo((scratch.dir / "pipe.toml").c_str(), 0600) == 0);
+  REQUIRE(::mkfifo((scratch.path / "pipe.toml").c_str(), 0600) == 0);
   const std::string main =
       scratch.Write("main.toml", "include = [\"" + minimal + "\", \"pipe.toml\"]\n");
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("main.toml:1:"), SceneError);
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("include 'pipe.toml': "), SceneError);
   CHECK_THROWS_WITH_AS(LoadScene(main), doctest::Contains("FIFO"), SceneError);
-  fs::create_directories(scratch.dir / "folder.toml");
+  fs::create_directories(scratch.path / "folder.toml");
   const std::string folder = scratch.Write("folder-main.toml", "include = [\"folder.toml\"]\n");
   CHECK_THROWS_WITH_AS(LoadScene(folder), doctest::Contains("not a regular file"), SceneError);
 }
@@ -258,7 +239,7 @@ TEST_CASE("fuzz_scene: an include that is not a regular file is refused, not rea
 TEST_CASE("run and poke readers refuse an ROI that is not whole pixel counts") {
   // Cast to int as read: NaN or 1e30 was undefined behaviour (UBSan in the
   // sanitizer build). Seen reading the readers beside fuzz_run's findings.
-  const Scratch scratch("roi");
+  const Scratch scratch("fuzz-regression-roi");
   for (const double bad : {kNaN, 1e30, 2.5, -std::numeric_limits<double>::infinity()}) {
     CAPTURE(bad);
     for (const bool pokes : {false, true}) {

@@ -22,39 +22,19 @@
 #include "io/h5.h"
 #include "io/pokes.h"
 #include "io/verify.h"
+#include "test_util.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
 
 namespace {
 
-// A fresh folder of this test's own, removed when it goes out of scope.
-struct Folder {
-  fs::path path;
-  explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() /
-             ("nlcs-io-bad-" + std::to_string(::getpid()) + "-" + name)) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~Folder() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
+using Folder = test::ScratchFolder;
+constexpr auto Slurp = test::ReadText;
 std::string ErrorOf(auto&& call) {
-  try {
-    call();
-  } catch (const IoError& e) {
-    return e.what();
-  }
-  return "(no IoError)";
+  const std::string m = test::MessageOf<IoError>(call);
+  return m == "(no error)" ? "(no IoError)" : m;
 }
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
 ChannelRecord Channel() {
   ChannelRecord c;
   c.name = "c1";
@@ -173,7 +153,7 @@ const std::string kFlippedText = Concat(static_cast<double>(kFlipped));
 TEST_CASE(
     "a run's ADU outside the detector's range, or NaN truth, is refused with the path and the "
     "frame") {
-  Folder dir("run");
+  Folder dir("io-bad-run");
   const std::string path = dir / "run.h5";
   WriteRun(path);
   {
@@ -216,7 +196,7 @@ TEST_CASE(
 }
 
 TEST_CASE("a run byte-flipped on disk is refused by its checksums, naming the dataset") {
-  Folder dir("run-flip");
+  Folder dir("io-bad-run-flip");
   const std::string path = dir / "run.h5";
   WriteRun(path);
   CHECK(CheckFileData(path).problems.empty());
@@ -244,7 +224,7 @@ TEST_CASE("a run byte-flipped on disk is refused by its checksums, naming the da
 }
 
 TEST_CASE("poke data outside the ADC range is never stored, and is refused when read") {
-  Folder dir("pokes-range");
+  Folder dir("io-bad-pokes-range");
   const std::string path = dir / "pokes.h5";
   const PokeHeader h = SmallPokeHeader();
   {
@@ -291,7 +271,7 @@ TEST_CASE("poke data outside the ADC range is never stored, and is refused when 
 }
 
 TEST_CASE("a poke frame flipped on disk fails its CRC-32, naming the poke and the dataset") {
-  Folder dir("pokes-flip");
+  Folder dir("io-bad-pokes-flip");
   const std::string path = dir / "pokes.h5";
   WritePokes(path);
   // Poke 1's ROI as stored (unfiltered in the journal), found once in the file.
@@ -315,7 +295,7 @@ TEST_CASE("a poke frame flipped on disk fails its CRC-32, naming the poke and th
 TEST_CASE(
     "a read-back command off the plan, and a plan row off its pattern, name the poke and "
     "actuator") {
-  Folder dir("pokes-plan");
+  Folder dir("io-bad-pokes-plan");
   const std::string path = dir / "pokes.h5";
   WritePokes(path);
   const PokeHeader h = SmallPokeHeader();
@@ -344,7 +324,7 @@ TEST_CASE(
 }
 
 TEST_CASE("a truncated poke file fails at once, saying so, and a missing one is not 'not HDF5'") {
-  Folder dir("pokes-cut");
+  Folder dir("io-bad-pokes-cut");
   const std::string path = dir / "pokes.h5";
   WritePokes(path);
   const std::string bytes = Slurp(path);

@@ -14,6 +14,7 @@
 
 #include "core/error.h"
 #include "scene/parse.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 using namespace nlcs;
@@ -108,19 +109,7 @@ TEST_CASE("a missing or unreadable scene file is one line naming it") {
 
 namespace {
 
-// A temporary folder of the test's own, removed pass or fail.
-struct Folder {
-  fs::path path;
-  explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() /
-             ("nlcs-scene-files-test-" + std::to_string(::getpid()) + "-" + name)) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~Folder() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
+using Folder = test::ScratchFolder;
 void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 std::string LoadError(const std::string& path) {
@@ -137,7 +126,7 @@ const std::string kMinimal = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/minim
 }  // namespace
 
 TEST_CASE("a FIFO, a device, a folder or a link loop is refused as a scene or an include") {
-  Folder dir("special");
+  Folder dir("scene-files-special");
   REQUIRE(::mkfifo((dir / "pipe.toml").c_str(), 0600) == 0);
   fs::create_directory(dir / "folder.toml");
   fs::create_symlink(dir / "loop-b.toml", dir / "loop-a.toml");
@@ -170,7 +159,7 @@ TEST_CASE("a FIFO, a device, a folder or a link loop is refused as a scene or an
 }
 
 TEST_CASE("an include tree is capped at 256 files and 16 MiB, with a message at the include") {
-  Folder dir("caps");
+  Folder dir("scene-files-caps");
   // A chain of 300 distinct files: the 257th include is refused.
   for (int k = 0; k < 300; ++k) {
     Write(dir / Concat("f", k, ".toml"), Concat("include = [\"f", k + 1, ".toml\"]\n"));
@@ -196,7 +185,7 @@ TEST_CASE("an include tree is capped at 256 files and 16 MiB, with a message at 
 }
 
 TEST_CASE("a missing include names the include entry and the path it looked for") {
-  Folder dir("missing");
+  Folder dir("scene-files-missing");
   Write(dir / "top.toml", "include = [\"nope.toml\"]\n");
   CHECK(LoadError(dir / "top.toml") ==
         Concat(dir / "top.toml", ":1:12: include 'nope.toml': ", dir / "nope.toml",

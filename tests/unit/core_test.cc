@@ -16,40 +16,17 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "core/log.h"
+#include "test_util.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
 
 namespace {
 
-// A fresh folder of this test's own, removed when it goes out of scope.
-struct Folder {
-  fs::path path;
-  explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() / ("nlcs-core-test-" + std::to_string(::getpid()) + "-" + name)) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~Folder() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
+using Folder = test::ScratchFolder;
+constexpr auto Read = test::ReadText;
+std::string ErrorOf(auto&& call) { return test::MessageOf<IoError>(call); }
 void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-std::string ErrorOf(auto&& call) {
-  try {
-    call();
-  } catch (const IoError& e) {
-    return e.what();
-  }
-  return "no IoError";
-}
-
 // Collects warnings while alive.
 struct Warnings {
   std::vector<std::string> lines;
@@ -95,7 +72,7 @@ TEST_CASE("warnings reach the installed handler as one line") {
 }
 
 TEST_CASE("inputs: only bounded regular files are read") {
-  Folder dir("inputs");
+  Folder dir("core-inputs");
   Write(dir / "scene.toml", "name = \"x\"\n");
   CHECK(ReadRegularFile(dir / "scene.toml", "scene file", 1024) == "name = \"x\"\n");
   CHECK(ErrorOf([&] { ReadRegularFile(dir / "scene.toml", "scene file", 4); }).find("at most 4 bytes") !=
@@ -114,7 +91,7 @@ TEST_CASE("inputs: only bounded regular files are read") {
 }
 
 TEST_CASE("outputs: never a device, never an input, never an existing file without overwrite") {
-  Folder dir("outputs");
+  Folder dir("core-outputs");
   // A character device of the test's own (as root; the same node type as /dev/null).
   const std::string device = dir / "null";
   const bool have_device = ::mknod(device.c_str(), S_IFCHR | 0600, makedev(1, 3)) == 0;
@@ -157,7 +134,7 @@ TEST_CASE("outputs: never a device, never an input, never an existing file witho
 }
 
 TEST_CASE("outputs: an abandoned write leaves the target as it was") {
-  Folder dir("abandoned");
+  Folder dir("core-abandoned");
   const std::string target = dir / "result.h5";
   Write(target, "old");
   std::string temporary;
@@ -172,7 +149,7 @@ TEST_CASE("outputs: an abandoned write leaves the target as it was") {
 }
 
 TEST_CASE("outputs: a killed run's leftover is removed, a live writer is refused") {
-  Folder dir("leftovers");
+  Folder dir("core-leftovers");
   const std::string target = dir / "run.h5";
   // A leftover of a dead process (no lock held).
   const std::string leftover = target + ".tmp.999999999";
@@ -208,7 +185,7 @@ TEST_CASE("outputs: a killed run's leftover is removed, a live writer is refused
 }
 
 TEST_CASE("CommitNew never replaces a file that appeared meanwhile") {
-  Folder dir("commit-new");
+  Folder dir("core-commit-new");
   const std::string target = dir / "pokes.h5";
   AtomicFile file(OutputTarget{target});
   Write(file.temporary_path(), "mine");
@@ -218,7 +195,7 @@ TEST_CASE("CommitNew never replaces a file that appeared meanwhile") {
 }
 
 TEST_CASE("FileLock: a second holder is refused with the file's name") {
-  Folder dir("lock");
+  Folder dir("core-lock");
   const std::string journal = dir / "pokes.h5";
   Write(journal, "journal");
   const FileLock first(journal, "poke file");

@@ -165,7 +165,7 @@ TEST_CASE("row-band transforms refuse an empty or out-of-range band") {
   CHECK_THROWS_AS(Fft2Band<float>(0, 8, 0, 1, FftRigor::kEstimate), InvalidArgument);
 }
 
-TEST_CASE("a wisdom store keeps each timed plan once; one it cannot use costs a warning, not the plan") {
+TEST_CASE("a wisdom store keeps each timed plan once, and one it cannot use costs a warning, not the plan") {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("nlcs-fft-test-" + std::to_string(::getpid()));
   fs::remove_all(dir);

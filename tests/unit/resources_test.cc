@@ -24,33 +24,15 @@
 #include "scene/parse.h"
 #include "sim/estimate.h"
 #include "sim/system.h"
+#include "test_util.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Folder {
-  fs::path path;
-  explicit Folder(const std::string& name)
-      : path(fs::temp_directory_path() /
-             ("nlcs-resources-test-" + std::to_string(::getpid()) + "-" + name)) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~Folder() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
-std::string MessageOf(auto&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "no error";
-}
-
+using Folder = test::ScratchFolder;
+std::string MessageOf(auto&& call) { return test::MessageOf<InputError>(call); }
 // Peak resident memory (bytes) of a child process that runs `work`.
 double ChildPeakBytes(auto&& work) {
   const pid_t pid = ::fork();
@@ -100,14 +82,14 @@ TEST_CASE("The machine's memory and disk are known and positive on Linux") {
   const std::optional<double> memory = AvailableMemoryBytes();
   REQUIRE(memory.has_value());
   CHECK(*memory > 1e6);
-  Folder f("disk");
+  Folder f("resources-disk");
   const std::optional<double> disk = FreeDiskBytes(f / "not/yet/made.h5");  // climbs to the folder
   REQUIRE(disk.has_value());
   CHECK(*disk == doctest::Approx(*FreeDiskBytes(f.path.string())).epsilon(0.01));
 }
 
 TEST_CASE("CheckResources: one line naming the estimate, the machine, the drivers and --force") {
-  Folder f("check");
+  Folder f("resources-check");
   ResourceEstimate huge;
   huge.memory_bytes = 1e18;  // an exabyte: more than any machine this runs on
   huge.drivers = {"simulation.pupil_samples = 4096", "detector.size = [32768, 32768]"};
@@ -135,7 +117,7 @@ TEST_CASE("CheckResources: one line naming the estimate, the machine, the driver
 }
 
 TEST_CASE("CheckOutputs: two outputs naming one file are refused, whatever the spelling") {
-  Folder f("outputs");
+  Folder f("resources-outputs");
   const OutputTarget a{f / "same.txt", true, {}, "report"};
   const OutputTarget b{f.path.string() + "/./same.txt", true, {}, "calibrated scene"};
   const std::string message = MessageOf([&] { CheckOutputs({a, b}); });
@@ -145,7 +127,7 @@ TEST_CASE("CheckOutputs: two outputs naming one file are refused, whatever the s
 }
 
 TEST_CASE("Output folders: a file in the way is named in one line, and missing ones are made") {
-  Folder f("folders");
+  Folder f("resources-folders");
   { std::ofstream(f / "file") << "x"; }
   const std::string message = MessageOf([&] { CreateOutputFolder(f / "file", "picture folder"); });
   CHECK(
@@ -200,7 +182,7 @@ TEST_CASE("EstimateSimulation: the sizes the issue names need GB to tens of GB")
 }
 
 TEST_CASE("EstimateSimulateToFile bounds the run file on disk") {
-  Folder f("run");
+  Folder f("resources-run");
   const Scene scene = LabScene({"simulation.pupil_samples=96", "simulation.pixel_oversample=1"});
   const int frames = 3;
   for (const bool noiseless : {false, true}) {
@@ -225,7 +207,7 @@ TEST_CASE("EstimateSimulateToFile bounds the run file on disk") {
 }
 
 TEST_CASE("EstimateRetrieval bounds a retrieve's measured peak memory, within 2x") {
-  Folder f("retrieve");
+  Folder f("resources-retrieve");
   const Scene scene = LabScene({"simulation.pupil_samples=96", "simulation.pixel_oversample=1"});
   const std::string path = f / "run.h5";
   SimulateToFile(scene, OutputTarget{path, false, {}, "dataset"}, 1, false, Provenance{});
