@@ -191,7 +191,8 @@ TEST_CASE("the stretch puts a calibrated axis shift and pixel scale back on the 
                                          "calibration.shift_x = [3, 0, 0, 0]",
                                          "calibration.shift_y = [-2, 0, 0, 0]",
                                          "calibration.pixel_scale = [1.25, 1, 1, 1]"});
-  const SensorChannel& ch = Sensor(scene).channels()[0];
+  const Sensor sensor(scene);
+  const SensorChannel& ch = sensor.channels()[0];
   CHECK(ch.pixel_pitch == doctest::Approx(pitch / 1.25));
   const Grid grid = Grid::Square(128, 4e-6);
   const RealArray<double> out = ResampleFlux(image, ch.pixel_pitch, grid, 1.0, ch.axis_x, ch.axis_y);

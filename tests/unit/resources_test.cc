@@ -141,6 +141,7 @@ TEST_CASE("Output folders: a file in the way is named in one line, and missing o
   CHECK(CheckOutputFolder(f / "a/b/c", "picture folder"));
 }
 
+#ifndef NLCS_SANITIZED  // the sanitizers' shadow memory and quarantine are not the product's peak
 TEST_CASE("EstimateSimulation bounds the simulator's measured peak memory, within 2x") {
   // Sizes where the kernels, the fine image and the frame dominate the
   // process's own ~20-60 MB (the pupil, oversampling and detector drive it).
@@ -160,6 +161,7 @@ TEST_CASE("EstimateSimulation bounds the simulator's measured peak memory, withi
   CHECK(e.memory_bytes >= peak);
   CHECK(e.memory_bytes <= 2.0 * peak);
 }
+#endif
 
 TEST_CASE("EstimateSimulation: the sizes the issue names need GB to tens of GB") {
   const Scene big = LabScene({"simulation.pupil_samples=4096", "simulation.pixel_oversample=8"});
@@ -206,6 +208,7 @@ TEST_CASE("EstimateSimulateToFile bounds the run file on disk") {
         doctest::Approx(10.0 * per_frame));
 }
 
+#ifndef NLCS_SANITIZED  // the sanitizers' shadow memory and quarantine are not the product's peak
 TEST_CASE("EstimateRetrieval bounds a retrieve's measured peak memory, within 2x") {
   Folder f("resources-retrieve");
   const Scene scene = LabScene({"simulation.pupil_samples=96", "simulation.pixel_oversample=1"});
@@ -223,3 +226,4 @@ TEST_CASE("EstimateRetrieval bounds a retrieve's measured peak memory, within 2x
     CHECK(estimate <= 2.0 * peak);
   }
 }
+#endif
