@@ -1,0 +1,25 @@
+// Progress of a long job as the library reports it. Library code only
+// reports; the CLI draws it (tools/progress.h: a live bar on a terminal, a
+// plain line every few seconds elsewhere, nothing with --quiet) and the
+// Python module hands it to a callback.
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace nlcs {
+
+struct Progress {
+  // What is being counted, short: "pokes", "frames", "calibrate: planes".
+  std::string stage;
+  long done = 0;   // units of the stage finished
+  long total = 0;  // units in the stage; 0 = not known in advance
+  // One short phrase the display shows after the count ("best chi2/dof 1.04").
+  std::string detail;
+};
+
+// Called from the thread doing the work, at most a few times a second for a
+// fast loop and at least once per unit of a slow one; must not throw.
+using ProgressSink = std::function<void(const Progress&)>;
+
+}  // namespace nlcs
