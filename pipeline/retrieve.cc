@@ -94,6 +94,14 @@ PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& sc
 ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,
                             const Provenance& provenance);
 
+// Refuses a retrieval larger than the machine before the sensor (its FFT
+// plans and grids) is built, which at such sizes is itself the cost.
+void CheckRetrievalFits(const RetrieveRequest& request, const Scene& scene) {
+  CheckResources(EstimateRetrieval(scene.retrieval.grid, static_cast<int>(DeriveLayout(scene).channels.size()),
+                                   request.algorithm.value_or(scene.retrieval.algorithm), request.precision),
+                 "the retrieval", request.png_dir, request.force);
+}
+
 }  // namespace
 
 ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenance& provenance) {
@@ -110,6 +118,7 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
                                                           request.overrides);
   CheckChannels(scene, DeriveLayout(scene), header, !request.scene_path.has_value(),
                 request.scene_path.value_or(stored_origin));
+  CheckRetrievalFits(request, scene);
   PhaseSensor sensor(scene, SensorOptions(request, scene));
   const SensorLayout& layout = sensor.layout();
   // Electrons above bias (the reader applies the dataset's bias and gain).
@@ -149,6 +158,7 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
                           "(detector bias, gain, ROIs and channel optics)");
   }
   const Scene scene = LoadScene(*request.scene_path, request.overrides);
+  CheckRetrievalFits(request, scene);
   PhaseSensor sensor(scene, SensorOptions(request, scene));
   const SensorLayout& layout = sensor.layout();
   const DetectorConfig& det = scene.detector;
@@ -214,10 +224,6 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
       throw IoError(Concat(frames.origins[c], " holds NaN or infinite pixels"));
     }
   }
-  const std::string algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
-  CheckResources(EstimateRetrieval(sensor.grid().nx, static_cast<int>(frames.electrons.size()), algorithm,
-                                   request.precision),
-                 "the retrieval", request.png_dir, request.force);
   std::vector<std::string> warnings;
   std::vector<Plane> planes;
   try {
