@@ -425,31 +425,45 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   h.pattern = "pushpull";
   h.amplitude = 1e-8;
   h.num_actuators = 2;
-  constexpr int kPlanned = 5000;  // more than 25 rounds of at most 120 ms of appends can reach
+  constexpr int kPlanned = 5000;  // more than 25 rounds of at most 100 ms of appends can reach
   h.commands = Eigen::MatrixXd::Zero(kPlanned, 2);
   h.patterns = Eigen::MatrixXd::Zero(kPlanned, 2);
   { PokeWriter::Create(path, h); }
   const auto file_size = fs::file_size(path);
   std::mt19937 rng(7);  // seeded: the same kill times on every run
   int previous = 0;
-  // 25 kills at least, and more (up to 200) until 25 pokes got in: a loaded
-  // machine may give a child no time before its kill.
-  for (int round = 0; round < 200 && (round < 25 || previous < 25); ++round) {
+  // 25 kills. Each child tells the parent (a pipe) when its first poke is in,
+  // and is killed a random 0-100 ms later, in the middle of later appends:
+  // on a loaded machine the kills still land while pokes are written.
+  for (int round = 0; round < 25; ++round) {
+    int ready[2];
+    REQUIRE(::pipe(ready) == 0);
     const pid_t child = ::fork();
     REQUIRE(child >= 0);
     if (child == 0) {
+      ::close(ready[0]);
       try {
         PokeWriter w = PokeWriter::Resume(path, h.commands);  // every round resumes the file
         for (int p = w.num_completed(); p < kPlanned; ++p) {
           w.RecordFault({p, 1, "timeout", "no frame", false});
           w.Append(std::vector<float>(256, static_cast<float>(p)), Eigen::Vector2d(p, -p), "t");
+          if (ready[1] >= 0) {
+            (void)!::write(ready[1], "1", 1);
+            ::close(ready[1]);
+            ready[1] = -1;
+          }
         }
       } catch (...) {
         ::_exit(3);
       }
       ::_exit(0);
     }
-    std::this_thread::sleep_for(std::chrono::microseconds(20000 + rng() % 100000));
+    ::close(ready[1]);
+    char byte = 0;
+    const bool started = ::read(ready[0], &byte, 1) == 1;  // false: the child ended before its first poke
+    ::close(ready[0]);
+    REQUIRE(started);
+    std::this_thread::sleep_for(std::chrono::microseconds(rng() % 100000));
     ::kill(child, SIGKILL);
     int status = 0;
     ::waitpid(child, &status, 0);
@@ -467,7 +481,7 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
     CHECK(faults.size() >= static_cast<size_t>(std::min(previous, 64 + 4 * kPlanned)));
   }
   CAPTURE(previous);
-  CHECK(previous >= 25);  // the children did get pokes in between the kills
+  CHECK(previous >= 25);  // every child got at least its first poke in before its kill
   CHECK(fs::file_size(path) == file_size);  // everything was preallocated: no allocation after creation
   fs::remove(path);
 }
