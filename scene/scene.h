@@ -167,6 +167,22 @@ struct DetectorConfig {
   bool operator==(const DetectorConfig&) const = default;
 };
 
+// The camera that takes the frames in `nlcs acquire`: the simulated one
+// (the scene's [detector] through the simulator) or a GenICam / GigE Vision
+// camera through Aravis (hw/aravis_camera.h). A real camera reads a window
+// of detector.size pixels at (offset_x, offset_y) on its sensor: that window
+// is the scene's detector.
+struct CameraConfig {
+  std::string driver = "simulated";  // or "aravis"
+  std::string device;                // Aravis id, serial or address; empty: the only camera found
+  std::string pixel_format = "Mono16";  // "Mono8", "Mono12" or "Mono16"
+  std::optional<double> exposure;    // s; none: detector.exposure
+  std::optional<double> gain;        // the camera's own gain (its unit, often dB); none: as it is
+  int offset_x = 0, offset_y = 0;    // pixels: the window's lower-left corner on the sensor
+
+  bool operator==(const CameraConfig&) const = default;
+};
+
 struct RetrievalConfig {
   int grid = 256;
   std::optional<double> pitch;  // m; none = the detector pixel pitch
@@ -227,6 +243,7 @@ struct Scene {
   LensConfig lens;
   SplitterConfig splitter;
   DetectorConfig detector;
+  CameraConfig camera;
   RetrievalConfig retrieval;
   SimulationConfig simulation;
   CalibrationConfig calibration;

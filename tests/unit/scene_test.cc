@@ -253,9 +253,13 @@ TEST_CASE("a scene with every optional key set round-trips") {
       "splitter.channel=[{name = \"a\", path = [{air = \"200 mm\"}], flux_fraction = 0.3}, "
       "{path = [{air = \"50 mm\"}, {glass = \"20 mm\", index = 1.5}, {air = \"180 mm\"}]}, "
       "{path = [{air = \"300 mm\"}, {mirror = 0}]}, {path = [{air = \"340 mm\"}]}]",
-      "detector.roi=[{channel = 2, x = 10, y = 10, size = 100}]"};
+      "detector.roi=[{channel = 2, x = 10, y = 10, size = 100}]", "camera.driver=\"aravis\"",
+      "camera.device=\"Aravis-Fake-GV01\"", "camera.pixel_format=\"Mono12\"",
+      "camera.exposure=\"2 ms\"", "camera.gain=-1.5", "camera.offset_x=16", "camera.offset_y=8"};
   const Scene scene = LoadScene(Source("scenes/lab-f500.toml"), sets, RoiRule::kReport);
   REQUIRE(scene.turbulence.outer_scale.has_value());
+  REQUIRE(scene.camera.gain == -1.5);
+  CHECK(scene.camera.exposure == 2e-3);
   const std::string text = SceneToToml(scene);
   CAPTURE(text);
   Scene again = ParseSceneText(text, "resolved", {}, std::nullopt, RoiRule::kReport);
