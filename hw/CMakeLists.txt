@@ -9,3 +9,21 @@ target_link_libraries(nlcs_hw PUBLIC nlcs::io nlcs::scene nlcs::optics)
 add_library(nlcs_hw_simulated simulated.cc)
 add_library(nlcs::hw_simulated ALIAS nlcs_hw_simulated)
 target_link_libraries(nlcs_hw_simulated PUBLIC nlcs::hw nlcs::sim)
+
+# The Aravis camera (GenICam / GigE Vision), built with Aravis when
+# pkg-config finds it (and NLCS_ARAVIS is on); without, it refuses in one
+# line (hw/aravis_camera.h).
+option(NLCS_ARAVIS "Build the Aravis camera back end when Aravis is found" ON)
+if(NLCS_ARAVIS)
+  pkg_check_modules(ARAVIS IMPORTED_TARGET aravis-0.8>=0.8)
+endif()
+add_library(nlcs_hw_aravis aravis_camera.cc)
+add_library(nlcs::hw_aravis ALIAS nlcs_hw_aravis)
+target_link_libraries(nlcs_hw_aravis PUBLIC nlcs::hw)
+if(ARAVIS_FOUND)
+  target_link_libraries(nlcs_hw_aravis PRIVATE PkgConfig::ARAVIS)
+  target_compile_definitions(nlcs_hw_aravis PRIVATE NLCS_HAVE_ARAVIS=1)
+else()
+  message(STATUS "Aravis (aravis-0.8) not found: camera.driver = \"aravis\" will be refused; "
+                 "install libaravis-dev (tools/install-deps.sh) for it")
+endif()

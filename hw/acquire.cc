@@ -42,7 +42,28 @@ void CheckSameSystem(const std::string& path, const PokeHeader& before, const Po
   }
 }
 
+class CameraBackEnd : public BackEnd {
+ public:
+  CameraBackEnd(std::unique_ptr<BackEnd> dm_side, std::unique_ptr<Camera> camera)
+      : dm_side_(std::move(dm_side)), camera_(std::move(camera)) {}
+  Camera& camera() override { return *camera_; }
+  DmDevice& dm() override { return dm_side_->dm(); }
+  AcquisitionPlan Plan(const PlanOptions& options) const override {
+    return dm_side_->Plan(options);
+  }
+
+ private:
+  std::unique_ptr<BackEnd> dm_side_;
+  std::unique_ptr<Camera> camera_;
+};
+
 }  // namespace
+
+std::unique_ptr<BackEnd> WithCamera(std::unique_ptr<BackEnd> dm_side,
+                                    std::unique_ptr<Camera> camera) {
+  NLCS_CHECK(dm_side != nullptr && camera != nullptr, "a back end needs a DM and a camera");
+  return std::make_unique<CameraBackEnd>(std::move(dm_side), std::move(camera));
+}
 
 void AcquireRequest::Validate() const {
   if (output.empty()) throw InvalidArgument("acquire: no poke file given (-o POKES.h5)");

@@ -48,6 +48,12 @@ class BackEnd {
   virtual std::optional<Recorded> recorded() const { return std::nullopt; }
 };
 
+// A back end taking its frames from `camera` (e.g. a real camera, hw/aravis_camera.h)
+// and its DM and plan from `dm_side` (e.g. the simulated bench): the journal
+// records the camera's description as the source, and no seeds (a real
+// camera's frames depend on none).
+std::unique_ptr<BackEnd> WithCamera(std::unique_ptr<BackEnd> dm_side, std::unique_ptr<Camera> camera);
+
 // Builds the back end for the scene the acquisition uses (turbulence off).
 using BackEndFactory = std::function<std::unique_ptr<BackEnd>(const Scene& scene)>;
 

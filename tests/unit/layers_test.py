@@ -67,6 +67,7 @@ OWNED_HEADERS = {
     "hdf5.h": "io/h5.cc",
     "fitsio.h": "io/fits.cc",
     "png.h": "io/png.cc",
+    "arv.h": "hw/aravis_camera.cc",
 }
 # Folders that may include anything, the wrapped headers too (a test reads a PNG back).
 UNRESTRICTED = {"tests", "bench", "fuzz"}
