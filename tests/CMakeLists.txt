@@ -59,7 +59,7 @@ nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
 nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw_simulated)
-nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw_simulated)
+nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw_simulated nlcs::hw_aravis)
 # Damaged files: checksums, ADC ranges, NaN truth, plan vs read-back (issue 16).
 find_package(ZLIB REQUIRED)
 nlcs_add_test(io_badinput_tests LABEL badinput SOURCES badinput/io_input_test.cc LIBS nlcs::io ZLIB::ZLIB)
@@ -95,6 +95,14 @@ add_test(NAME cli:fits-calibration
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/fits_calibration.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-fits-calibration)
 set_tests_properties(cli:acquire cli:fits-calibration PROPERTIES LABELS cli)
+# The Aravis camera against Aravis's GigE Vision simulator on 127.0.0.1 (issue
+# 17, item 4); exit 77 = skipped without the simulator or without Aravis. The
+# simulator holds UDP port 3956: one such test at a time.
+add_test(NAME cli:aravis
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/aravis.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-aravis)
+set_tests_properties(cli:aravis PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 20
+                     RESOURCE_LOCK gige_vision_port)
 
 # Interaction-matrix CLI (issue 6, item 3).
 add_test(NAME cli:imat

@@ -13,5 +13,5 @@ add_executable(nlcs nlcs_main.cc acquire_command.cc arguments.cc channels_comman
   retrieve_command.cc simulate_command.cc calibrate_command.cc loop_command.cc)
 target_include_directories(nlcs PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 add_dependencies(nlcs nlcs_version_header)
-target_link_libraries(nlcs PRIVATE nlcs::control nlcs::hw_simulated nlcs::hw nlcs::calib nlcs::pipeline nlcs::sim nlcs::io nlcs::design nlcs::scene nlcs::optics
+target_link_libraries(nlcs PRIVATE nlcs::control nlcs::hw_simulated nlcs::hw_aravis nlcs::hw nlcs::calib nlcs::pipeline nlcs::sim nlcs::io nlcs::design nlcs::scene nlcs::optics
                                    Boost::program_options)

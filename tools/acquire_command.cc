@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "hw/acquire.h"
+#include "hw/aravis_camera.h"
 #include "hw/replay.h"
 #include "hw/simulated.h"
 #include "scene/parse.h"
@@ -44,8 +45,9 @@ int RunAcquire(const std::vector<std::string>& args) {
       "Acquires a calibration set: the flat (the scene's DM shape), then each poke\n"
       "pattern pushed and pulled by the amplitude, each the mean of --frames frames\n"
       "taken --settle after the DM command. Simulated from SCENE.toml (turbulence off,\n"
-      "the detector's noise seeded by simulation.noise_seed) or replayed from a\n"
-      "recording. Every poke is written to POKES.h5 as soon as it is complete\n"
+      "the detector's noise seeded by simulation.noise_seed), taken by a real camera\n"
+      "(the scene's [camera] driver = \"aravis\", with the simulated DM), or replayed\n"
+      "from a recording. Every poke is written to POKES.h5 as soon as it is complete\n"
       "(docs/hdf5-schema.md, nlcs.pokes), so a killed run keeps every completed poke;\n"
       "--resume finishes it. Faults are retried --max-attempts times per poke, then\n"
       "reported with the poke index. An existing POKES.h5 is replaced only with\n"
@@ -105,12 +107,21 @@ int RunAcquire(const std::vector<std::string>& args) {
   });
 
   const Scene scene = LoadScene(scene_path, overrides);
+  if (!replay.empty() && scene.camera.driver != "simulated") {
+    throw po::error(Concat("--replay plays a recording, not the scene's camera.driver = \"",
+                           scene.camera.driver, "\": drop one of them"));
+  }
   request.inputs = SceneSourceFiles(scene_path);
   if (!replay.empty()) request.inputs.push_back(replay);
   request.provenance = MakeProvenance("acquire", args);
   ProgressBar progress("acquire", 1);
   request.progress = [&](int done, int planned) { progress.Update(done, planned); };
   const hw::BackEndFactory back_end = [&](const Scene& s) -> std::unique_ptr<hw::BackEnd> {
+    if (replay.empty() && s.camera.driver == "aravis") {
+      // The camera opens first: a missing one costs no simulator.
+      std::unique_ptr<hw::Camera> camera = hw::MakeAravisCamera(s);
+      return hw::WithCamera(hw::MakeSimulatedBackEnd(s, simulated), std::move(camera));
+    }
     if (replay.empty()) return hw::MakeSimulatedBackEnd(s, simulated);
     return hw::MakeReplayBackEnd(s, replay, hw::SceneDmActuators(s));
   };

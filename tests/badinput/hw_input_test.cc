@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "hw/aravis_camera.h"
 #include "hw/replay.h"
 #include "hw/sequencer.h"
 #include "hw/simulated.h"
@@ -182,4 +183,33 @@ TEST_CASE("a FITS folder without a usable manifest is refused naming the file an
   CHECK_THROWS_WITH_AS(hw::LoadFitsFolderRecording(folder.string(), scene.detector),
                        doctest::Contains("flat.fits: listed in"), IoError);
   fs::remove_all(folder);
+}
+
+TEST_CASE("an Aravis camera it cannot use is refused in one line before anything is opened") {
+  Scene scene = SmallScene();
+  scene.camera.driver = "aravis";
+  scene.camera.device = "nlcs-test-no-such-camera";
+  if (!hw::AravisAvailable()) {
+    // Built without Aravis: the one line says how to get it.
+    CHECK_THROWS_WITH_AS(hw::MakeAravisCamera(scene), doctest::Contains("install libaravis-dev"),
+                         InvalidArgument);
+    return;
+  }
+  // Too few bits for the detector: refused before any camera is looked for.
+  scene.camera.pixel_format = "Mono8";
+  CHECK_THROWS_WITH_AS(hw::MakeAravisCamera(scene),
+                       "camera.pixel_format = \"Mono8\" holds 8 bits, detector.bit_depth = 16: "
+                       "choose a wider format or lower detector.bit_depth",
+                       InvalidArgument);
+  // A device no interface finds: the line names it and what Aravis sees.
+  scene.camera.pixel_format = "Mono16";
+  try {
+    hw::MakeAravisCamera(scene);
+    FAIL("a camera that does not exist was opened");
+  } catch (const HardwareError& e) {
+    const std::string what = e.what();
+    CHECK(what.find("camera.device = \"nlcs-test-no-such-camera\": not found") == 0);
+    CHECK(what.find("arv-tool-0.8 lists them") != std::string::npos);
+    CHECK(what.find('\n') == std::string::npos);
+  }
 }

@@ -1,0 +1,62 @@
+"""Checks poke files taken from Aravis's GigE Vision simulator; run by tests/cli/aravis.sh.
+
+usage: check_aravis.py frames POKES.h5 NX NY BITS SOURCE   complete; every frame NY x NX of
+                                                           integers in [0, 2^BITS - 1], not flat;
+                                                           the source names SOURCE
+       check_aravis.py faults POKES.h5 KINDS MIN [--open]  at least MIN faults of the first of
+                                                           KINDS (comma-separated), none of
+                                                           another; all recovered unless --open
+       check_aravis.py partial POKES.h5                    unfinished, at least one poke kept
+Exit status 0 if the check holds; an assertion names what failed.
+"""
+import sys
+
+import h5py
+import numpy as np
+
+
+def frames(path, nx, ny, bits, source):
+    e = h5py.File(path, "r")["entry"]
+    planned, done = int(e.attrs["num_planned"]), int(e.attrs["completed"])
+    assert done == planned and bool(e.attrs["complete"]), f"{path}: {done} of {planned} pokes"
+    src = e.attrs["source"]
+    src = src.decode() if isinstance(src, bytes) else str(src)
+    assert source in src, f"{path}: source {src!r} does not name {source!r}"
+    d = e["pokes/data"]
+    assert d.shape[1:] == (ny, nx), f"{path}: frames {d.shape[1:]}, expected {(ny, nx)}"
+    top = 2 ** bits - 1
+    for p in range(done):
+        f = d[p].astype(np.float64)
+        assert np.isfinite(f).all() and (f == np.round(f)).all(), f"poke {p}: not integer ADU"
+        assert f.min() >= 0 and f.max() <= top, f"poke {p}: values {f.min()}..{f.max()} beyond 0..{top}"
+        assert f.max() > f.min(), f"poke {p}: a flat frame"
+    return done
+
+
+def faults(path, kinds, minimum, open_ok):
+    allowed = kinds.split(",")
+    g = h5py.File(path, "r")["entry/faults"]
+    m = int(g.attrs["num_faults"])
+    got = [k.decode() if isinstance(k, bytes) else str(k) for k in g["kind"][:m]]
+    assert set(got) <= set(allowed), f"{path}: fault kinds {set(got)}, expected only {allowed}"
+    n = got.count(allowed[0])
+    assert n >= minimum, f"{path}: {n} faults of kind {allowed[0]}, expected at least {minimum}"
+    assert open_ok or (g["recovered"][:m] == 1).all(), g["recovered"][:m]
+
+
+def partial(path):
+    e = h5py.File(path, "r")["entry"]
+    planned, done = int(e.attrs["num_planned"]), int(e.attrs["completed"])
+    assert 1 <= done < planned and not bool(e.attrs["complete"]), (done, planned)
+    assert np.isfinite(e["pokes/data"][:done].astype(np.float64)).all()
+
+
+cmd = sys.argv[1]
+if cmd == "frames":
+    frames(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5]), sys.argv[6])
+elif cmd == "faults":
+    faults(sys.argv[2], sys.argv[3], int(sys.argv[4]), "--open" in sys.argv[5:])
+elif cmd == "partial":
+    partial(sys.argv[2])
+else:
+    sys.exit(f"unknown check {cmd}")
