@@ -101,7 +101,7 @@ set_tests_properties(cli:acquire cli:fits-calibration PROPERTIES LABELS cli)
 add_test(NAME cli:aravis
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/aravis.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-aravis)
-set_tests_properties(cli:aravis PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 20
+set_tests_properties(cli:aravis PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 55
                      RESOURCE_LOCK gige_vision_port)
 
 # Interaction-matrix CLI (issue 6, item 3).
