@@ -9,3 +9,17 @@ target_link_libraries(nlcs_hw PUBLIC nlcs::io nlcs::scene nlcs::optics)
 add_library(nlcs_hw_simulated simulated.cc)
 add_library(nlcs::hw_simulated ALIAS nlcs_hw_simulated)
 target_link_libraries(nlcs_hw_simulated PUBLIC nlcs::hw nlcs::sim)
+target_sources(nlcs_hw PRIVATE dm_plugin.cc)
+target_link_libraries(nlcs_hw PRIVATE ${CMAKE_DL_LIBS})
+
+# The simulated DM as a DM plugin (hw/dm_plugin_abi.h), loaded at run time
+# like a lab's shim: the ABI's reference implementation. It carries its own
+# copy of the layers it uses, so those are built position-independent; only
+# the ABI's functions are exported.
+set_target_properties(nlcs_core nlcs_optics nlcs_scene nlcs_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(nlcs_hw_simulated_dm MODULE plugins/simulated_dm.cc)
+target_link_libraries(nlcs_hw_simulated_dm PRIVATE nlcs::sim nlcs::scene)
+set_target_properties(nlcs_hw_simulated_dm PROPERTIES
+  PREFIX "lib" OUTPUT_NAME "nlcs_simulated_dm" CXX_VISIBILITY_PRESET hidden
+  LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/plugins")
+target_link_options(nlcs_hw_simulated_dm PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)

@@ -42,6 +42,24 @@ void CheckSameSystem(const std::string& path, const PokeHeader& before, const Po
   }
 }
 
+// The DM takes the flat (and reads it back) before the poke file is made or
+// reopened: a mirror that refuses its first command costs no file.
+void CheckDmAnswers(DmDevice& dm, const AcquisitionPlan& plan) {
+  dm.SetTag(AcquisitionTag{});
+  try {
+    dm.Apply(plan.commands.row(0).transpose());
+    const Eigen::VectorXd read = dm.ReadBack();
+    if (read.size() != dm.num_actuators()) {
+      throw DeviceFault("dm-readback", Concat("the DM reports ", read.size(), " actuators, expected ",
+                                              dm.num_actuators()));
+    }
+  } catch (const DeviceFault& e) {
+    throw HardwareError(Concat(dm.Describe(), " failed the flat command before the acquisition began (",
+                               e.kind(), ": ", e.what(), "); no poke file was written or changed: fix the "
+                               "DM and rerun"));
+  }
+}
+
 }  // namespace
 
 void AcquireRequest::Validate() const {
@@ -129,6 +147,8 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
   std::vector<std::string> inputs = request.inputs;
   for (const std::string& file : back_end->inputs()) inputs.push_back(file);
   const AcquisitionPlan plan = back_end->Plan(plan_options);
+
+  CheckDmAnswers(dm, plan);
 
   PokeHeader header;
   header.scene_name = scene.name;

@@ -87,8 +87,10 @@ struct AcquireOutcome {
 // (CheckOutput; with resume it must exist, be unfinished, and is locked for
 // the whole acquisition, so a second process is refused in one line). A new
 // journal is created only if its size (PokeFileBytes) fits the free disk.
-// Throws IoError / InvalidArgument / HardwareError with one line; every
-// completed poke stays in the journal.
+// The back end's DM then takes the plan's flat and reads it back, before
+// the journal is made or reopened: a DM that fails it throws HardwareError
+// and no file is written. Throws IoError / InvalidArgument / HardwareError
+// with one line; every completed poke stays in the journal.
 AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
                        const BackEndFactory& make_back_end);
 

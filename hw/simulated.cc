@@ -5,6 +5,7 @@
 #include <limits>
 #include <random>
 
+#include "hw/dm_plugin.h"
 #include "optics/fft.h"
 #include "optics/zernike.h"
 #include "scene/layout.h"
@@ -103,7 +104,7 @@ void SimulatedDm::Apply(const Eigen::VectorXd& command) {
 
 // ------------------------------------------------------------------ camera
 
-SimulatedCamera::SimulatedCamera(const SystemSimulator& sim, const SimulatedDm& dm,
+SimulatedCamera::SimulatedCamera(const SystemSimulator& sim, const DmDevice& dm,
                                  const SimulatedBenchOptions& options,
                                  std::shared_ptr<FaultInjector> faults)
     : sim_(sim), dm_(dm), options_(options), faults_(std::move(faults)) {
@@ -223,15 +224,22 @@ namespace {
 
 class SimulatedBackEnd : public BackEnd {
  public:
-  SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) : sim_(scene, 1) {
+  // A plugin DM is opened (and checked) first: its failures cost no simulator.
+  SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options)
+      : plugin_dm_(scene.dm.driver == "plugin" ? OpenPluginDm(scene) : nullptr), sim_(scene, 1) {
     SimulatedBenchOptions bench;
     bench.noise_seed = scene.simulation.noise_seed;
     bench.noiseless = options.noiseless;
     bench.faults = options.faults;
-    bench_ = MakeSimulatedBench(sim_, bench);
+    if (plugin_dm_) {
+      bench_.faults = std::make_shared<FaultInjector>(bench.faults);
+      bench_.camera = std::make_unique<SimulatedCamera>(sim_, *plugin_dm_, bench, bench_.faults);
+    } else {
+      bench_ = MakeSimulatedBench(sim_, bench);
+    }
   }
   Camera& camera() override { return *bench_.camera; }
-  DmDevice& dm() override { return *bench_.dm; }
+  DmDevice& dm() override { return plugin_dm_ ? *plugin_dm_ : *bench_.dm; }
   AcquisitionPlan Plan(const PlanOptions& options) const override {
     return MakePlan(*sim_.dm(), sim_.BaseCommand(), options);
   }
@@ -240,14 +248,24 @@ class SimulatedBackEnd : public BackEnd {
   }
 
  private:
+  std::unique_ptr<DmDevice> plugin_dm_;  // dm.driver = "plugin"
   SystemSimulator sim_;
-  SimulatedBench bench_;
+  SimulatedBench bench_;  // without a DM when plugin_dm_ drives the mirror
 };
 
 }  // namespace
 
 std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) {
   if (!scene.dm.enabled) throw InvalidArgument("the scene has no [dm]: a calibration acquisition needs one");
+  if (scene.dm.driver != "simulated") {
+    for (const FaultSpec& f : options.faults) {
+      if (f.kind == "dm-refused" || f.kind == "stuck-actuator") {
+        throw InvalidArgument(Concat("--inject-fault ", f.kind, "@", f.poke, ": DM faults are injected into "
+                                     "dm.driver = \"simulated\", this scene's DM is a plugin (", scene.dm.plugin,
+                                     "); drop it or use the simulated driver"));
+      }
+    }
+  }
   CheckResources(EstimateSimulation(scene, DeriveLayout(scene)), "the simulated bench", "", options.force);
   return std::make_unique<SimulatedBackEnd>(scene, options);
 }

@@ -84,9 +84,10 @@ class SimulatedDm : public DmDevice {
 
 class SimulatedCamera : public Camera {
  public:
-  // `sim` and `dm` must outlive this object. Settings start at the scene's
-  // detector (whole sensor, its exposure and gain).
-  SimulatedCamera(const SystemSimulator& sim, const SimulatedDm& dm, const SimulatedBenchOptions& options,
+  // `sim` and `dm` must outlive this object; it images what `dm` reads back
+  // (the simulated DM, or the simulated DM plugin). Settings start at the
+  // scene's detector (whole sensor, its exposure and gain).
+  SimulatedCamera(const SystemSimulator& sim, const DmDevice& dm, const SimulatedBenchOptions& options,
                   std::shared_ptr<FaultInjector> faults);
   std::string Describe() const override;
   int sensor_nx() const override;
@@ -101,7 +102,7 @@ class SimulatedCamera : public Camera {
 
  private:
   const SystemSimulator& sim_;
-  const SimulatedDm& dm_;
+  const DmDevice& dm_;
   SimulatedBenchOptions options_;
   std::shared_ptr<FaultInjector> faults_;
   CameraSettings settings_;
@@ -141,7 +142,10 @@ struct SimulatedBackEndOptions {
   bool force = false;      // build it even where the memory estimate exceeds the machine's
 };
 // The simulated bench of `scene` (one SystemSimulator, its camera and DM) as
-// an acquisition back end (hw/acquire.h): the noise seeded by the scene's
+// an acquisition back end (hw/acquire.h). Its DM is the scene's dm.driver:
+// the in-process SimulatedDm, or the plugin dm.plugin (hw/dm_plugin.h),
+// opened and checked before the simulator is built; injected DM faults
+// need the in-process one (InvalidArgument). The noise seeded by the scene's
 // simulation.noise_seed (recorded as a seed), plans from its DM model.
 // Refuses, before building anything, a simulator whose memory estimate
 // (sim/estimate.h) exceeds the machine's unless options.force. Its FFT plans

@@ -121,6 +121,21 @@ void CheckTurbulence(const SceneDocument& doc, const Scene& s) {
 
 void CheckDm(const SceneDocument& doc, const Scene& s) {
   if (!s.dm.enabled) return;
+  if (s.dm.driver == "plugin" && s.dm.plugin.empty()) {
+    Fail(Locate(doc, "dm.driver"),
+         "dm.driver = \"plugin\" needs dm.plugin, the plugin's shared library (e.g. dm.plugin = "
+         "\"plugins/libmydm.so\", docs/dm-plugin.md)");
+  }
+  if (s.dm.driver != "plugin") {
+    for (const char* key : {"dm.plugin", "dm.plugin_settings"}) {
+      const bool given = key == std::string("dm.plugin") ? !s.dm.plugin.empty() : !s.dm.plugin_settings.empty();
+      if (given) {
+        Fail(Locate(doc, doc.leaves.count(key) ? key : Concat(key, ".", s.dm.plugin_settings.begin()->first)),
+             Concat(key, " is used only with dm.driver = \"plugin\" (dm.driver is \"", s.dm.driver,
+                    "\"); set dm.driver = \"plugin\" or remove ", key));
+      }
+    }
+  }
   const int active = DmActiveActuatorCount(s.dm);
   for (size_t i = 0; i < s.dm.dead_actuators.size(); ++i) {
     if (s.dm.dead_actuators[i] >= active) {

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -81,6 +82,12 @@ struct DmConfig {
   std::vector<int> dead_actuators;  // indices in the active list
   std::vector<ZernikeTerm> shape;   // requested wavefront, fitted by the actuators
   DmRegistration registration;
+  // What drives the mirror on a bench: "simulated" (nlcs's model, in
+  // process) or "plugin" (a shared library of the DM plugin ABI,
+  // hw/dm_plugin_abi.h).
+  std::string driver = "simulated";
+  std::string plugin;  // the library (driver "plugin"): absolute once loaded
+  std::map<std::string, std::string> plugin_settings;  // passed to its open call, as text
 
   bool operator==(const DmConfig&) const = default;
 };

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 
 #include "core/error.h"
@@ -89,6 +90,80 @@ void WriteShift(TomlWriter& w, const KeySpec& spec, const Scene& s) {
   w.Value(spec, TomlWriter::List(
                     std::vector<double>{s.dm.registration.shift_x, s.dm.registration.shift_y},
                     [](double x) { return TomlWriter::Quantity(x, D::kDimensionless); }));
+}
+
+// dm.plugin: a path resolves like an include, relative to the folder of the
+// file that holds it (or, from --set, to the working directory), and is kept
+// absolute, so that the resolved scene a run records names the same file.
+void ReadPlugin(SceneReader& r, const KeySpec& spec, Scene& s) {
+  const auto v = r.Get(std::string(spec.key));
+  if (!v) return;
+  const std::string text = AsString(*v);
+  if (text.empty()) v->Reject("must name the plugin's shared library (e.g. \"plugins/libmydm.so\")");
+  std::filesystem::path path(text);
+  if (path.is_relative()) {
+    if (v->origin.from_override) {
+      path = std::filesystem::absolute(path);
+    } else if (const auto folder = r.doc().folders.find(v->origin.file);
+               folder != r.doc().folders.end()) {
+      path = std::filesystem::absolute(std::filesystem::path(folder->second) / path);
+    } else {
+      v->Reject(Concat("a relative path in a scene read from ", v->origin.file,
+                       " has no folder to resolve against; give an absolute path"));
+    }
+  }
+  s.dm.plugin = path.lexically_normal().string();
+}
+
+void WritePlugin(TomlWriter& w, const KeySpec& spec, const Scene& s) {
+  if (!s.dm.plugin.empty()) w.Value(spec, TomlWriter::String(s.dm.plugin));
+}
+
+// dm.plugin_settings: any keys (the plugin's own), each a string, number or
+// boolean, kept as text: what the plugin's open call receives.
+void ReadPluginSettings(SceneReader& r, const KeySpec& spec, Scene& s) {
+  const std::string prefix = Concat(spec.key, ".");
+  std::vector<std::string> keys;
+  for (const auto& [key, _] : r.doc().leaves) {
+    if (key.rfind(prefix, 0) == 0) keys.push_back(key);
+  }
+  if (const auto v = r.Get(std::string(spec.key))) {
+    v->Reject("must be a table of the plugin's settings, e.g. {serial = \"BAX123\", timeout_ms = 100}");
+  }
+  if (keys.size() > spec.size.max) {
+    Fail(r.doc().leaves.at(keys[spec.size.max]).key_origin,
+         Concat(spec.key, " holds more than ", spec.size.max, " settings"));
+  }
+  for (const std::string& key : keys) {
+    const Located v = *r.Get(key);
+    std::string text;
+    if (const auto* str = v.node->as_string()) {
+      text = str->get();
+    } else if (const auto* i = v.node->as_integer()) {
+      text = Concat(i->get());
+    } else if (const auto* f = v.node->as_floating_point()) {
+      char buffer[32];
+      std::snprintf(buffer, sizeof buffer, "%.17g", f->get());
+      text = buffer;
+    } else if (const auto* b = v.node->as_boolean()) {
+      text = b->get() ? "true" : "false";
+    } else {
+      v.Reject("a plugin setting is a string, a number or a boolean");
+    }
+    s.dm.plugin_settings[key.substr(prefix.size())] = text;
+  }
+}
+
+void WritePluginSettings(TomlWriter& w, const KeySpec& spec, const Scene& s) {
+  if (s.dm.plugin_settings.empty()) return;
+  TomlWriter::Entry entry;
+  for (const auto& [key, value] : s.dm.plugin_settings) {
+    // A dotted key (from a nested table) is written quoted: one key again.
+    const bool bare = !key.empty() && key.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz"
+                                                            "0123456789_-") == std::string::npos;
+    entry.emplace_back(bare ? key : TomlWriter::String(key), TomlWriter::String(value));
+  }
+  w.Value(spec, TomlWriter::Inline(entry));
 }
 
 // ------------------------------------------------------------ path segments
@@ -560,6 +635,36 @@ const std::vector<KeySpec>& Table() {
        .why = "an index of the active actuators (checked against `actuators` and `mask` when the "
               "scene loads)",
        .field = NLCS_FIELD(dm.dead_actuators)},
+      {.key = "dm.driver",
+       .doc_table = "dm",
+       .type = V::kChoice,
+       .choices = {"simulated", "plugin"},
+       .doc = "what drives the mirror in an acquisition: nlcs's DM model in process, or a shared "
+              "library of the DM plugin ABI (docs/dm-plugin.md)",
+       .field = NLCS_FIELD(dm.driver)},
+      {.key = "dm.plugin",
+       .doc_table = "dm",
+       .type = V::kString,
+       .presence = P::kOptional,
+       .doc = "the plugin's shared library (`dm.driver = \"plugin\"`), relative to the folder of the "
+              "file that sets it",
+       .why = "required with `dm.driver = \"plugin\"`, refused without it",
+       .example = "\"plugins/libmydm.so\"",
+       .read = ReadPlugin,
+       .write = WritePlugin,
+       .doc_default = "none"},
+      {.key = "dm.plugin_settings",
+       .doc_table = "dm",
+       .type = V::kCompound,
+       .size = {0, 256},
+       .doc = "what the plugin's open call receives: its own keys, each a string, number or boolean, "
+              "passed as text",
+       .why = "only with `dm.driver = \"plugin\"`",
+       .read = ReadPluginSettings,
+       .write = WritePluginSettings,
+       .doc_type = "table",
+       .doc_default = "`{}`",
+       .doc_allowed = "0 to 256 entries"},
       {.key = "dm.shape",
        .doc_table = "dm",
        .type = V::kCompound,

@@ -139,8 +139,48 @@ add_test(NAME cli:determinism
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-determinism)
 set_tests_properties(cli:determinism PROPERTIES LABELS cli COST 40)
 
+# The DM plugin ABI (issue 17, item 5): nlcs's simulated DM as a plugin, and
+# a plain-C plugin built four ways (working, a missing symbol, another ABI
+# version, a failing apply).
+foreach(pair "nlcs_test_dm:" "nlcs_test_dm_missing:MISSING_SYMBOL" "nlcs_test_dm_version:WRONG_VERSION"
+             "nlcs_test_dm_apply:FAILING_APPLY")
+  string(REPLACE ":" ";" pair "${pair}")
+  list(GET pair 0 target)
+  list(LENGTH pair n)
+  set(variant "")
+  if(n GREATER 1)
+    list(GET pair 1 variant)
+  endif()
+  add_library(${target} MODULE plugins/test_dm.c)
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
+  set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF PREFIX "lib"
+                        LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/plugins")
+  if(NOT variant STREQUAL "")
+    target_compile_definitions(${target} PRIVATE TEST_DM_${variant})
+  endif()
+endforeach()
+set(nlcs_dm_plugin_paths
+  NLCS_SIMULATED_DM_PLUGIN="$<TARGET_FILE:nlcs_hw_simulated_dm>"
+  NLCS_TEST_DM_PLUGIN="$<TARGET_FILE:nlcs_test_dm>"
+  NLCS_TEST_DM_MISSING="$<TARGET_FILE:nlcs_test_dm_missing>"
+  NLCS_TEST_DM_VERSION="$<TARGET_FILE:nlcs_test_dm_version>"
+  NLCS_TEST_DM_APPLY="$<TARGET_FILE:nlcs_test_dm_apply>")
+nlcs_add_test(dm_plugin_unit_tests LABEL unit SOURCES unit/dm_plugin_test.cc LIBS nlcs::hw_simulated)
+nlcs_add_test(dm_plugin_badinput_tests LABEL badinput SOURCES badinput/dm_plugin_input_test.cc LIBS nlcs::hw_simulated)
+foreach(suite dm_plugin_unit_tests dm_plugin_badinput_tests)
+  target_compile_definitions(${suite} PRIVATE ${nlcs_dm_plugin_paths})
+  add_dependencies(${suite} nlcs_hw_simulated_dm nlcs_test_dm nlcs_test_dm_missing nlcs_test_dm_version
+                   nlcs_test_dm_apply)
+endforeach()
+add_test(NAME cli:dm-plugin
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/dm_plugin.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-dm-plugin
+                 $<TARGET_FILE:nlcs_hw_simulated_dm> $<TARGET_FILE_DIR:nlcs_test_dm>)
+set_tests_properties(cli:dm-plugin PROPERTIES LABELS cli COST 10)
+
 # The CLI's FFT wisdom store (optics/fft.h) lives in the build tree, never in
 # the user's ~/.cache (every add_test above; the doctest suites open none).
 get_property(nlcs_command_tests DIRECTORY PROPERTY TESTS)
 set_property(TEST ${nlcs_command_tests} APPEND PROPERTY ENVIRONMENT
              "NLCS_FFTW_WISDOM=${CMAKE_CURRENT_BINARY_DIR}/fftw-wisdom")
+

@@ -94,6 +94,7 @@ void SceneDocument::LoadIncluded(const std::string& path, const Located* site,
 void SceneDocument::Compose(std::unique_ptr<toml::table> table, const std::string& file,
                             const std::optional<std::string>& include_dir) {
   if (top_file.empty()) top_file = file;
+  if (include_dir) folders.emplace(file, *include_dir);
   if (const toml::node* inc = table->get("include")) {
     const Located v{inc, OriginOf(*inc, file), "include"};
     if (!include_dir) {

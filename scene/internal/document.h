@@ -36,6 +36,9 @@ class SceneDocument {
   // Every leaf (arrays are leaves, an array of tables too), by dotted key.
   std::map<std::string, Located> leaves;
   std::map<std::string, Origin> sections;  // where each [table] starts
+  // The folder each file's relative paths (includes, dm.plugin) resolve
+  // against, by the file name its origins carry; text without one is absent.
+  std::map<std::string, std::string> folders;
   std::string top_file;
 
  private:

@@ -1,0 +1,122 @@
+// The DM plugin ABI (hw/dm_plugin_abi.h) through hw::PluginDm: nlcs's
+// simulated DM built as a plugin reads back what the in-process simulated DM
+// does, and an acquisition through it writes the same poke file; a plain-C
+// plugin works the same way (issue 17, item 5).
+#include <doctest/doctest.h>
+
+#include <filesystem>
+#include <random>
+
+#include "hw/acquire.h"
+#include "hw/dm_plugin.h"
+#include "hw/simulated.h"
+#include "io/pokes.h"
+#include "scene/parse.h"
+#include "sim/system.h"
+#include "test_util.h"
+
+namespace nlcs {
+namespace {
+
+const std::string kScene = std::string(NLCS_SOURCE_DIR) + "/tests/scenes/acquire-small.toml";
+
+// The small acquisition scene with two dead actuators, driven by `driver`.
+Scene SceneWith(const std::string& driver, const std::string& plugin = "") {
+  std::vector<std::string> overrides = {"dm.dead_actuators=[3, 17]", "dm.driver=\"" + driver + "\""};
+  if (!plugin.empty()) overrides.push_back("dm.plugin=\"" + plugin + "\"");
+  return LoadScene(kScene, overrides);
+}
+
+// Seeded commands within the stroke, with both signs and the stroke itself.
+std::vector<Eigen::VectorXd> Commands(int n, double stroke) {
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-stroke, stroke);
+  std::vector<Eigen::VectorXd> out;
+  for (int i = 0; i < 6; ++i) {
+    Eigen::VectorXd c(n);
+    for (int k = 0; k < n; ++k) c[k] = u(rng);
+    out.push_back(c);
+  }
+  out.push_back(Eigen::VectorXd::Constant(n, stroke));
+  out.push_back(Eigen::VectorXd::Constant(n, -stroke));
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("the simulated DM plugin reads back what the in-process simulated DM does") {
+  const Scene in_process = SceneWith("simulated");
+  const SystemSimulator sim(in_process, 1);
+  hw::SimulatedDm reference(sim, nullptr);
+  hw::PluginDm plugin(hw::DmPluginSpecOf(SceneWith("plugin", NLCS_SIMULATED_DM_PLUGIN)));
+  REQUIRE(plugin.num_actuators() == reference.num_actuators());
+  CHECK(plugin.stroke() == reference.stroke());
+  CHECK(plugin.dead_actuators() == reference.dead_actuators());
+  CHECK(plugin.Describe() == "DM plugin libnlcs_simulated_dm.so (32 actuators)");
+  CHECK(plugin.ReadBack() == reference.ReadBack());  // both start flat at 0
+  for (const Eigen::VectorXd& c : Commands(reference.num_actuators(), reference.stroke())) {
+    reference.Apply(c);
+    plugin.Apply(c);
+    // The same double copied, dead actuators set to 0: equal bit for bit.
+    CHECK(plugin.ReadBack() == reference.ReadBack());
+    CHECK(plugin.ReadBack()[3] == 0.0);
+  }
+  // A command beyond the stroke is refused before the plugin sees it; the mirror keeps its state.
+  const Eigen::VectorXd held = plugin.ReadBack();
+  Eigen::VectorXd beyond = held;
+  beyond[5] = 1.5 * plugin.stroke();
+  CHECK_THROWS_WITH_AS(plugin.Apply(beyond), doctest::Contains("actuator 5 asked for"), InvalidArgument);
+  CHECK(plugin.ReadBack() == held);
+}
+
+TEST_CASE("an acquisition through the simulated DM plugin writes the poke file of the in-process DM") {
+  const test::ScratchFolder dir("dm-plugin-acquire");
+  hw::AcquireRequest request;
+  request.settle_time = 0.0;
+  request.frames_per_poke = 2;
+  const hw::SimulatedBackEndOptions options;
+  const hw::BackEndFactory simulate = [&](const Scene& s) { return hw::MakeSimulatedBackEnd(s, options); };
+  request.output = dir / "in-process.h5";
+  hw::Acquire(SceneWith("simulated"), request, simulate);
+  request.output = dir / "plugin.h5";
+  hw::Acquire(SceneWith("plugin", NLCS_SIMULATED_DM_PLUGIN), request, simulate);
+
+  const PokeReader a(dir / "in-process.h5"), b(dir / "plugin.h5");
+  REQUIRE(a.complete());
+  REQUIRE(b.complete());
+  REQUIRE(a.num_planned() == b.num_planned());
+  CHECK(a.header().commands == b.header().commands);
+  CHECK(a.header().source == b.header().source);
+  for (int p = 0; p < a.num_planned(); ++p) {
+    // The same noise seeds and the same read-back: the same frames, bit for bit.
+    CHECK(a.AppliedCommand(p) == b.AppliedCommand(p));
+    CHECK(a.MeanFrame(p) == b.MeanFrame(p));
+  }
+  // The journal's scene says which DM drove it.
+  CHECK(b.header().scene_toml.find("driver = \"plugin\"") != std::string::npos);
+  CHECK(b.header().scene_toml.find("libnlcs_simulated_dm.so") != std::string::npos);
+}
+
+TEST_CASE("a plugin written in plain C holds its commands, gets its settings and the nlcs.* keys") {
+  const test::ScratchFolder dir("dm-plugin-c");
+  Scene scene = SceneWith("plugin", NLCS_TEST_DM_PLUGIN);
+  scene.dm.plugin_settings["log"] = dir / "log.txt";
+  const hw::DmPluginSpec spec = hw::DmPluginSpecOf(scene);
+  // The scene's settings first (sorted), then what nlcs adds.
+  REQUIRE(spec.settings.size() == 4);
+  CHECK(spec.settings[0].first == "log");
+  CHECK(spec.settings[1] == std::pair<std::string, std::string>{"nlcs.actuators", "32"});
+  CHECK(spec.settings[2].first == "nlcs.stroke_m");
+  CHECK(std::stod(spec.settings[2].second) == doctest::Approx(3.5e-6).epsilon(1e-9));  // printed to 10 digits
+  CHECK(ParseSceneText(spec.settings[3].second, "nlcs.scene").dm == scene.dm);
+  {
+    hw::PluginDm dm(spec);
+    CHECK(test::ReadText(dir / "log.txt") == "open\n");  // opened, nothing applied
+    const Eigen::VectorXd c = Commands(32, scene.dm.stroke)[0];
+    dm.Apply(c);
+    CHECK(dm.ReadBack() == c);  // this mirror has no dead actuators of its own
+  }
+  CHECK(test::ReadText(dir / "log.txt") == "open\napply\nclose\n");
+}
+
+}  // namespace nlcs
