@@ -45,8 +45,10 @@ int RunAcquire(const std::vector<std::string>& args) {
       "pattern pushed and pulled by the amplitude, each the mean of --frames frames\n"
       "taken --settle after the DM command. Simulated from SCENE.toml (turbulence off,\n"
       "the detector's noise seeded by simulation.noise_seed) or replayed from a\n"
-      "recording. Every poke is written to POKES.h5 as soon as it is complete\n"
-      "(docs/hdf5-schema.md, nlcs.pokes), so a killed run keeps every completed poke;\n"
+      "recording. The DM is the scene's dm.driver: the simulated DM, or a DM plugin\n"
+      "(dm.plugin, docs/dm-plugin.md), loaded and checked before anything is written.\n"
+      "Every poke is written to POKES.h5 as soon as it is complete (docs/hdf5-schema.md,\n"
+      "nlcs.pokes), so a killed run keeps every completed poke;\n"
       "--resume finishes it. Faults are retried --max-attempts times per poke, then\n"
       "reported with the poke index. An existing POKES.h5 is replaced only with\n"
       "--force; the poke file is locked while it is written, so a second acquire on it\n"
@@ -105,6 +107,11 @@ int RunAcquire(const std::vector<std::string>& args) {
   });
 
   const Scene scene = LoadScene(scene_path, overrides);
+  if (!replay.empty() && scene.dm.driver == "plugin") {
+    throw InvalidArgument(Concat("--replay plays a recording's DM commands, but dm.driver = \"plugin\" would "
+                                 "command the mirror of ", scene.dm.plugin,
+                                 ": drop --replay, or replay with --set dm.driver=simulated"));
+  }
   request.inputs = SceneSourceFiles(scene_path);
   if (!replay.empty()) request.inputs.push_back(replay);
   request.provenance = MakeProvenance("acquire", args);

@@ -78,4 +78,12 @@ set -e
 one_line err.txt
 grep -q 'dm.driver = "plugin" needs dm.plugin' err.txt || { cat err.txt; fail "no dm.plugin"; }
 [ ! -e bad.h5 ] || fail "a poke file was written"
+# A replay never commands a plugin's mirror.
+set +e
+"$NLCS" acquire bench/scene.toml -o bad.h5 --replay reference.h5 2> err.txt; code=$?
+set -e
+[ "$code" -eq 1 ] || fail "--replay with a plugin DM: exit $code"
+one_line err.txt
+grep -q -- '--replay plays a recording' err.txt || { cat err.txt; fail "--replay with a plugin DM"; }
+[ ! -e bad.h5 ] || fail "a poke file was written"
 echo "PASS"

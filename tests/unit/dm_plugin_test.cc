@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <filesystem>
+#include <map>
 #include <random>
 
 #include "hw/acquire.h"
@@ -117,6 +118,45 @@ TEST_CASE("a plugin written in plain C holds its commands, gets its settings and
     CHECK(dm.ReadBack() == c);  // this mirror has no dead actuators of its own
   }
   CHECK(test::ReadText(dir / "log.txt") == "open\napply\nclose\n");
+}
+
+TEST_CASE("dm.plugin resolves like an include; the settings are text; the resolved scene reads back the same") {
+  namespace fs = std::filesystem;
+  const test::ScratchFolder dir("dm-plugin-scene");
+  dir.Write("lab/dm.toml",
+            "[dm]\ndriver = \"plugin\"\nplugin = \"../plugins/libacme.so\"\n"
+            "plugin_settings = {serial = \"BAX123\", gain = 1.5, retries = 3, verbose = true}\n");
+  dir.Write("scene.toml", "include = [\"" + kScene + "\", \"lab/dm.toml\"]\n");
+  const Scene scene = LoadScene(dir / "scene.toml");
+  // Relative to lab/, the folder of the file that sets it, whatever the working directory.
+  CHECK(scene.dm.plugin == fs::absolute(dir.path / "plugins/libacme.so").lexically_normal().string());
+  CHECK(scene.dm.plugin_settings == std::map<std::string, std::string>{
+                                        {"gain", "1.5"}, {"retries", "3"}, {"serial", "BAX123"}, {"verbose", "true"}});
+  const Scene again = ParseSceneText(SceneToToml(scene), "resolved");
+  CHECK(again.dm == scene.dm);
+  // From --set, relative to the working directory.
+  const Scene set = LoadScene(kScene, {"dm.driver=\"plugin\"", "dm.plugin=\"x/lib.so\""});
+  CHECK(set.dm.plugin == (fs::current_path() / "x/lib.so").lexically_normal().string());
+  // A stored scene has no folder: a relative path there is refused.
+  std::string stored = SceneToToml(scene);
+  stored.replace(stored.find(scene.dm.plugin), scene.dm.plugin.size(), "lib.so");
+  CHECK_THROWS_WITH_AS(ParseSceneText(stored, "stored"),
+                       doctest::Contains("has no folder to resolve against; give an absolute path"), SceneError);
+}
+
+TEST_CASE("scene rules of dm.driver, dm.plugin and dm.plugin_settings") {
+  const auto error = [](std::vector<std::string> overrides) {
+    return test::MessageOf<SceneError>([&] { LoadScene(kScene, overrides); });
+  };
+  CHECK(error({"dm.driver=\"plugin\""}).find("dm.driver = \"plugin\" needs dm.plugin") != std::string::npos);
+  CHECK(error({"dm.plugin=\"/x/lib.so\""}).find("dm.plugin is used only with dm.driver = \"plugin\"") !=
+        std::string::npos);
+  CHECK(error({"dm.plugin_settings.serial=7"}).find("dm.plugin_settings is used only with") != std::string::npos);
+  CHECK(error({"dm.driver=\"vendor\""}).find("dm.driver") != std::string::npos);
+  CHECK(error({"dm.driver=\"plugin\"", "dm.plugin=\"/x/lib.so\"", "dm.plugin_settings.list=[1, 2]"})
+            .find("a plugin setting is a string, a number or a boolean") != std::string::npos);
+  CHECK(error({"dm.driver=\"plugin\"", "dm.plugin=\"\""}).find("must name the plugin's shared library") !=
+        std::string::npos);
 }
 
 }  // namespace nlcs

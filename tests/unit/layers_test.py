@@ -54,6 +54,7 @@ ALLOWED = {
 # The folder's target may link these folders for them.
 FILE_ARROWS = [
     (r"hw/simulated\.(h|cc)", "sim"),  # the simulated back end stands apart from the drivers
+    (r"hw/plugins/simulated_dm\.cc", "sim"),  # the simulated DM as a DM plugin, likewise
 ]
 
 # KNOWN VIOLATIONS, to be emptied when the sensor layer lands: each is (file or CMakeLists.txt,
