@@ -159,7 +159,26 @@ foreach(pair "nlcs_test_dm:" "nlcs_test_dm_missing:MISSING_SYMBOL" "nlcs_test_dm
     target_compile_definitions(${target} PRIVATE TEST_DM_${variant})
   endif()
 endforeach()
+# The worked shim of docs/dm-plugin.md, cut from the page as printed and
+# built over a stand-in for its vendor SDK (tests/plugins/acme/acme_dm.h).
+file(READ ${PROJECT_SOURCE_DIR}/docs/dm-plugin.md nlcs_dm_doc)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/dm-plugin.md)
+string(FIND "${nlcs_dm_doc}" "```c\n/* acme_shim.c" nlcs_shim_begin)
+if(nlcs_shim_begin LESS 0)
+  message(FATAL_ERROR "docs/dm-plugin.md: the worked shim (```c /* acme_shim.c ...) is missing")
+endif()
+math(EXPR nlcs_shim_begin "${nlcs_shim_begin} + 5")
+string(SUBSTRING "${nlcs_dm_doc}" ${nlcs_shim_begin} -1 nlcs_shim)
+string(FIND "${nlcs_shim}" "\n```" nlcs_shim_end)
+string(SUBSTRING "${nlcs_shim}" 0 ${nlcs_shim_end} nlcs_shim)
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/plugins/acme_shim.c CONTENT "${nlcs_shim}\n" @ONLY)
+add_library(nlcs_test_dm_acme MODULE ${CMAKE_CURRENT_BINARY_DIR}/plugins/acme_shim.c)
+target_include_directories(nlcs_test_dm_acme PRIVATE ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/plugins/acme)
+target_link_libraries(nlcs_test_dm_acme PRIVATE m)
+set_target_properties(nlcs_test_dm_acme PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+                      PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/plugins")
 set(nlcs_dm_plugin_paths
+  NLCS_ACME_DM_PLUGIN="$<TARGET_FILE:nlcs_test_dm_acme>"
   NLCS_SIMULATED_DM_PLUGIN="$<TARGET_FILE:nlcs_hw_simulated_dm>"
   NLCS_TEST_DM_PLUGIN="$<TARGET_FILE:nlcs_test_dm>"
   NLCS_TEST_DM_MISSING="$<TARGET_FILE:nlcs_test_dm_missing>"
@@ -170,7 +189,7 @@ nlcs_add_test(dm_plugin_badinput_tests LABEL badinput SOURCES badinput/dm_plugin
 foreach(suite dm_plugin_unit_tests dm_plugin_badinput_tests)
   target_compile_definitions(${suite} PRIVATE ${nlcs_dm_plugin_paths})
   add_dependencies(${suite} nlcs_hw_simulated_dm nlcs_test_dm nlcs_test_dm_missing nlcs_test_dm_version
-                   nlcs_test_dm_apply)
+                   nlcs_test_dm_apply nlcs_test_dm_acme)
 endforeach()
 add_test(NAME cli:dm-plugin
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/dm_plugin.sh $<TARGET_FILE:nlcs>

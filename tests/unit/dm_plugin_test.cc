@@ -120,6 +120,24 @@ TEST_CASE("a plugin written in plain C holds its commands, gets its settings and
   CHECK(test::ReadText(dir / "log.txt") == "open\napply\nclose\n");
 }
 
+TEST_CASE("the worked shim of docs/dm-plugin.md, as printed, drives its vendor's mirror") {
+  Scene scene = SceneWith("plugin", NLCS_ACME_DM_PLUGIN);
+  scene.dm.plugin_settings = {{"serial", "BAX123"}, {"volts_per_um", "12.5"}};
+  hw::PluginDm dm(hw::DmPluginSpecOf(scene));
+  const Eigen::VectorXd c = Commands(32, scene.dm.stroke)[1];
+  dm.Apply(c);
+  CHECK(dm.ReadBack() == c);
+  scene.dm.plugin_settings["serial"] = "XYZ";
+  CHECK(test::MessageOf<HardwareError>([&] { hw::PluginDm other(hw::DmPluginSpecOf(scene)); }) ==
+        "DM plugin " + std::string(NLCS_ACME_DM_PLUGIN) + ": nlcs_dm_open failed: ACME XYZ: no mirror of that serial");
+  // 3.5 um x 12.5 V/um = 43.75 V at full stroke: a gain of 50 V/um leaves the SDK's 100 V.
+  scene.dm.plugin_settings = {{"serial", "BAX123"}, {"volts_per_um", "50"}};
+  hw::PluginDm strong(hw::DmPluginSpecOf(scene));
+  CHECK_THROWS_WITH_AS(strong.Apply(Eigen::VectorXd::Constant(32, scene.dm.stroke)),
+                       doctest::Contains("nlcs_dm_apply failed: acme_set_voltages: a voltage beyond 100 V"),
+                       hw::DeviceFault);
+}
+
 TEST_CASE("dm.plugin resolves like an include; the settings are text; the resolved scene reads back the same") {
   namespace fs = std::filesystem;
   const test::ScratchFolder dir("dm-plugin-scene");
