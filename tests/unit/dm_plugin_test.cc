@@ -138,7 +138,7 @@ TEST_CASE("the worked shim of docs/dm-plugin.md, as printed, drives its vendor's
                        hw::DeviceFault);
 }
 
-TEST_CASE("dm.plugin resolves like an include; the settings are text; the resolved scene reads back the same") {
+TEST_CASE("dm.plugin resolves like an include, the settings are text, the resolved scene reads back the same") {
   namespace fs = std::filesystem;
   const test::ScratchFolder dir("dm-plugin-scene");
   dir.Write("lab/dm.toml",
