@@ -1,13 +1,14 @@
 // Time of a calibration fit (calib/fit.h), beside its unit of work measured
 // in the same process: one model evaluation (the simulator's flat + pokes).
 //  1. tests/scenes/calib-small.toml: a whole fit, as the tests run it.
-//  2. scenes/lab-f500.toml (140 actuators, 487-pixel ROIs): one model
-//     evaluation at the scene's sampling and at a reduced model sampling, and
-//     a fit with the reduced model under a capped budget.
-// A plain timed program: one lab measurement takes minutes (--lab-full: the
-// default budgets, tens of minutes; --small-only: the first part). Prints;
-// asserts nothing.
+//  2. scenes/lab-f500.toml (140 actuators, 870-pixel ROIs, coma on the DM):
+//     one model evaluation on the binned ROIs the fit uses (--lab-full: and
+//     on the camera's pixels, as the fit did before, the ratio printed), then
+//     a whole fit with the default options against a perturbed truth.
+// A plain timed program: the lab part takes minutes (--small-only: the first
+// part, --lab-only the second). Prints; asserts nothing.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -61,9 +62,10 @@ Scene Perturbed(const Scene& nominal) {
 int main(int argc, char** argv) {
   const std::string mode = argc > 1 ? argv[1] : "";
   const bool lab = mode != "--small-only";
-  const bool lab_full = mode == "--lab-full";  // the default fit budgets at the lab scene
+  const bool lab_full = mode == "--lab-full";  // also the unbinned evaluation (~40 s), the baseline
+  const bool small = mode != "--lab-only";  // --lab-only: the lab part alone
   const std::filesystem::path src(NLCS_SOURCE_DIR);
-  {
+  if (small) {
     const Scene nominal = LoadScene((src / "tests/scenes/calib-small.toml").string());
     const Scene truth = Perturbed(nominal);
     std::vector<Roi> rois;
@@ -85,50 +87,54 @@ int main(int argc, char** argv) {
   }
   if (!lab) return 0;
   {
+    // The lab scene as acquired: the coma on the DM, pokes about it.
     const Scene nominal = LoadScene((src / "scenes/lab-f500.toml").string());
-    Scene truth = Perturbed(nominal);
-    truth.dm.shape.clear();  // pokes about a flat DM
+    const Scene truth = Perturbed(nominal);
     std::vector<Roi> rois;
     const auto simulate = Clock::now();
     const PokeSet pokes = Pokes(truth, {40, 55, 70, 85}, &rois);
     std::printf("lab-f500: simulating the flat + 8 pokes (scene sampling) took %.1f s\n",
                 Seconds(simulate));
-    Scene model = nominal;
-    model.dm.shape.clear();
-    const double full = ModelSeconds(model, pokes, 1);
-    model.simulation.pupil_samples = 128;
-    model.simulation.pixel_oversample = 1;
-    const double reduced = ModelSeconds(model, pokes, 1);
-    std::printf("lab-f500: one model evaluation (flat + 8 pokes, 4 channels of %d px): %.2f s at "
-                "the scene's sampling (%d-sample pupil, %dx oversampling), %.2f s at 128 "
-                "samples / 1x\n",
-                rois[0].size, full, nominal.simulation.pupil_samples,
-                nominal.simulation.pixel_oversample, reduced);
     CalibrationFitOptions o;
     o.frames_per_poke = 4;
-    o.model_pupil_samples = 128;
-    o.model_oversample = 1;
-    if (!lab_full) {
-      o.global_evaluations = 40;
-      o.local_evaluations = 80;
+    const int b = CalibrationBinning(nominal, rois, o);
+    // The fit's unit of work before (the camera's pixels) and now (b x b binned).
+    Scene model = nominal;
+    model.dm.shape.clear();
+    Scene binned = model;
+    binned.detector.pixel_pitch *= b;
+    binned.detector.nx /= b;
+    binned.detector.ny /= b;
+    binned.detector.rois.clear();
+    for (size_t c = 0; c < rois.size(); ++c) {
+      binned.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x / b, rois[c].y / b, rois[c].size / b});
     }
+    const double after = ModelSeconds(binned, pokes, 2);
+    const double before = lab_full ? ModelSeconds(model, pokes, 1) : 0.0;
+    std::printf("lab-f500: one model evaluation (flat + 8 pokes, 4 channels, %d-sample pupil, %dx "
+                "oversampling): %d-px ROIs %.2f s; binned %dx%d (%d px) %.2f s; ratio %.1f\n",
+                nominal.simulation.pupil_samples, nominal.simulation.pixel_oversample, rois[0].size,
+                before, b, b, rois[0].size / b, after, before / after);
     const auto start = Clock::now();
     const CalibrationSummary s = FitCalibration(nominal, pokes, rois, o);
     const double t = Seconds(start);
-    std::printf("lab-f500: fit with the reduced model, budget %d + %d: %.1f s (%d global + %d "
-                "local evaluations + Jacobian); fit / evaluation = %.0f; f error %.4f %%; "
-                "reduced chi2 %.3f (the reduced model's sampling error, not noise)\n",
-                o.global_evaluations, o.local_evaluations, t, s.global_evaluations,
-                s.local_evaluations, t / reduced,
+    std::printf("lab-f500: fit, default options (binning %d, %d threads): %.1f s (%d global + %d "
+                "local evaluations + Jacobian); fit / evaluation = %.0f; f error %.4f %% (3 sigma "
+                "%.4f %%); chi2/dof nominal %.4g -> fitted %.4f\n",
+                s.binning, o.threads, t, s.global_evaluations, s.local_evaluations, t / after,
                 100 * (s.Get("focal_length").value / *truth.lens.focal_length - 1),
-                s.reduced_chi2);
+                300 * s.Get("focal_length").sigma / *truth.lens.focal_length,
+                s.initial_reduced_chi2, s.reduced_chi2);
     for (size_t c = 0; c < truth.calibration.z_offset.size(); ++c) {
       const FitParameter& z = s.Get("z_offset[" + std::to_string(c + 1) + "]");
       std::printf("lab-f500: %s error %+.1f um, 3 sigma %.1f um\n", z.name.c_str(),
                   1e6 * (z.value - truth.calibration.z_offset[c]), 3e6 * z.sigma);
     }
-    std::printf("lab-f500: f 3 sigma %.4f %%; fit seconds (summary) %.1f\n",
-                300 * s.Get("focal_length").sigma / *truth.lens.focal_length, s.seconds);
+    std::printf("lab-f500: dm shift error %.4f pitch, rotation error %.4f deg\n",
+                std::hypot(s.Get("dm.shift_x").value - truth.dm.registration.shift_x,
+                           s.Get("dm.shift_y").value - truth.dm.registration.shift_y),
+                (s.Get("dm.rotation").value - truth.dm.registration.rotation) * 180 / M_PI);
+    std::printf("%s", CalibrationReport(s).c_str());
   }
   return 0;
 }

@@ -1,6 +1,8 @@
 #include "calib/calibrate.h"
 
+#include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "calib/estimate.h"
@@ -15,6 +17,46 @@
 namespace nlcs {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+// The flat and the pokes the fit uses (CalibrationPokes), each checked as
+// the reader reads it: a 281-poke lab set is 6.8 GB of images in double,
+// the fit's eight pokes 0.2 GB.
+PokeSet LoadFittedPokes(const PokeReader& reader, const Scene& scene,
+                        const CalibrationFitOptions& fit, bool allow_incomplete) {
+  if (!reader.complete() && !allow_incomplete) {
+    throw IoError(Concat(reader.path(), ": holds ", reader.num_completed(), " of ",
+                         reader.num_planned(), " planned pokes (an unfinished acquisition); "
+                         "finish it with nlcs acquire --resume"));
+  }
+  if (reader.num_completed() < 1) {
+    throw IoError(Concat(reader.path(), ": holds no completed poke, not even the flat; acquire it "
+                         "with nlcs acquire"));
+  }
+  std::vector<int> rows{0};
+  for (int p : CalibrationPokes(scene, reader.header().patterns.topRows(reader.num_completed()), fit)) {
+    rows.push_back(p);
+  }
+  const PokeHeader& h = reader.header();
+  PokeSet set;
+  set.pattern = h.pattern;
+  set.amplitude = h.amplitude;
+  set.commands.resize(static_cast<Eigen::Index>(rows.size()), h.commands.cols());
+  set.patterns.resize(static_cast<Eigen::Index>(rows.size()), h.patterns.cols());
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const int p = rows[i];
+    set.commands.row(static_cast<Eigen::Index>(i)) = h.commands.row(p);
+    set.patterns.row(static_cast<Eigen::Index>(i)) = h.patterns.row(p);
+    reader.AppliedCommand(p);  // the DM did what the plan says
+    std::vector<RealArray<double>> images;
+    for (int c = 0; c < static_cast<int>(h.channels.size()); ++c) images.push_back(reader.ChannelImage(c, p));
+    set.images.push_back(std::move(images));
+  }
+  return set;
+}
+
+}  // namespace
 
 CalibrateOutcome Calibrate(const CalibrateRequest& request) {
   request.fit.Validate();
@@ -33,26 +75,37 @@ CalibrateOutcome Calibrate(const CalibrateRequest& request) {
                  request.force);
 
   const PokeReader reader(request.pokes_path);
-  const PokeSet pokes = LoadPokeSet(reader, request.allow_incomplete);
+  const PokeSet pokes = LoadFittedPokes(reader, scene, request.fit, request.allow_incomplete);
   CalibrationFitOptions fit = request.fit;
   fit.frames_per_poke = reader.header().frames_per_poke;
+  fit.max_pokes = static_cast<int>(pokes.images.size()) - 1;  // the loaded ones are the chosen ones
   std::vector<Roi> rois;
   for (const ChannelRecord& c : reader.header().channels) rois.push_back(c.roi);
   outcome.summary = FitCalibration(scene, pokes, rois, fit);
+  // Back to the poke file's numbering.
+  const std::vector<int> chosen =
+      CalibrationPokes(scene, reader.header().patterns.topRows(reader.num_completed()), request.fit);
+  for (int& p : outcome.summary.pokes_used) p = chosen[p - 1];
 
   const Provenance& prov = request.provenance;
   std::ostringstream header;
   header << "Calibrated by nlcs " << prov.nlcs_version << " (git " << prov.git_commit << ") at "
-         << prov.utc_time << "\nfrom " << request.pokes_path << " (" << pokes.images.size()
-         << " pokes, pattern " << pokes.pattern << "), reduced chi^2 "
-         << outcome.summary.reduced_chi2 << ", seed " << fit.seed
+         << prov.utc_time << "\nfrom " << request.pokes_path << " (" << reader.num_completed()
+         << " pokes in the file, " << pokes.images.size() << " fitted, pattern " << pokes.pattern
+         << "), chi^2 per dof " << outcome.summary.initial_reduced_chi2 << " nominal -> "
+         << outcome.summary.reduced_chi2 << " fitted, seed " << fit.seed
+         << "\nuncertainties: 1-sigma from the Jacobian at the optimum, scaled by chi^2 per dof"
          << "\ncommand: " << prov.command_line;
   const std::string base_dir = fs::path(request.scene_path).parent_path().string();
   // A scene is text of at most 16 MiB (scene/parse.h).
   const std::string original = ReadRegularFile(request.scene_path, "scene file", 16u << 20);
+  std::map<std::string, double> sigmas;
+  for (const FitParameter& p : outcome.summary.parameters) {
+    if (p.fitted && std::isfinite(p.sigma)) sigmas[p.name] = p.sigma;
+  }
   const std::string text =
       UpdateSceneText(original, request.scene_path, base_dir.empty() ? "." : base_dir,
-                      outcome.summary.calibrated, header.str());
+                      outcome.summary.calibrated, header.str(), sigmas);
   outcome.report = CalibrationReport(outcome.summary) + "\n" + header.str() + "\n";
   WriteFileAtomically(report_target, outcome.report);
   WriteFileAtomically(scene_target, text);

@@ -36,15 +36,32 @@ ResourceEstimate EstimateCalibrationFit(const Scene& scene, const CalibrationFit
   if (options.model_pupil_samples > 0) model.simulation.pupil_samples = options.model_pupil_samples;
   if (options.model_oversample > 0) model.simulation.pixel_oversample = options.model_oversample;
   const SensorLayout layout = DeriveLayout(model);
-  ResourceEstimate e = EstimateSimulation(model, layout);
+  std::vector<Roi> rois;
+  for (const ChannelLayout& ch : layout.channels) rois.push_back(ch.roi);
+  const int b = options.model_binning > 0 ? options.model_binning : CalibrationBinning(scene, rois, options);
+  // The model runs on b x b binned ROIs.
+  Scene binned = model;
+  binned.detector.pixel_pitch *= b;
+  binned.detector.nx /= b;
+  binned.detector.ny /= b;
+  binned.detector.rois.clear();
+  for (size_t c = 0; c < rois.size(); ++c) {
+    binned.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x / b, rois[c].y / b, rois[c].size / b});
+  }
+  const SensorLayout binned_layout = DeriveLayout(binned);
+  ResourceEstimate e = EstimateSimulation(binned, binned_layout);
+  e.memory_bytes *= std::max(1, options.threads);  // a simulator per thread at the Jacobian
   double image_pixels = 0.0;
   for (const ChannelLayout& ch : layout.channels)
     image_pixels += static_cast<double>(ch.roi.size) * ch.roi.size;
   const double images = (options.max_pokes + 1.0) * image_pixels;
-  // Measured and modelled images, the residual vector; a Jacobian of at
-  // most ~100 parameters (4 per channel, registration, f) over every pixel.
-  e.memory_bytes +=
-      images * 8.0 * 3.0 + images * 8.0 * std::min(100.0, 4.0 * layout.channels.size() + 8.0);
+  const double model_images = images / (b * b);
+  // The loaded camera images; in model pixels the data, weights, models of
+  // the parameter sets in flight and the residuals; a Jacobian of at most
+  // ~100 parameters (4 per channel, registration, f).
+  const double parameters = std::min(100.0, 4.0 * layout.channels.size() + 8.0);
+  e.memory_bytes += images * 8.0 + model_images * 8.0 * (4.0 + 2.0 * options.threads) +
+                    model_images * 8.0 * parameters;
   return e;
 }
 

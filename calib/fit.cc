@@ -4,10 +4,16 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <iomanip>
+#include <memory>
+#include <mutex>
+#include <numeric>
 #include <sstream>
+#include <thread>
 
 #include "core/error.h"
 #include "sim/system.h"
@@ -53,6 +59,81 @@ std::pair<double, double> Centroid(const RealArray<double>& image) {
   return sum > 0 ? std::pair{sx / sum, sy / sum} : std::pair{0.0, 0.0};
 }
 
+// Runs fn(0) .. fn(n - 1) on up to `threads` threads; each call writes only
+// its own result, so the outcome does not depend on the thread count.
+template <typename Fn>
+void ParallelFor(int n, int threads, const Fn& fn) {
+  const int workers = std::max(1, std::min(threads, n));
+  if (workers == 1) {
+    for (int i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  std::atomic<int> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  auto work = [&] {
+    for (int i = next++; i < n; i = next++) {
+      try {
+        fn(i);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < workers; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+// Sums b x b blocks of a square image (b divides its side).
+RealArray<double> Bin(const RealArray<double>& image, int b) {
+  if (b == 1) return image;
+  const Eigen::Index n = image.rows() / b;
+  RealArray<double> out(n, n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index j = 0; j < n; ++j) out(i, j) = image.block(i * b, j * b, b, b).sum();
+  }
+  return out;
+}
+
+// The model scene for b x b binned pixels: pitch x b, the chip and the ROIs
+// in binned pixels (the model centres each channel on its ROI's centre, so
+// only the ROI side matters), the centre shifts in binned pixels.
+Scene BinnedScene(Scene s, int b) {
+  if (b == 1) return s;
+  s.detector.pixel_pitch *= b;
+  s.detector.nx /= b;
+  s.detector.ny /= b;
+  for (RoiOverride& r : s.detector.rois) {
+    r.x /= b;
+    r.y /= b;
+    r.size /= b;
+  }
+  for (double& v : s.calibration.shift_x) v /= b;
+  for (double& v : s.calibration.shift_y) v /= b;
+  return s;
+}
+
+// The scene the fit models: nominal geometry, ROIs pinned to those
+// measured, no turbulence, no requested DM shape (the pokes carry the
+// commands), the model's sampling.
+Scene ModelBase(const Scene& nominal, const std::vector<Roi>& rois,
+                const CalibrationFitOptions& options) {
+  Scene base = nominal;
+  base.turbulence.enabled = false;
+  base.dm.shape.clear();
+  if (options.model_pupil_samples > 0) base.simulation.pupil_samples = options.model_pupil_samples;
+  if (options.model_oversample > 0) base.simulation.pixel_oversample = options.model_oversample;
+  base.detector.rois.clear();
+  for (size_t c = 0; c < rois.size(); ++c) {
+    base.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x, rois[c].y, rois[c].size});
+  }
+  return base;
+}
+
 class Problem {
  public:
   Problem(const Scene& nominal, const PokeSet& pokes, const std::vector<Roi>& rois,
@@ -65,10 +146,12 @@ class Problem {
       throw InvalidArgument(Concat("calibration: ", rois.size(), " ROIs for a scene of ", nc,
                                    " channels"));
     }
-    if (pokes.images.empty() || pokes.commands.rows() != static_cast<Eigen::Index>(pokes.images.size())) {
+    if (pokes.images.empty() || pokes.commands.rows() != static_cast<Eigen::Index>(pokes.images.size()) ||
+        pokes.patterns.rows() != pokes.commands.rows()) {
       throw InvalidArgument(Concat("calibration: the poke set has ", pokes.images.size(),
-                                   " images and ", pokes.commands.rows(),
-                                   " commands: they must match and include the flat (row 0)"));
+                                   " images, ", pokes.commands.rows(), " commands and ",
+                                   pokes.patterns.rows(),
+                                   " patterns: they must match and include the flat (row 0)"));
     }
     for (size_t p = 0; p < pokes.images.size(); ++p) {
       if (pokes.images[p].size() != nc) {
@@ -95,18 +178,9 @@ class Problem {
                                    " actuators; the scene's DM has a different count"));
     }
     num_channels_ = nc;
+    binning_ = CalibrationBinning(nominal, rois, options);
 
-    // The model scene: nominal geometry, ROIs pinned to those measured,
-    // no turbulence, no requested DM shape (the pokes carry the commands).
-    base_ = nominal;
-    base_.turbulence.enabled = false;
-    base_.dm.shape.clear();
-    if (options.model_pupil_samples > 0) base_.simulation.pupil_samples = options.model_pupil_samples;
-    if (options.model_oversample > 0) base_.simulation.pixel_oversample = options.model_oversample;
-    base_.detector.rois.clear();
-    for (size_t c = 0; c < nc; ++c) {
-      base_.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x, rois[c].y, rois[c].size});
-    }
+    base_ = ModelBase(nominal, rois, options);
     CalibrationConfig& cal = base_.calibration;
     auto fill = [&](std::vector<double>& v, double neutral) {
       if (v.empty()) v.assign(nc, neutral);
@@ -120,23 +194,51 @@ class Problem {
 
     BuildSpecs(nominal, has_dm);
 
-    // Pokes: the flat plus up to max_pokes spread evenly over the rest.
     used_.push_back(0);
-    const int rest = static_cast<int>(pokes.images.size()) - 1;
-    const int take = has_dm ? std::min(rest, options.max_pokes) : 0;
-    for (int k = 0; k < take; ++k) used_.push_back(1 + static_cast<int>((k + 0.5) * rest / take));
+    for (int p : CalibrationPokes(nominal, pokes.patterns, options)) used_.push_back(p);
 
-    // Noise of a mean of N frames: shot + read + quantisation, from the data.
+    // The data in model pixels; noise of a mean of N frames of b x b sums:
+    // shot + read + quantisation, from the data until a model exists.
     const DetectorConfig& d = nominal.detector;
-    const double floor = d.read_noise * d.read_noise + d.gain * d.gain / 12.0;
-    floor_ = floor;
+    floor_ = binning_ * binning_ * (d.read_noise * d.read_noise + d.gain * d.gain / 12.0);
     for (int p : used_) {
-      std::vector<RealArray<double>> w;
+      std::vector<RealArray<double>> data, w;
       for (size_t c = 0; c < nc; ++c) {
-        w.push_back(options.frames_per_poke / (pokes.images[p][c].max(0.0) + floor));
+        data.push_back(Bin(pokes.images[p][c], binning_));
+        w.push_back(options.frames_per_poke / (data.back().max(0.0) + floor_));
       }
+      data_.push_back(std::move(data));
       weights_.push_back(std::move(w));
     }
+  }
+
+  int binning() const { return binning_; }
+  const RealArray<double>& Data(size_t k, size_t c) const { return data_[k][c]; }
+  std::string NoiseModel() const {
+    return Concat("var = (model + ", binning_ * binning_, " x (read^2 + gain^2/12)) / ",
+                  options_.frames_per_poke, " e-^2 per ", binning_, "x", binning_,
+                  "-pixel sum (shot, read, quantisation; mean of ", options_.frames_per_poke,
+                  " frames)");
+  }
+
+  // Progress: one report per model evaluation of the current stage.
+  void BeginStage(const std::string& name, long total, long long residuals) {
+    stage_ = name;
+    stage_done_ = 0;
+    stage_total_ = total;
+    stage_best_ = std::numeric_limits<double>::infinity();
+    stage_residuals_ = residuals;
+    Report();
+  }
+  void Tick(double chi2) {
+    ++stage_done_;
+    if (chi2 < stage_best_) stage_best_ = chi2;
+    if (stage_total_ > 0 && stage_done_ > stage_total_) stage_total_ = stage_done_;
+    Report();
+  }
+  void EndStage() {
+    stage_total_ = stage_done_;
+    Report();
   }
 
   // Weights from the model instead of the data: data-based weights favour
@@ -171,29 +273,44 @@ class Problem {
     return std::all_of(planes.begin(), planes.end(), ChannelPlaneAccepted);
   }
 
-  // Model images (flux 1) of the used pokes ([k][c], k over used_) with only
-  // the first `num_pokes` used pokes.
-  Images Model(const std::vector<double>& values, size_t num_pokes) const {
-    const SystemSimulator sim(SceneAt(values), 1);
-    std::vector<RealArray<double>> phases;
-    for (size_t k = 0; k < num_pokes; ++k) {
-      phases.push_back(sim.dm() ? sim.DmPhaseOf(pokes_.commands.row(used_[k]).transpose())
-                                : RealArray<double>::Zero(sim.pupil_grid().ny, sim.pupil_grid().nx));
-    }
-    Images out;
-    for (const RealArray<double>& phase : phases) out.push_back(sim.ChannelElectrons(phase));
+  // Model images (flux 1, model pixels) of the first `num_pokes` used pokes
+  // ([k][c], k over used_), for each of `sets` of values ([set][k][c]):
+  // the simulators are built and the images computed on options.threads.
+  std::vector<Images> Models(const std::vector<std::vector<double>>& sets, size_t num_pokes) const {
+    const int n_sets = static_cast<int>(sets.size());
+    std::vector<std::unique_ptr<SystemSimulator>> sims(n_sets);
+    ParallelFor(n_sets, options_.threads, [&](int i) {
+      sims[i] = std::make_unique<SystemSimulator>(BinnedScene(SceneAt(sets[i]), binning_), 1);
+    });
+    std::vector<Images> out(n_sets, Images(num_pokes));
+    const int jobs = n_sets * static_cast<int>(num_pokes);
+    ParallelFor(jobs, options_.threads, [&](int job) {
+      const int i = job / static_cast<int>(num_pokes);
+      const size_t k = static_cast<size_t>(job % static_cast<int>(num_pokes));
+      const SystemSimulator& sim = *sims[i];
+      const RealArray<double> phase =
+          sim.dm() ? sim.DmPhaseOf(pokes_.commands.row(used_[k]).transpose())
+                   : RealArray<double>::Zero(sim.pupil_grid().ny, sim.pupil_grid().nx);
+      out[i][k] = sim.ChannelElectrons(phase);
+    });
     return out;
   }
+  Images Model(const std::vector<double>& values, size_t num_pokes) const {
+    return std::move(Models({values}, num_pokes)[0]);
+  }
 
-  // chi^2 with each channel's flux at its weighted least-squares value.
-  double Chi2(const Images& model, std::vector<double>* fluxes = nullptr) const {
+  // chi^2 with each channel's flux at its weighted least-squares value;
+  // `per_channel` (if given) receives each channel's share.
+  double Chi2(const Images& model, std::vector<double>* fluxes = nullptr,
+              std::vector<double>* per_channel = nullptr) const {
     double chi2 = 0.0;
     if (fluxes) fluxes->assign(num_channels_, 0.0);
+    if (per_channel) per_channel->assign(num_channels_, 0.0);
     for (size_t c = 0; c < num_channels_; ++c) {
       double md = 0.0, mm = 0.0, dd = 0.0;
       for (size_t k = 0; k < model.size(); ++k) {
         const RealArray<double>& m = model[k][c];
-        const RealArray<double>& d = pokes_.images[used_[k]][c];
+        const RealArray<double>& d = data_[k][c];
         const RealArray<double>& w = weights_[k][c];
         md += (w * m * d).sum();
         mm += (w * m * m).sum();
@@ -201,29 +318,31 @@ class Problem {
       }
       const double flux = mm > 0 ? std::max(md / mm, 0.0) : 0.0;
       if (fluxes) (*fluxes)[c] = flux;
-      chi2 += dd - 2 * flux * md + flux * flux * mm;
+      const double share = dd - 2 * flux * md + flux * flux * mm;
+      if (per_channel) (*per_channel)[c] = share;
+      chi2 += share;
     }
     return chi2;
   }
 
   // Whitened residuals sqrt(w) (flux model - data), every used poke.
   Eigen::VectorXd Residuals(const Images& model, const std::vector<double>& fluxes) const {
-    Eigen::VectorXd r(NumResiduals());
+    Eigen::VectorXd r(NumResiduals(model.size()));
     Eigen::Index at = 0;
     for (size_t k = 0; k < model.size(); ++k) {
       for (size_t c = 0; c < num_channels_; ++c) {
-        const RealArray<double> v = weights_[k][c].sqrt() *
-                                    (fluxes[c] * model[k][c] - pokes_.images[used_[k]][c]);
+        const RealArray<double> v = weights_[k][c].sqrt() * (fluxes[c] * model[k][c] - data_[k][c]);
         r.segment(at, v.size()) = Eigen::Map<const Eigen::VectorXd>(v.data(), v.size());
         at += v.size();
       }
     }
     return r;
   }
-  Eigen::Index NumResiduals() const {
+  // Model pixels of the first `num_pokes` used pokes (all by default).
+  Eigen::Index NumResiduals(size_t num_pokes = 0) const {
     Eigen::Index n = 0;
-    for (size_t c = 0; c < num_channels_; ++c) n += pokes_.images[0][c].size();
-    return n * static_cast<Eigen::Index>(used_.size());
+    for (size_t c = 0; c < num_channels_; ++c) n += data_[0][c].size();
+    return n * static_cast<Eigen::Index>(num_pokes ? num_pokes : used_.size());
   }
 
  private:
@@ -299,9 +418,24 @@ class Problem {
   size_t num_channels_ = 0;
   std::vector<Spec> specs_;
   std::vector<int> used_;
+  std::vector<std::vector<RealArray<double>>> data_;     // [k][c], model pixels
   std::vector<std::vector<RealArray<double>>> weights_;  // [k][c]
   bool fit_focal_note_ = false;
   double floor_ = 0.0;
+  int binning_ = 1;
+  // The current stage, for progress reports.
+  void Report() const {
+    if (!options_.progress) return;
+    const double dof = static_cast<double>(std::max<long long>(stage_residuals_, 1));
+    options_.progress({stage_, stage_done_, stage_total_,
+                       std::isfinite(stage_best_) ? Concat("best chi2/dof ", std::setprecision(4),
+                                                           stage_best_ / dof)
+                                                  : std::string()});
+  }
+  std::string stage_;
+  long stage_done_ = 0, stage_total_ = 0;
+  double stage_best_ = std::numeric_limits<double>::infinity();
+  long long stage_residuals_ = 1;
 };
 
 // NLopt on a subset of parameters, normalised to [-1, 1] between their bounds.
@@ -328,6 +462,7 @@ double StageObjective(unsigned n, const double* x, double*, void* data) {
                                        : std::numeric_limits<double>::max();
   if (!std::isfinite(chi2)) chi2 = std::numeric_limits<double>::max();
   ++st.problem->evaluations;
+  st.problem->Tick(chi2);
   if (chi2 < st.best) {
     st.best = chi2;
     st.best_values = v;
@@ -379,16 +514,17 @@ std::vector<int> Fitted(Problem& problem, const Pick& pick) {
 }
 
 // (1) Each channel's centre shift moved by its flat-field centroid against the model's.
-void SeedShifts(Problem& problem, const PokeSet& pokes, std::vector<double>& values) {
+void SeedShifts(Problem& problem, std::vector<double>& values) {
   const std::vector<Spec>& specs = problem.specs();
   const Images flat = problem.Model(values, 1);
+  const double b = problem.binning();  // centroids in model pixels, shifts in camera pixels
   for (size_t c = 0; c < problem.num_channels(); ++c) {
     const auto [mx, my] = Centroid(flat[0][c]);
-    const auto [dx, dy] = Centroid(pokes.images[0][c]);
+    const auto [dx, dy] = Centroid(problem.Data(0, c));
     for (size_t i = 0; i < specs.size(); ++i) {
       const FitParameter& p = specs[i].p;
-      if (p.name == Indexed("shift_x", c)) values[i] = std::clamp(values[i] + dx - mx, p.lower, p.upper);
-      if (p.name == Indexed("shift_y", c)) values[i] = std::clamp(values[i] + dy - my, p.lower, p.upper);
+      if (p.name == Indexed("shift_x", c)) values[i] = std::clamp(values[i] + b * (dx - mx), p.lower, p.upper);
+      if (p.name == Indexed("shift_y", c)) values[i] = std::clamp(values[i] + b * (dy - my), p.lower, p.upper);
     }
   }
 }
@@ -415,15 +551,30 @@ Eigen::MatrixXd Jacobian(Problem& problem, const std::vector<double>& values, co
                          const std::function<void()>& step_done) {
   const size_t nc = problem.num_channels(), all_pokes = problem.used().size();
   Eigen::MatrixXd jac(problem.NumResiduals(), free.size() + nc);
-  for (size_t a = 0; a < free.size(); ++a) {
-    const FitParameter& p = problem.specs()[free[a]].p;
-    const double h = 0.005 * (p.upper - p.lower);
-    std::vector<double> plus = values, minus = values;
-    plus[free[a]] += h;
-    minus[free[a]] -= h;
-    jac.col(a) = (problem.Residuals(problem.Model(plus, all_pokes), fluxes) -
-                  problem.Residuals(problem.Model(minus, all_pokes), fluxes)) / (2 * h);
-    step_done();
+  // A few parameters' steps at a time, their models in parallel.
+  const size_t batch = 2;
+  for (size_t a0 = 0; a0 < free.size(); a0 += batch) {
+    const size_t a1 = std::min(free.size(), a0 + batch);
+    std::vector<std::vector<double>> sets;
+    std::vector<double> steps;
+    for (size_t a = a0; a < a1; ++a) {
+      const FitParameter& p = problem.specs()[free[a]].p;
+      const double h = 0.005 * (p.upper - p.lower);
+      std::vector<double> plus = values, minus = values;
+      plus[free[a]] += h;
+      minus[free[a]] -= h;
+      sets.push_back(std::move(plus));
+      sets.push_back(std::move(minus));
+      steps.push_back(h);
+    }
+    const std::vector<Images> models = problem.Models(sets, all_pokes);
+    for (size_t a = a0; a < a1; ++a) {
+      const size_t i = 2 * (a - a0);
+      jac.col(a) = (problem.Residuals(models[i], fluxes) - problem.Residuals(models[i + 1], fluxes)) /
+                   (2 * steps[a - a0]);
+      step_done();
+      step_done();
+    }
   }
   const std::vector<double> zero(nc, 0.0);
   const Eigen::VectorXd data_only = problem.Residuals(best, zero);
@@ -443,16 +594,17 @@ struct Polished {
   Eigen::MatrixXd jacobian;     // at the start: the covariance's
   std::vector<double> fluxes;   // at the end
   double chi2 = 0.0;
+  Images model;                 // at the end, flux 1
 };
-Polished Polish(Problem& problem, const std::vector<int>& free, std::vector<double>& values,
-                const std::function<void()>& jacobian_step_done) {
+Polished Polish(Problem& problem, const std::vector<int>& free, std::vector<double>& values) {
   const size_t all_pokes = problem.used().size();
   Polished out;
   Images best = problem.Model(values, all_pokes);
   problem.Chi2(best, &out.fluxes);
   problem.ReweightFromModel(best, out.fluxes);
   out.chi2 = problem.Chi2(best, &out.fluxes);
-  out.jacobian = Jacobian(problem, values, free, best, out.fluxes, jacobian_step_done);
+  problem.Tick(out.chi2);
+  out.jacobian = Jacobian(problem, values, free, best, out.fluxes, [&] { problem.Tick(out.chi2); });
   const Eigen::MatrixXd& jac = out.jacobian;
   for (int iteration = 0; iteration < 3 && !free.empty(); ++iteration) {
     const Eigen::VectorXd r = problem.Residuals(best, out.fluxes);
@@ -466,6 +618,7 @@ Polished Polish(Problem& problem, const std::vector<int>& free, std::vector<doub
     std::vector<double> trial_fluxes;
     Images trial_model = problem.Model(trial, all_pokes);
     const double chi2 = problem.Chi2(trial_model, &trial_fluxes);
+    problem.Tick(chi2);
     if (!(chi2 < out.chi2)) break;
     const bool converged = out.chi2 - chi2 < 1e-3;  // chi^2 units: far below 1
     values = trial;
@@ -476,6 +629,7 @@ Polished Polish(Problem& problem, const std::vector<int>& free, std::vector<doub
     // tiny against the scale on which J changes, and each J costs 2n models.
     if (converged) break;
   }
+  out.model = std::move(best);
   return out;
 }
 
@@ -559,6 +713,8 @@ void CalibrationFitOptions::Validate() const {
   if (local_evaluations < 1) throw InvalidArgument(Concat("calibration fit.local_evaluations = ", local_evaluations, ": must be >= 1"));
   if (frames_per_poke < 1) throw InvalidArgument(Concat("calibration fit.frames_per_poke = ", frames_per_poke, ": must be >= 1"));
   if (model_pupil_samples != 0 && model_pupil_samples < 32) throw InvalidArgument(Concat("calibration fit.model_pupil_samples = ", model_pupil_samples, ": must be 0 or >= 32"));
+  if (model_binning < 0) throw InvalidArgument(Concat("calibration fit.model_binning = ", model_binning, ": must be 0 (automatic) or >= 1"));
+  if (threads < 1 || threads > 256) throw InvalidArgument(Concat("calibration fit.threads = ", threads, ": must be 1..256"));
   if (model_oversample < 0 || model_oversample > 8) throw InvalidArgument(Concat("calibration fit.model_oversample = ", model_oversample, ": must be 0..8"));
 }
 
@@ -569,6 +725,67 @@ const FitParameter& CalibrationSummary::Get(const std::string& name) const {
   throw InvalidArgument(Concat("calibration: no parameter named ", name));
 }
 
+int CalibrationBinning(const Scene& nominal, const std::vector<Roi>& rois,
+                       const CalibrationFitOptions& options) {
+  int side = 0;
+  for (const Roi& r : rois) side = std::gcd(side, r.size);
+  if (options.model_binning > 0) {
+    for (const Roi& r : rois) {
+      if (r.size % options.model_binning != 0) {
+        throw InvalidArgument(Concat("calibration fit.model_binning = ", options.model_binning,
+                                     ": does not divide the ", r.size,
+                                     "-pixel ROI side; choose a divisor of every ROI side"));
+      }
+    }
+    return options.model_binning;
+  }
+  if (rois.empty() || side <= 0) return 1;
+  const SensorLayout layout = DeriveLayout(ModelBase(nominal, rois, options));
+  double limit = std::numeric_limits<double>::infinity();
+  for (const ChannelLayout& ch : layout.channels) limit = std::min(limit, ch.detector_sampling_limit);
+  int smallest = side;
+  for (const Roi& r : rois) smallest = std::min(smallest, r.size);
+  int best = 1;
+  for (int b = 2; b <= side; ++b) {
+    if (side % b != 0 || smallest / b < 64) continue;
+    if (b * nominal.detector.pixel_pitch > 0.5 * limit) break;
+    best = b;
+  }
+  return best;
+}
+
+std::vector<int> CalibrationPokes(const Scene& nominal, const Eigen::MatrixXd& patterns,
+                                  const CalibrationFitOptions& options) {
+  const int rest = static_cast<int>(patterns.rows()) - 1;
+  const int take = nominal.dm.enabled ? std::min(std::max(rest, 0), options.max_pokes) : 0;
+  if (take == 0) return {};
+  // Pokes that move the beam: most of the pattern's weight on actuators
+  // within 0.85 of the pupil radius (a poke of an actuator beyond the pupil
+  // edge shows only through its influence's tail).
+  std::vector<int> candidates;
+  const DeformableMirror dm(nominal.dm, Grid::Square(8, 1.0), 2.0);  // pupil radius 1
+  if (patterns.cols() == dm.num_actuators()) {
+    Eigen::VectorXd inner(dm.num_actuators());
+    for (int a = 0; a < dm.num_actuators(); ++a) {
+      const auto [x, y] = dm.actuator_positions()[a];
+      inner(a) = std::hypot(x, y) <= 0.85 ? 1.0 : 0.0;
+    }
+    for (int p = 1; p <= rest; ++p) {
+      const Eigen::VectorXd w = patterns.row(p).transpose().cwiseAbs2();
+      if (w.sum() > 0 && w.dot(inner) >= 0.5 * w.sum()) candidates.push_back(p);
+    }
+  }
+  if (static_cast<int>(candidates.size()) < take) {
+    candidates.clear();
+    for (int p = 1; p <= rest; ++p) candidates.push_back(p);
+  }
+  // Spread evenly over the candidates (push-pull sets: over the pupil).
+  std::vector<int> used;
+  const int n = static_cast<int>(candidates.size());
+  for (int k = 0; k < take; ++k) used.push_back(candidates[static_cast<int>((k + 0.5) * n / take)]);
+  return used;
+}
+
 CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
                                   const std::vector<Roi>& rois,
                                   const CalibrationFitOptions& options) {
@@ -577,36 +794,64 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
   Problem problem(nominal, pokes, rois, options);
   std::vector<double> values;
   for (const Spec& s : problem.specs()) values.push_back(s.p.nominal);
+  const std::vector<double> nominal_values = values;
   const size_t all_pokes = problem.used().size();
-  auto report = [&](const std::string& stage) {
-    if (options.progress) options.progress(stage, problem.evaluations, 0.0);
-  };
 
   CalibrationSummary summary;
+  summary.binning = problem.binning();
+  summary.noise_model = problem.NoiseModel();
   summary.pokes_used.assign(problem.used().begin() + 1, problem.used().end());
-  summary.initial_chi2 = problem.Chi2(problem.Model(values, all_pokes));
-  if (options.fit_shift) SeedShifts(problem, pokes, values);  // (1)
+  if (options.fit_shift) SeedShifts(problem, values);  // (1)
 
   // (2) Global: f and the z offsets on the flat.
   Stage global{&problem, &values,
                Fitted(problem, [](const std::string& n) { return n == "focal_length" || n.rfind("z_offset", 0) == 0; }),
                1, "global", std::numeric_limits<double>::infinity(), {}};
-  report("global");
+  problem.BeginStage("calibrate: global", global.free.empty() ? 0 : options.global_evaluations,
+                     problem.NumResiduals(1) - static_cast<long long>(global.free.size()));
   summary.global_evaluations =
       RunStage(global, NLOPT_GN_CRS2_LM, options.global_evaluations, 1e-6, options.seed, nullptr);
+  problem.EndStage();
   // (3) Local: everything fitted, flat and pokes.
   const std::vector<int> free = Fitted(problem, [](const std::string&) { return true; });
+  const long long dof =
+      problem.NumResiduals() - static_cast<long long>(free.size() + problem.num_channels());
   Stage local{&problem, &values, free, all_pokes, "local", std::numeric_limits<double>::infinity(), {}};
-  report("local");
+  problem.BeginStage("calibrate: local", free.empty() ? 0 : options.local_evaluations, dof);
   summary.local_evaluations = RunStage(local, NLOPT_LN_BOBYQA, options.local_evaluations,
                                        options.local_tolerance, options.seed, &summary.termination);
+  problem.EndStage();
 
   // (4) Gauss-Newton polish, then uncertainties: cov = (J^T J)^-1 chi^2 / dof.
-  const Polished polished = Polish(problem, free, values, [&] { report("jacobian"); });
-  summary.final_chi2 = polished.chi2;
-  summary.degrees_of_freedom =
-      problem.NumResiduals() - static_cast<long long>(free.size() + problem.num_channels());
-  summary.reduced_chi2 = summary.final_chi2 / std::max<long long>(summary.degrees_of_freedom, 1);
+  // Evaluations: the model at the optimum, 2 per free parameter, up to 3
+  // steps, the nominal values at the end.
+  problem.BeginStage("calibrate: uncertainties", 2 * static_cast<long>(free.size()) + 5, dof);
+  const Polished polished = Polish(problem, free, values);
+  // The nominal values' chi^2 with the same (final) weights, pokes and pixels.
+  std::vector<double> initial_channels, final_channels, final_fluxes;
+  summary.initial_chi2 = problem.Chi2(problem.Model(nominal_values, all_pokes), nullptr, &initial_channels);
+  problem.Tick(summary.initial_chi2);
+  problem.EndStage();
+  const Images& best = polished.model;
+  summary.final_chi2 = problem.Chi2(best, &final_fluxes, &final_channels);
+  summary.degrees_of_freedom = dof;
+  summary.initial_reduced_chi2 = summary.initial_chi2 / std::max<long long>(dof, 1);
+  summary.reduced_chi2 = summary.final_chi2 / std::max<long long>(dof, 1);
+  for (size_t c = 0; c < problem.num_channels(); ++c) {
+    ChannelMisfit m;
+    double rr = 0.0, dd = 0.0;
+    for (size_t k = 0; k < all_pokes; ++k) {
+      const RealArray<double>& d = problem.Data(k, c);
+      rr += (final_fluxes[c] * best[k][c] - d).square().sum();
+      dd += d.square().sum();
+      m.pixels += d.size();
+    }
+    m.initial_chi2 = initial_channels[c];
+    m.final_chi2 = final_channels[c];
+    m.residual_rms = std::sqrt(rr / std::max<long long>(m.pixels, 1));
+    m.signal_rms = std::sqrt(dd / std::max<long long>(m.pixels, 1));
+    summary.channels.push_back(m);
+  }
   const Eigen::MatrixXd& jac = polished.jacobian;
   const Eigen::MatrixXd cov = PseudoInverse(jac.transpose() * jac) * std::max(summary.reduced_chi2, 1e-300);
   summary.parameters = Parameters(problem, values, free, polished.fluxes, cov);
@@ -619,9 +864,22 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
 std::string CalibrationReport(const CalibrationSummary& s) {
   std::ostringstream o;
   o << "nlcs calibration fit\n"
-    << "  pokes used: flat + " << s.pokes_used.size() << "\n"
-    << "  chi^2: nominal " << s.initial_chi2 << " -> fitted " << s.final_chi2 << " ("
-    << s.degrees_of_freedom << " dof, reduced " << s.reduced_chi2 << ")\n"
+    << "  pokes used: flat + " << s.pokes_used.size() << "; model pixels of " << s.binning << "x"
+    << s.binning << " camera pixels\n"
+    << "  noise model: " << s.noise_model << "\n"
+    << "  reduced chi^2 (chi^2 per degree of freedom, same weights and pixels for both): nominal "
+    << std::setprecision(5) << s.initial_reduced_chi2 << " -> fitted " << s.reduced_chi2
+    << "  (chi^2 " << std::setprecision(8) << s.initial_chi2 << " -> " << s.final_chi2 << ", "
+    << s.degrees_of_freedom << " dof; ~1 = fitted to the noise)\n";
+  o << "  per channel: chi^2/pixel nominal -> fitted, RMS residual / RMS signal (e- per model pixel)\n";
+  for (size_t c = 0; c < s.channels.size(); ++c) {
+    const ChannelMisfit& m = s.channels[c];
+    const double n = static_cast<double>(std::max<long long>(m.pixels, 1));
+    o << "    channel " << c + 1 << ": " << std::setprecision(5) << m.initial_chi2 / n << " -> "
+      << m.final_chi2 / n << ", " << std::setprecision(4) << m.residual_rms << " / " << m.signal_rms
+      << " (" << m.pixels << " pixels)\n";
+  }
+  o << std::setprecision(6)
     << "  evaluations: global " << s.global_evaluations << ", local " << s.local_evaluations
     << " (" << s.termination << "), " << std::fixed << std::setprecision(1) << s.seconds
     << " s\n\n";

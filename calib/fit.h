@@ -9,9 +9,12 @@
 // solved in closed form at every evaluation (a weighted least-squares scale)
 // rather than searched.
 //
-// Misfit: chi^2 = sum over the flat and the chosen pokes, channels and pixels
-// of (model - data)^2 / var, var = (max(data, 0) + read^2 + gain^2 / 12) / N
-// for N averaged frames (shot, read and quantisation noise of a mean).
+// Misfit: chi^2 = sum over the flat and the chosen pokes, channels and model
+// pixels of (model - data)^2 / var. A model pixel is b x b camera pixels
+// summed (b = model_binning): var = (model + b^2 (read^2 + gain^2 / 12)) / N
+// for N averaged frames (shot, read and quantisation noise of a mean of
+// sums), the model's expected electrons from the current stage's start
+// (the data's own, clipped at 0, before any model exists).
 //
 // Stages: (1) centre shifts from the flat's centroids; (2) a global search
 // (NLopt CRS2-LM, seeded) over f and the z offsets on the flat alone, where
@@ -33,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "core/progress.h"
 #include "io/pokes.h"
 #include "scene/layout.h"
 #include "scene/scene.h"
@@ -62,10 +66,21 @@ struct CalibrationFitOptions {
   double local_tolerance = 1e-7;       // relative change of chi^2 that ends BOBYQA (Gauss-Newton finishes)
   int model_pupil_samples = 0;         // 0 = the scene's simulation.pupil_samples
   int model_oversample = 0;            // 0 = the scene's simulation.pixel_oversample
+  // Camera pixels summed b x b into one model pixel (0 = automatic: the
+  // largest b that divides every ROI side, keeps >= 64 model pixels across
+  // and keeps b x pitch within half of every plane's sampling limit
+  // lambda |B| / (2a), the pixel the intensity pattern needs). The model's
+  // cost falls as b^2: 870-pixel lab ROIs at b = 6 are 145 model pixels.
+  int model_binning = 0;
   int frames_per_poke = 1;             // frames averaged into each poke image
   std::uint64_t seed = 1;              // CRS2's random generator
-  // Called after each evaluation with (stage, evaluations so far, chi^2).
-  std::function<void(const std::string&, int, double)> progress;
+  // Threads that compute the model images (pokes and finite-difference steps
+  // in parallel); the result does not depend on it.
+  int threads = 2;
+  // Stages "calibrate: global", "calibrate: local", "calibrate: uncertainties",
+  // done/total model evaluations (total = the stage's budget; a stage that
+  // converges early ends with done = total), detail = best chi^2 per dof.
+  ProgressSink progress;
 
   // Throws InvalidArgument "calibration fit.<field> = <value>: <rule>".
   void Validate() const;
@@ -83,13 +98,29 @@ struct FitParameter {
   bool at_bound = false;  // within 0.1 % of the range of a bound: widen it
 };
 
+// One channel's misfit at the nominal and the fitted values (same weights, pixels, pokes).
+struct ChannelMisfit {
+  long long pixels = 0;          // model pixels over the used pokes
+  double initial_chi2 = 0.0;     // nominal values, flux solved
+  double final_chi2 = 0.0;       // fitted values
+  double residual_rms = 0.0;     // electrons per model pixel, fitted: RMS of model - data
+  double signal_rms = 0.0;       // electrons per model pixel: RMS of the data, for scale
+};
+
 struct CalibrationSummary {
   std::vector<FitParameter> parameters;
   std::vector<int> pokes_used;  // poke indices besides the flat (0)
+  // chi^2 at the nominal and the fitted values: the same quantity (the final
+  // weights, from the fitted model; the same pokes and model pixels), so
+  // fitted <= nominal for any fit that moved towards the data.
   double initial_chi2 = 0.0;    // at the nominal scene (fluxes solved)
   double final_chi2 = 0.0;
-  long long degrees_of_freedom = 0;
-  double reduced_chi2 = 0.0;
+  long long degrees_of_freedom = 0;      // residuals minus fitted parameters (fluxes included)
+  double initial_reduced_chi2 = 0.0;     // initial_chi2 / dof
+  double reduced_chi2 = 0.0;             // final_chi2 / dof: ~1 when the model fits to the noise
+  std::vector<ChannelMisfit> channels;
+  int binning = 1;                       // camera pixels per model pixel, per side
+  std::string noise_model;               // the variance the chi^2 divides by, in words
   int global_evaluations = 0, local_evaluations = 0;
   std::string termination;      // the local stage's NLopt result, in words
   double seconds = 0.0;
@@ -107,8 +138,24 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
                                   const std::vector<Roi>& rois,
                                   const CalibrationFitOptions& options = {});
 
-// A plain-text report: parameters (nominal, fitted, 1-sigma, bounds), chi^2,
-// evaluations, warnings for parameters at a bound.
+// The model binning FitCalibration uses for `options` on `rois` (see
+// CalibrationFitOptions::model_binning); throws InvalidArgument for an
+// explicit binning that does not divide every ROI side.
+int CalibrationBinning(const Scene& nominal, const std::vector<Roi>& rois,
+                       const CalibrationFitOptions& options);
+
+// The pokes FitCalibration uses besides the flat (row 0) of a set with
+// these `patterns` (row p = poke p's pattern): up to options.max_pokes
+// spread evenly over those whose pattern weight lies mostly on actuators
+// inside the pupil (over all pokes if too few do); none without a DM. A
+// caller may load only these and the flat.
+std::vector<int> CalibrationPokes(const Scene& nominal, const Eigen::MatrixXd& patterns,
+                                  const CalibrationFitOptions& options);
+
+// A plain-text report: the fit's quality (chi^2 per dof at the nominal and
+// fitted values, the noise model, per-channel chi^2 and residuals),
+// parameters (nominal, fitted, 1-sigma, bounds), evaluations, warnings for
+// parameters at a bound.
 std::string CalibrationReport(const CalibrationSummary& summary);
 
 }  // namespace nlcs

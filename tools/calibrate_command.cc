@@ -2,7 +2,6 @@
 // distances, focal length, per-channel nuisances and DM registration to a
 // poke acquisition; write the scene back with only the fitted values changed.
 #include <boost/program_options.hpp>
-#include <algorithm>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -61,6 +60,9 @@ int RunCalibrate(const std::vector<std::string>& args) {
        "pupil samples of the model (0 = the scene's simulation.pupil_samples)")
       ("model-oversample", po::value(&fit.model_oversample)->default_value(0),
        "pixel oversampling of the model (0 = the scene's)")
+      ("model-binning", po::value(&fit.model_binning)->default_value(0),
+       "camera pixels summed b x b per model pixel (0 = automatic, see docs/calibration.md)")
+      ("threads", po::value(&fit.threads)->default_value(fit.threads), "threads computing the model")
       ("seed", po::value(&fit.seed)->default_value(fit.seed), "seed of the global stage")
       ("allow-incomplete", "fit an unfinished acquisition's completed pokes")
       ("set", po::value(&request.overrides)->composing(), "override a scene key (repeatable)");
@@ -86,13 +88,9 @@ int RunCalibrate(const std::vector<std::string>& args) {
   request.force = vm.count("force") > 0;
   request.provenance = MakeProvenance("calibrate", args);
 
-  ProgressBar bar("calibrating", fit.global_evaluations + fit.local_evaluations);
-  int shown = 0;
-  fit.progress = [&](const std::string&, int evaluations, double) {
-    if (evaluations - shown >= 5) {
-      bar.Update(std::min(evaluations, fit.global_evaluations + fit.local_evaluations));
-      shown = evaluations;
-    }
+  ProgressBar bar("calibrating", 0);
+  fit.progress = [&](const Progress& p) {
+    bar.Update(static_cast<int>(p.done), static_cast<int>(p.total));
   };
   const CalibrateOutcome outcome = Calibrate(request);
   std::cout << outcome.report << "wrote " << request.output_path << " and " << outcome.report_path << "\n";

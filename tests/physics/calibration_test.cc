@@ -99,7 +99,118 @@ static void CheckCalibrationRecovers(std::uint64_t seed) {
             " deg, reduced chi2 ", s.reduced_chi2, ", ", s.seconds, " s");
     // Noise-limited: the model matches the data to the noise.
     CHECK(s.reduced_chi2 < 1.2);
+    // The nominal and fitted chi^2 are the same quantity (same weights,
+    // pixels, pokes): the fit is better than the drawing by far.
+    CHECK(s.initial_chi2 > s.final_chi2);
+    CHECK(s.initial_reduced_chi2 == doctest::Approx(s.initial_chi2 / s.degrees_of_freedom));
+    REQUIRE(s.channels.size() == 4);
+    double pixels = 0.0, channel_sum = 0.0;
+    for (const ChannelMisfit& m : s.channels) {
+      pixels += m.pixels;
+      channel_sum += m.final_chi2;
+      CHECK(m.final_chi2 < m.initial_chi2);
+      CHECK(m.residual_rms < m.signal_rms);
+    }
+    CHECK(channel_sum == doctest::Approx(s.final_chi2).epsilon(1e-9));
+    long long fitted = 0;  // parameters and fluxes
+    for (const FitParameter& p : s.parameters) fitted += p.fitted ? 1 : 0;
+    CHECK(pixels == s.degrees_of_freedom + fitted);
+    // The registration's 3-sigma intervals cover the truth too.
+    CHECK(std::abs(s.Get("dm.shift_x").value - truth.dm.registration.shift_x) < 3 * s.Get("dm.shift_x").sigma);
+    CHECK(std::abs(s.Get("dm.shift_y").value - truth.dm.registration.shift_y) < 3 * s.Get("dm.shift_y").sigma);
+    CHECK(std::abs(s.Get("dm.rotation").value - truth.dm.registration.rotation) < 3 * s.Get("dm.rotation").sigma);
+    CHECK(std::abs(s.Get("dm.magnification").value - truth.dm.registration.magnification) <
+          3 * s.Get("dm.magnification").sigma);
   }
+}
+
+// A short local fit started near a built sensor (f 0.5 % long, planes a
+// few tenths of a mm off, the DM shifted by 0.05 pitch), for the
+// uncertainties' scaling and the progress reports.
+static CalibrationSummary NearFit(int frames, int pokes, std::vector<Progress>* reports = nullptr,
+                                  int model_binning = 0) {
+  const Scene nominal = LoadScene(kScene);
+  Scene truth = nominal;
+  truth.lens.focal_length = *nominal.lens.focal_length * 1.005;
+  truth.calibration.z_offset = {0.3e-3, -0.2e-3, 0.4e-3, -0.1e-3};
+  truth.dm.registration.shift_x = 0.05;
+  truth.detector.rois.clear();
+  std::vector<Roi> rois;
+  const PokeSet set = NoisyPushPull(truth, {7, 10, 14, 17}, 100e-9, frames, 5, &rois);
+  CalibrationFitOptions options;
+  options.max_pokes = pokes;
+  options.frames_per_poke = frames;
+  options.global_evaluations = 0;
+  options.local_evaluations = 150;
+  options.fit_rotation = false;
+  options.fit_shift = false;
+  options.model_binning = model_binning;
+  if (reports) options.progress = [reports](const Progress& p) { reports->push_back(p); };
+  return FitCalibration(nominal, set, rois, options);
+}
+
+TEST_CASE("calibration uncertainties shrink as 1/sqrt(frames) and with more pokes") {
+  const CalibrationSummary one = NearFit(1, 4), sixteen = NearFit(16, 4), two_pokes = NearFit(16, 2);
+  MESSAGE(CalibrationReport(sixteen));
+  // Noise variance of a mean of N frames falls as 1/N, so each sigma as
+  // 1/sqrt(N): 4x from 1 to 16 frames; 3.2-5 allows for the chi^2/dof
+  // scaling (within a few % of 1) and the optimum moving with the noise.
+  for (const char* name : {"focal_length", "z_offset[1]", "z_offset[4]", "dm.shift_x", "dm.magnification"}) {
+    CAPTURE(name);
+    const double ratio = one.Get(name).sigma / sixteen.Get(name).sigma;
+    CHECK(ratio > 3.2);
+    CHECK(ratio < 5.0);
+  }
+  // Twice the pokes, twice the information on the registration (the flat
+  // says nothing about it): its sigmas fall by about sqrt(2); > 1.2 is well
+  // clear of "no change".
+  for (const char* name : {"dm.shift_x", "dm.shift_y", "dm.rotation"}) {
+    CAPTURE(name);
+    CHECK(two_pokes.Get(name).sigma / sixteen.Get(name).sigma > 1.2);
+  }
+}
+
+TEST_CASE("calibration reports progress once per model evaluation with honest totals") {
+  std::vector<Progress> reports;
+  const CalibrationSummary s = NearFit(4, 2, &reports);
+  REQUIRE(!reports.empty());
+  int local_reports = 0;
+  std::string stage;
+  long last = -1;
+  for (const Progress& p : reports) {
+    if (p.stage != stage) {
+      stage = p.stage;
+      last = -1;
+      CHECK(p.done == 0);
+    }
+    CAPTURE(p.stage);
+    CHECK(p.done >= last);            // a count never runs back
+    CHECK(p.done <= p.total);         // and never past its total
+    last = p.done;
+    if (p.stage == "calibrate: local" && p.done > 0) ++local_reports;
+  }
+  CHECK(local_reports >= s.local_evaluations);  // at least once per evaluation
+  // Every stage ends at its total (a stage that converges early says so).
+  CHECK(reports.back().stage == "calibrate: uncertainties");
+  CHECK(reports.back().done == reports.back().total);
+  CHECK(reports.back().detail.find("best chi2/dof") != std::string::npos);
+}
+
+TEST_CASE("a binned model fits binned data: 2 x 2 camera pixels per model pixel") {
+  // The small scene's 20 um pixels binned to 40 um stay within half its
+  // 63 um sampling limit; the fit must land as well as unbinned (issue
+  // targets: z within 0.1 mm, f within 0.2 %) and fit to the noise.
+  const CalibrationSummary s = NearFit(4, 4, nullptr, 2);
+  MESSAGE(CalibrationReport(s));
+  CHECK(s.binning == 2);
+  CHECK(std::abs(s.Get("focal_length").value / (0.5 * 1.005) - 1.0) < 0.002);
+  const double truth_z[4] = {0.3e-3, -0.2e-3, 0.4e-3, -0.1e-3};
+  for (int c = 0; c < 4; ++c) {
+    CAPTURE(c);
+    CHECK(std::abs(s.Get("z_offset[" + std::to_string(c + 1) + "]").value - truth_z[c]) < 0.1e-3);
+  }
+  CHECK(s.reduced_chi2 < 1.2);
+  CHECK(s.channels[0].pixels == 5 * 45 * 45);  // the flat and 4 pokes of 45^2 model pixels
 }
 
 // Three seeds, each a different built sensor and noise draw (separate cases
@@ -130,10 +241,16 @@ TEST_CASE("calibrated scene text keeps comments and reads back the fitted values
   s.calibration.shift_x = {0.5, -0.25};
   s.calibration.flux = {0.98, 1.01};
   s.detector.rois = {{1, 10, 10, 100}, {2, 200, 10, 100}};
-  const std::string out = UpdateSceneText(text, "t.toml", ".", s, "calibrated in a test");
+  const std::string out = UpdateSceneText(text, "t.toml", ".", s, "calibrated in a test",
+                                          {{"focal_length", 2.5e-6}, {"z_offset[1]", 3.1e-6},
+                                           {"z_offset[2]", 4.2e-6}, {"shift_x[2]", 0.012}});
   CHECK(out.find("# my lab sensor") != std::string::npos);
   CHECK(out.find("# as drawn") != std::string::npos);
   CHECK(out.find("# HeNe") != std::string::npos);
+  // Each fitted value's 1-sigma as a comment on its line; unfitted ones "held".
+  CHECK(out.find("# as drawn  (calibrated, 1-sigma 2.5 um)") != std::string::npos);
+  CHECK(out.find("1-sigma [3.1 um, 4.2 um]") != std::string::npos);
+  CHECK(out.find("1-sigma [held, 0.012]") != std::string::npos);
   const Scene back = ParseSceneText(out, "t.toml");
   CHECK(*back.lens.focal_length == doctest::Approx(0.4987).epsilon(1e-12));
   REQUIRE(back.calibration.z_offset.size() == 2);
