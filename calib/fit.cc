@@ -100,20 +100,28 @@ RealArray<double> Bin(const RealArray<double>& image, int b) {
 }
 
 // The model scene for b x b binned pixels: pitch x b, the chip and the ROIs
-// in binned pixels (the model centres each channel on its ROI's centre, so
-// only the ROI side matters), the centre shifts in binned pixels.
+// in binned pixels (the model centres each channel on its ROI, so only the
+// ROI side matters), the centre shifts in binned pixels. The simulator puts
+// the axis floor(n m / 2) / m + shift + 1/2 pixels from an n-pixel ROI's
+// edge at oversampling m (optics/grid.h: x_j = (j - N/2) dx, N = n m); the
+// binned shift keeps that point where it is on the camera.
 Scene BinnedScene(Scene s, int b) {
   if (b == 1) return s;
+  const int m = s.simulation.pixel_oversample;
+  auto edge_to_axis = [m](int n) { return static_cast<double>(n * m / 2) / m + 0.5; };  // minus the shift
   s.detector.pixel_pitch *= b;
   s.detector.nx /= b;
   s.detector.ny /= b;
-  for (RoiOverride& r : s.detector.rois) {
+  for (size_t c = 0; c < s.detector.rois.size(); ++c) {
+    RoiOverride& r = s.detector.rois[c];
+    const double full = edge_to_axis(r.size), binned = edge_to_axis(r.size / b);
     r.x /= b;
     r.y /= b;
     r.size /= b;
+    for (std::vector<double>* shift : {&s.calibration.shift_x, &s.calibration.shift_y}) {
+      if (c < shift->size()) (*shift)[c] = ((*shift)[c] + full) / b - binned;
+    }
   }
-  for (double& v : s.calibration.shift_x) v /= b;
-  for (double& v : s.calibration.shift_y) v /= b;
   return s;
 }
 
@@ -745,10 +753,17 @@ int CalibrationBinning(const Scene& nominal, const std::vector<Roi>& rois,
   for (const ChannelLayout& ch : layout.channels) limit = std::min(limit, ch.detector_sampling_limit);
   int smallest = side;
   for (const Roi& r : rois) smallest = std::min(smallest, r.size);
+  // The binned pixel within half the limit (the intensity's Nyquist pitch),
+  // and its model sub-samples within a sixth (a third of Nyquist): the
+  // model integrates each pixel by its m x m sub-samples, exact only where
+  // they resolve the pattern.
+  const Scene base = ModelBase(nominal, rois, options);
+  const double m = base.simulation.pixel_oversample;
   int best = 1;
   for (int b = 2; b <= side; ++b) {
     if (side % b != 0 || smallest / b < 64) continue;
-    if (b * nominal.detector.pixel_pitch > 0.5 * limit) break;
+    const double pixel = b * nominal.detector.pixel_pitch;
+    if (pixel > 0.5 * limit || pixel / m > limit / 6.0) break;
     best = b;
   }
   return best;

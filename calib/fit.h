@@ -67,9 +67,10 @@ struct CalibrationFitOptions {
   int model_pupil_samples = 0;         // 0 = the scene's simulation.pupil_samples
   int model_oversample = 0;            // 0 = the scene's simulation.pixel_oversample
   // Camera pixels summed b x b into one model pixel (0 = automatic: the
-  // largest b that divides every ROI side, keeps >= 64 model pixels across
-  // and keeps b x pitch within half of every plane's sampling limit
-  // lambda |B| / (2a), the pixel the intensity pattern needs). The model's
+  // largest b that divides every ROI side, keeps >= 64 model pixels across,
+  // keeps b x pitch within half of every plane's sampling limit
+  // lambda |B| / (2a) (the intensity's Nyquist pitch) and the model's
+  // sub-samples b x pitch / oversample within a sixth of it). The model's
   // cost falls as b^2: 870-pixel lab ROIs at b = 6 are 145 model pixels.
   int model_binning = 0;
   int frames_per_poke = 1;             // frames averaged into each poke image

@@ -128,7 +128,7 @@ static void CheckCalibrationRecovers(std::uint64_t seed) {
 // few tenths of a mm off, the DM shifted by 0.05 pitch), for the
 // uncertainties' scaling and the progress reports.
 static CalibrationSummary NearFit(int frames, int pokes, std::vector<Progress>* reports = nullptr,
-                                  int model_binning = 0) {
+                                  int model_binning = 0, int model_oversample = 0) {
   const Scene nominal = LoadScene(kScene);
   Scene truth = nominal;
   truth.lens.focal_length = *nominal.lens.focal_length * 1.005;
@@ -145,6 +145,7 @@ static CalibrationSummary NearFit(int frames, int pokes, std::vector<Progress>* 
   options.fit_rotation = false;
   options.fit_shift = false;
   options.model_binning = model_binning;
+  options.model_oversample = model_oversample;
   if (reports) options.progress = [reports](const Progress& p) { reports->push_back(p); };
   return FitCalibration(nominal, set, rois, options);
 }
@@ -197,10 +198,13 @@ TEST_CASE("calibration reports progress once per model evaluation with honest to
 }
 
 TEST_CASE("a binned model fits binned data: 2 x 2 camera pixels per model pixel") {
-  // The small scene's 20 um pixels binned to 40 um stay within half its
-  // 63 um sampling limit; the fit must land as well as unbinned (issue
-  // targets: z within 0.1 mm, f within 0.2 %) and fit to the noise.
-  const CalibrationSummary s = NearFit(4, 4, nullptr, 2);
+  // The small scene's 20 um pixels binned to 40 um, each integrated by 2 x 2
+  // model sub-samples of 20 um (one sample per camera pixel, as the truth
+  // was simulated; a single 40 um sample would alias the 32 um Nyquist
+  // pitch of the intensity): the fit must land as well as unbinned (issue
+  // targets: z within 0.1 mm, f within 0.2 %) and fit to the noise. This
+  // checks the binned geometry (the axis kept in place) and noise model.
+  const CalibrationSummary s = NearFit(4, 4, nullptr, 2, 2);
   MESSAGE(CalibrationReport(s));
   CHECK(s.binning == 2);
   CHECK(std::abs(s.Get("focal_length").value / (0.5 * 1.005) - 1.0) < 0.002);
@@ -210,7 +214,7 @@ TEST_CASE("a binned model fits binned data: 2 x 2 camera pixels per model pixel"
     CHECK(std::abs(s.Get("z_offset[" + std::to_string(c + 1) + "]").value - truth_z[c]) < 0.1e-3);
   }
   CHECK(s.reduced_chi2 < 1.2);
-  CHECK(s.channels[0].pixels == 5 * 45 * 45);  // the flat and 4 pokes of 45^2 model pixels
+  CHECK(s.channels[0].pixels == 5 * 46 * 46);  // the flat and 4 pokes of 46^2 model pixels (92-pixel ROIs)
 }
 
 // Three seeds, each a different built sensor and noise draw (separate cases
