@@ -60,6 +60,7 @@ Scene Perturbed(const Scene& nominal) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each figure as it is measured
   const std::string mode = argc > 1 ? argv[1] : "";
   const bool lab = mode != "--small-only";
   const bool lab_full = mode == "--lab-full";  // also the unbinned evaluation (~40 s), the baseline
@@ -109,13 +110,26 @@ int main(int argc, char** argv) {
     for (size_t c = 0; c < rois.size(); ++c) {
       binned.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x / b, rois[c].y / b, rois[c].size / b});
     }
+    // The model the fit runs: binned, at the fit's pupil samples.
+    binned.simulation.pupil_samples = std::min(nominal.simulation.pupil_samples, kCalibrationPupilSamples);
     const double after = ModelSeconds(binned, pokes, 2);
-    const double before = lab_full ? ModelSeconds(model, pokes, 1) : 0.0;
-    std::printf("lab-f500: one model evaluation (flat + 8 pokes, 4 channels, %d-sample pupil, %dx "
-                "oversampling): %d-px ROIs %.2f s; binned %dx%d (%d px) %.2f s; ratio %.1f\n",
-                nominal.simulation.pupil_samples, nominal.simulation.pixel_oversample, rois[0].size,
-                before, b, b, rois[0].size / b, after, before / after);
+    std::printf("lab-f500: one model evaluation as the fit runs it (flat + 8 pokes, 4 channels, "
+                "binned %dx%d to %d px, %d-sample pupil, %dx oversampling): %.2f s\n",
+                b, b, rois[0].size / b, binned.simulation.pupil_samples,
+                nominal.simulation.pixel_oversample, after);
+    if (lab_full) {
+      const double before = ModelSeconds(model, pokes, 1);
+      std::printf("lab-f500: the same before (%d-px ROIs, %d-sample pupil, the scene's "
+                  "sampling): %.2f s; ratio before / after %.1f\n",
+                  rois[0].size, nominal.simulation.pupil_samples, before, before / after);
+    }
     const auto start = Clock::now();
+    o.progress = [&](const Progress& p) {  // a line every 25 evaluations, to follow a long run
+      if (p.done % 25 == 0) {
+        std::fprintf(stderr, "%s %ld/%ld %s, %.0f s\n", p.stage.c_str(), p.done, p.total,
+                     p.detail.c_str(), Seconds(start));
+      }
+    };
     const CalibrationSummary s = FitCalibration(nominal, pokes, rois, o);
     const double t = Seconds(start);
     std::printf("lab-f500: fit, default options (binning %d, %d threads): %.1f s (%d global + %d "

@@ -32,12 +32,10 @@ ResourceEstimate EstimateInteractionMatrices(const Scene& scene, int num_pokes, 
 }
 
 ResourceEstimate EstimateCalibrationFit(const Scene& scene, const CalibrationFitOptions& options) {
-  Scene model = scene;
-  if (options.model_pupil_samples > 0) model.simulation.pupil_samples = options.model_pupil_samples;
-  if (options.model_oversample > 0) model.simulation.pixel_oversample = options.model_oversample;
-  const SensorLayout layout = DeriveLayout(model);
   std::vector<Roi> rois;
-  for (const ChannelLayout& ch : layout.channels) rois.push_back(ch.roi);
+  for (const ChannelLayout& ch : DeriveLayout(scene).channels) rois.push_back(ch.roi);
+  const Scene model = CalibrationModelScene(scene, rois, options);
+  const SensorLayout layout = DeriveLayout(model);
   const int b = options.model_binning > 0 ? options.model_binning : CalibrationBinning(scene, rois, options);
   // The model runs on b x b binned ROIs.
   Scene binned = model;

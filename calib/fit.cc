@@ -125,21 +125,29 @@ Scene BinnedScene(Scene s, int b) {
   return s;
 }
 
-// The scene the fit models: nominal geometry, ROIs pinned to those
-// measured, no turbulence, no requested DM shape (the pokes carry the
-// commands), the model's sampling.
-Scene ModelBase(const Scene& nominal, const std::vector<Roi>& rois,
-                const CalibrationFitOptions& options) {
+}  // namespace
+
+Scene CalibrationModelScene(const Scene& nominal, const std::vector<Roi>& rois,
+                            const CalibrationFitOptions& options) {
   Scene base = nominal;
   base.turbulence.enabled = false;
   base.dm.shape.clear();
-  if (options.model_pupil_samples > 0) base.simulation.pupil_samples = options.model_pupil_samples;
+  base.simulation.pupil_samples = options.model_pupil_samples > 0
+                                      ? options.model_pupil_samples
+                                      : std::min(nominal.simulation.pupil_samples, kCalibrationPupilSamples);
   if (options.model_oversample > 0) base.simulation.pixel_oversample = options.model_oversample;
   base.detector.rois.clear();
   for (size_t c = 0; c < rois.size(); ++c) {
     base.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x, rois[c].y, rois[c].size});
   }
   return base;
+}
+
+namespace {
+
+Scene ModelBase(const Scene& nominal, const std::vector<Roi>& rois,
+                const CalibrationFitOptions& options) {
+  return CalibrationModelScene(nominal, rois, options);
 }
 
 class Problem {

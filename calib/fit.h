@@ -43,6 +43,12 @@
 
 namespace nlcs {
 
+// The model's pupil samples unless asked for more: the matrix-Collins model
+// needs the pupil phase and the Fresnel chirp resolved (a 2 mm beam at
+// 16 um), not the scene's simulation sampling; the lab fit at 128 lands
+// within 10 um of 256-sample truth data (docs/calibration.md, figures).
+inline constexpr int kCalibrationPupilSamples = 128;
+
 struct CalibrationFitOptions {
   // Search bounds around the nominal scene.
   double z_range = 10e-3;              // m, each z offset
@@ -60,11 +66,12 @@ struct CalibrationFitOptions {
   bool fit_pixel_scale = false;        // degenerate with f: see above
   bool fit_registration = true;        // needs a [dm] and pokes
   // Work.
-  int max_pokes = 8;                   // pokes used besides the flat, spread over the set
+  int max_pokes = 4;                   // pokes used besides the flat (CalibrationPokes)
   int global_evaluations = 300;        // CRS2 evaluations (0 = skip the global stage)
   int local_evaluations = 2000;        // BOBYQA evaluations
   double local_tolerance = 1e-7;       // relative change of chi^2 that ends BOBYQA (Gauss-Newton finishes)
-  int model_pupil_samples = 0;         // 0 = the scene's simulation.pupil_samples
+  // 0 = the scene's simulation.pupil_samples, at most kCalibrationPupilSamples.
+  int model_pupil_samples = 0;
   int model_oversample = 0;            // 0 = the scene's simulation.pixel_oversample
   // Camera pixels summed b x b into one model pixel (0 = automatic: the
   // largest b that divides every ROI side, keeps >= 64 model pixels across,
@@ -138,6 +145,12 @@ struct CalibrationSummary {
 CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
                                   const std::vector<Roi>& rois,
                                   const CalibrationFitOptions& options = {});
+
+// The scene FitCalibration models before binning: `nominal` with the ROIs
+// pinned to `rois`, turbulence off, no DM shape (the pokes carry the
+// commands), the model's pupil samples and oversampling.
+Scene CalibrationModelScene(const Scene& nominal, const std::vector<Roi>& rois,
+                            const CalibrationFitOptions& options);
 
 // The model binning FitCalibration uses for `options` on `rois` (see
 // CalibrationFitOptions::model_binning); throws InvalidArgument for an
