@@ -57,7 +57,7 @@ int RunCalibrate(const std::vector<std::string>& args) {
       ("no-registration", "hold the DM registration")
       ("no-focal-length", "hold the focal length")
       ("model-pupil-samples", po::value(&fit.model_pupil_samples)->default_value(0),
-       "pupil samples of the model (0 = the scene's simulation.pupil_samples)")
+       "pupil samples of the model (0 = the scene's simulation.pupil_samples, at most 128)")
       ("model-oversample", po::value(&fit.model_oversample)->default_value(0),
        "pixel oversampling of the model (0 = the scene's)")
       ("model-binning", po::value(&fit.model_binning)->default_value(0),
