@@ -4,6 +4,7 @@
 // Python module hands it to a callback.
 #pragma once
 
+#include <cstdio>
 #include <functional>
 #include <string>
 
@@ -21,5 +22,12 @@ struct Progress {
 // Called from the thread doing the work, at most a few times a second for a
 // fast loop and at least once per unit of a slow one; must not throw.
 using ProgressSink = std::function<void(const Progress&)>;
+
+// A number for Progress::detail, to 3 significant digits ("0.0123", "8.59e+06").
+inline std::string ProgressNumber(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", value);
+  return text;
+}
 
 }  // namespace nlcs

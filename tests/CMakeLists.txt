@@ -25,7 +25,7 @@ nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/core_test.cc unit/grid_test.cc unit/fft_test.cc unit/abcd_test.cc unit/zernike_test.cc
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
   unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
-  unit/rules_test.cc unit/sensor_test.cc
+  unit/rules_test.cc unit/sensor_test.cc unit/progress_test.cc
   LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval nlcs::sensor)
 # The layer rules of DESIGN.md on every include and every layer's links (issue 15, item 5).
 add_test(NAME unit:layers
@@ -86,6 +86,11 @@ add_test(NAME cli:retrieve
                  $<TARGET_FILE:nlcs_run_to_fits>)
 set_tests_properties(cli:channels-default cli:bad-arguments cli:design cli:simulate cli:retrieve
                      PROPERTIES LABELS cli)
+# Progress off and on a terminal, and --quiet (issue 17, item 3).
+add_test(NAME cli:progress
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/progress.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-progress)
+set_tests_properties(cli:progress PROPERTIES LABELS cli)
 
 # Acquisition CLI: faults, SIGKILL, --resume, replay (issue 6, items 4 and 5).
 add_test(NAME cli:acquire

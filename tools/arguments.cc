@@ -2,6 +2,8 @@
 
 #include <iostream>
 
+#include "tools/progress.h"
+
 namespace nlcs::cli {
 namespace po = boost::program_options;
 
@@ -11,17 +13,21 @@ namespace {
 // positionals; false (after printing the help) for --help.
 bool Parse(const std::vector<std::string>& args, const po::options_description& options, const char* name,
            po::value_semantic* positional, int count, po::variables_map* vm) {
+  // Options every command has.
+  po::options_description common("common options");
+  common.add_options()("quiet,q", "show no progress (errors and warnings still print)");
   po::options_description hidden;
   hidden.add_options()(name, positional);
   po::options_description all;
-  all.add(options).add(hidden);
+  all.add(options).add(common).add(hidden);
   po::positional_options_description order;
   order.add(name, count);
   po::store(po::command_line_parser(args).options(all).positional(order).run(), *vm);
   if (vm->count("help")) {
-    std::cout << options << "\n";
+    std::cout << options << "\n" << common << "\n";
     return false;
   }
+  SetProgressQuiet(vm->count("quiet") > 0);
   po::notify(*vm);
   return true;
 }

@@ -28,6 +28,7 @@ int RunChannels(const std::vector<std::string>& args) {
       "Defaults are the paper's simulation (Crepp et al.).\n\noptions");
   options.add_options()
       ("help,h", "show this help")
+      ("quiet,q", "show no progress (this command has none; accepted like every command's)")
       ("focal-length-mm", po::value(&focal_length_mm)->default_value(300.0),
        "lens focal length f (mm); negative for a diverging lens")
       ("z-mm", po::value(&z_mm)->multitoken(),
