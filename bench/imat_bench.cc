@@ -95,10 +95,10 @@ int main(int argc, char** argv) {
   const double intensity_s = Now() - t;
   options.phase = true;
   options.intensity = true;
-  int last = 0;
-  options.progress = [&](int done, int total) {
-    if (done * 10 / total != last * 10 / total) std::fprintf(stderr, "  %d/%d pokes\n", done, total);
-    last = done;
+  long last = 0;
+  options.progress = [&](const Progress& p) {
+    if (p.done * 10 / p.total != last * 10 / p.total) std::fprintf(stderr, "  %ld/%ld pokes\n", p.done, p.total);
+    last = p.done;
   };
   t = Now();
   const ImatRecord both = MeasureInteractionMatrices(pokes, scene, options);

@@ -389,7 +389,7 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
       }
       phase_rows.row(q) = v.transpose();
     }
-    if (options.progress) options.progress(static_cast<int>(q + 1), static_cast<int>(p));
+    if (options.progress) options.progress({"imat: pokes", static_cast<long>(q + 1), static_cast<long>(p), ""});
   }
 
   auto make = [&](const char* space, const char* units, const Eigen::MatrixXd& rows) {

@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "core/progress.h"
 #include "io/imat.h"
 #include "io/pokes.h"
 #include "retrieval/solver.h"
@@ -81,8 +82,8 @@ struct ImatOptions {
   // fraction of its largest do not determine every actuator: refused.
   double rank_tolerance = 1e-8;
   ControlRegularization regularization;
-  // Called after each poke with (pokes done, pokes in all).
-  std::function<void(int, int)> progress;
+  // Hears stage "imat: pokes" after each poke.
+  ProgressSink progress;
 
   void Validate() const;  // "imat.<field> = <value>: <rule>"
 };

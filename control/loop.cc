@@ -206,7 +206,7 @@ ImatRecord RealtimePushPullImat(const SystemSimulator& sim, const Sensor& sensor
     }
     if (!ok) throw Error(Concat("real-time imat: poke ", p, " gave no finite phase"));
     measurements.row(p) = phase.cast<double>().transpose();
-    if (options.progress) options.progress(static_cast<int>(p) + 1, static_cast<int>(patterns.rows()));
+    if (options.progress) options.progress({"loop: pokes", static_cast<long>(p) + 1, static_cast<long>(patterns.rows()), ""});
   }
   ImatRecord r = RealtimeImatRecord(sim, retrieval);
   r.pattern = "pushpull";
@@ -322,7 +322,9 @@ LoopResult RunLoop(const SystemSimulator& sim, LoopSensor& sensor, const LoopOpt
       reason = Concat("residual ", t.residual_rms, " rad RMS >= the open-loop ", t.open_loop_rms,
                       " rad RMS for ", stalled, " frames: the loop no longer corrects");
     }
-    if (options.progress) options.progress(f + 1, options.num_frames);
+    if (options.progress) {
+      options.progress({"loop: frames", f + 1, options.num_frames, "residual " + ProgressNumber(t.residual_rms) + " rad RMS"});
+    }
     if (!reason.empty()) {
       result.diverged = true;
       result.diverged_at = f;

@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "calib/imat.h"
+#include "core/progress.h"
 #include "retrieval/realtime.h"
 #include "sensor/sensor.h"
 #include "sim/system.h"
@@ -67,8 +68,9 @@ struct LoopOptions {
   // sensor's range bounds ends there rather than above 3x. 0 = never.
   int stall_frames = 10;
   bool fitting_floor = true;  // compute LoopFrame::fitting_rms (one DM fit per frame)
-  // Called after each frame with (frames done, frames in all).
-  std::function<void(int, int)> progress;
+  // Hears stage "loop: frames" after each frame (and "loop: pokes" while a
+  // real-time interaction matrix is measured).
+  ProgressSink progress;
 
   // Throws InvalidArgument naming the field: "loop.gain = -1: must be >= 0".
   void Validate() const;

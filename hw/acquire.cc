@@ -177,7 +177,7 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
   outcome.pattern = plan.pattern;
   outcome.amplitude = plan.amplitude;
   outcome.frames_per_poke = header.frames_per_poke;
-  if (request.progress) request.progress(writer->num_completed(), writer->num_planned());
+  if (request.progress) request.progress({"acquire: pokes", writer->num_completed(), writer->num_planned(), ""});
   outcome.summary = RunAcquisition(camera, dm, *writer, plan, seq, request.progress);
   return outcome;
 }

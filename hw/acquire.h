@@ -67,7 +67,8 @@ struct AcquireRequest {
   double frame_timeout = 1.0;          // s
   int max_attempts = 3;                // per poke
   Provenance provenance;
-  std::function<void(int done, int planned)> progress;
+  // Hears stage "acquire: pokes" before the first poke and after each.
+  ProgressSink progress;
 
   // The values given, by their command-line names; throws InvalidArgument
   // ("acquire.frames_per_poke = 0: must be 1..100000").

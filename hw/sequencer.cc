@@ -187,7 +187,7 @@ std::pair<std::vector<float>, Eigen::VectorXd> AttemptPoke(
 
 AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writer,
                                   const AcquisitionPlan& plan, const SequencerOptions& options,
-                                  const std::function<void(int, int)>& progress) {
+                                  const ProgressSink& progress) {
   options.Validate();
   const auto start = std::chrono::steady_clock::now();
   AcquisitionSummary summary;
@@ -224,7 +224,10 @@ AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writ
         }
       }
     }
-    if (progress) progress(p + 1, summary.planned);
+    if (progress) {
+      progress({"acquire: pokes", p + 1, summary.planned,
+                summary.faults > 0 ? Concat(summary.faults, " fault(s) retried") : std::string()});
+    }
   }
   summary.completed = writer.num_completed();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/progress.h"
 #include "hw/device.h"
 #include "io/pokes.h"
 
@@ -84,11 +85,11 @@ struct AcquisitionSummary {
 // counter), average them, Append. A DeviceFault at any step is recorded with
 // writer.RecordFault and the poke retried from the start; after max_attempts
 // failures it throws HardwareError naming the poke, the last fault and what to
-// do (every completed poke stays in the file). `progress(done, planned)` is
-// called after each poke. The camera must read its whole sensor (window 0 x 0):
+// do (every completed poke stays in the file). `progress` hears stage
+// "acquire: pokes" (done of planned, faults retried) after each poke. The camera must read its whole sensor (window 0 x 0):
 // the journal's frames and channel ROIs are on the full detector.
 AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writer,
                                   const AcquisitionPlan& plan, const SequencerOptions& options,
-                                  const std::function<void(int, int)>& progress = {});
+                                  const ProgressSink& progress = {});
 
 }  // namespace nlcs::hw

@@ -85,6 +85,7 @@ PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& sc
   PhaseSensorOptions o;
   o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
   o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
+  o.cold.progress = request.progress;
   o.warm = o.cold;
   o.precision = request.precision;
   o.unwrap = request.unwrap;

@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 
+#include "core/progress.h"
 #include "io/result.h"
 #include "retrieval/solver.h"
 #include "scene/scene.h"
@@ -41,6 +42,9 @@ struct RetrieveRequest {
   // --force: replace existing pictures, and retrieve even where the memory
   // estimate (retrieval/estimate.h) exceeds what the machine has.
   bool force = false;
+  // When given, hears the solver's iterations and cost per stage
+  // (RetrievalOptions::progress).
+  ProgressSink progress;
 };
 
 // The pictures a retrieval writes into RetrieveRequest::png_dir; the last

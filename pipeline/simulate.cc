@@ -39,7 +39,7 @@ ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noi
 
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
-                                const std::function<void(int)>& progress) {
+                                const ProgressSink& progress) {
   const SystemSimulator sim(scene, frames);
   RunHeader header;
   header.scene_name = scene.name;
@@ -72,7 +72,7 @@ SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, 
   std::mt19937_64 noise(scene.simulation.noise_seed);
   for (int k = 0; k < frames; ++k) {
     writer.Append(ToRunFrame(sim.Frame(k, noiseless, noise)));
-    if (progress) progress(k + 1);
+    if (progress) progress({"simulate: frames", k + 1, frames, ""});
   }
   writer.Commit();
   report.frames = frames;

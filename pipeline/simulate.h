@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "core/progress.h"
 #include "core/resources.h"
 #include "io/dataset.h"
 #include "scene/scene.h"
@@ -26,9 +27,10 @@ struct SimulationReport {
 ResourceEstimate EstimateSimulateToFile(const Scene& scene, int frames, bool noiseless);
 
 // Writes `frames` frames of `scene` to `target` (an AtomicFile: temporary
-// name, renamed when complete). `progress(k)` is called after frame k (1-based) when given.
+// name, renamed when complete). `progress`, when given, hears stage
+// "simulate: frames" after each frame.
 SimulationReport SimulateToFile(const Scene& scene, const OutputTarget& target, int frames,
                                 bool noiseless, Provenance provenance,
-                                const std::function<void(int)>& progress = {});
+                                const ProgressSink& progress = {});
 
 }  // namespace nlcs

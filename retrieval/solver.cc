@@ -265,6 +265,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
   double previous = std::numeric_limits<double>::infinity();
   summary.termination = Concat("iteration limit (", iterations, ")");
   int done = 0;
+  const std::string stage = summary.algorithm == "gs" ? "retrieve: gs" : "retrieve: gs polish";
   // With the pupil constraint the field leaves and (without focal planes, which
   // read the whole back-propagated field) re-enters the pupil plane zero
   // outside the pupil's rows, so those two transforms skip the dark rows.
@@ -286,6 +287,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunGs(const RealArray<double>& phase, in
     if (summary.cost_history.empty() && summary.initial_cost == 0.0) summary.initial_cost = cost;
     summary.cost_history.push_back(cost);
     ++done;
+    if (options_.progress) options_.progress({stage, done, iterations, "cost " + ProgressNumber(cost)});
     const bool converged = std::abs(previous - cost) <= options_.tolerance * cost;
     if (known) internal::ReplacePupilAmplitude(data + pupil_offset, p.pupil.data() + pupil_offset, pupil_count);
     if (converged) {
@@ -424,10 +426,18 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
       StageVariables* variables;
       RealArray<double>* phase;  // the current phase (samples that are not variables kept)
       RetrievalSummary* summary;
+      Progress progress;  // this stage's, when options_.progress is given
       double best_cost = std::numeric_limits<double>::infinity();
       std::vector<double> best_x;
       std::exception_ptr error;
-    } context{this, &variables, &phase, &summary, std::numeric_limits<double>::infinity(), {}, nullptr};
+    } context{this,
+              &variables,
+              &phase,
+              &summary,
+              {Concat("retrieve: lbfgs stage ", stage + 1, "/", options_.stages.size()), 0, options_.iterations, ""},
+              std::numeric_limits<double>::infinity(),
+              {},
+              nullptr};
     auto objective = [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
       auto* c = static_cast<Context*>(data);
       try {
@@ -439,6 +449,11 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
         if (cost < c->best_cost) {
           c->best_cost = cost;
           c->best_x = x;
+        }
+        if (c->self->options_.progress) {
+          ++c->progress.done;
+          c->progress.detail = "best cost " + ProgressNumber(c->best_cost);
+          c->self->options_.progress(c->progress);
         }
         return cost;
       } catch (...) {

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "core/progress.h"
 #include "optics/fft.h"
 #include "optics/grid.h"
 #include "retrieval/stretch.h"
@@ -39,6 +40,10 @@ struct RetrievalOptions {
   // thousands of transforms (up to ~12x faster than kEstimate's at 256^2);
   // they repeat from run to run through the process's FFT wisdom store.
   FftRigor fft_rigor = FftRigor::kMeasure;
+  // When given, hears each GS iteration (stage "retrieve: gs", or "retrieve:
+  // gs polish" after L-BFGS) and each L-BFGS evaluation (stage "retrieve:
+  // lbfgs stage 2/4") with the cost; empty for the frame-by-frame loop.
+  ProgressSink progress;
   // Validates; messages name the field: "retrieval.iterations = 0: must be >= 1".
   void Validate() const;
 };

@@ -108,13 +108,14 @@ int RunAcquire(const std::vector<std::string>& args) {
   request.inputs = SceneSourceFiles(scene_path);
   if (!replay.empty()) request.inputs.push_back(replay);
   request.provenance = MakeProvenance("acquire", args);
-  ProgressBar progress("acquire", 1);
-  request.progress = [&](int done, int planned) { progress.Update(done, planned); };
+  ProgressDisplay progress;
+  request.progress = progress.Sink();
   const hw::BackEndFactory back_end = [&](const Scene& s) -> std::unique_ptr<hw::BackEnd> {
     if (replay.empty()) return hw::MakeSimulatedBackEnd(s, simulated);
     return hw::MakeReplayBackEnd(s, replay, hw::SceneDmActuators(s));
   };
   const hw::AcquireOutcome outcome = hw::Acquire(scene, request, back_end);
+  progress.Finish();
   const hw::AcquisitionSummary& summary = outcome.summary;
   std::cout << "wrote " << output_path << ": " << summary.completed << " pokes (" << outcome.pattern << ", "
             << outcome.amplitude * 1e9 << " nm, " << outcome.frames_per_poke << " frame(s) each)";

@@ -86,15 +86,22 @@ int RunCalibrate(const std::vector<std::string>& args) {
   request.force = vm.count("force") > 0;
   request.provenance = MakeProvenance("calibrate", args);
 
-  ProgressBar bar("calibrating", fit.global_evaluations + fit.local_evaluations);
-  int shown = 0;
-  fit.progress = [&](const std::string&, int evaluations, double) {
-    if (evaluations - shown >= 5) {
-      bar.Update(std::min(evaluations, fit.global_evaluations + fit.local_evaluations));
-      shown = evaluations;
+  ProgressDisplay progress;
+  // calib/fit.h reports (stage, evaluations so far, chi^2) only as a stage
+  // begins and after each Jacobian column; once it takes a ProgressSink (per
+  // evaluation, with the best chi^2/dof) this becomes
+  // `fit.progress = progress.Sink();`.
+  const ProgressSink sink = progress.Sink();
+  long jacobian_columns = 0;
+  fit.progress = [&](const std::string& stage, int, double) {
+    if (stage == "jacobian") {
+      sink({"calibrate: jacobian columns", ++jacobian_columns, 0, ""});
+    } else {
+      sink({"calibrate: " + stage + " fit", 0, 0, ""});
     }
   };
   const CalibrateOutcome outcome = Calibrate(request);
+  progress.Finish();
   std::cout << outcome.report << "wrote " << request.output_path << " and " << outcome.report_path << "\n";
   return kExitOk;
 }

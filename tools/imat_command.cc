@@ -109,9 +109,10 @@ int RunImat(const std::vector<std::string>& args) {
   CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, imat),
                  "the interaction matrices", "", force);
   const PokeSet pokes = LoadPokeSet(reader, vm.count("allow-incomplete") > 0);
-  ProgressBar bar("pokes", static_cast<int>(pokes.images.size()));
-  imat.progress = [&](int done, int) { bar.Update(done); };
+  ProgressDisplay progress;
+  imat.progress = progress.Sink();
   ImatRecord record = MeasureInteractionMatrices(pokes, scene, imat);
+  progress.Finish();
   record.input_path = inputs[1];
   record.provenance = MakeProvenance("imat", args);
   WriteImat(target, record);

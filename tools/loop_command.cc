@@ -84,10 +84,11 @@ int RunLoop(const std::vector<std::string>& args) {
   request.scene_path = inputs[0];
   request.inputs = SceneSourceFiles(inputs[0]);
   request.provenance = MakeProvenance("loop", args);
-  request.status = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
-  ProgressBar bar("frames", loop.num_frames);
-  loop.progress = [&](int done, int) { bar.Update(done); };
+  ProgressDisplay progress;
+  request.status = [&](const std::string& line) { progress.Message(line); };
+  loop.progress = progress.Sink();
   const LoopRunOutcome outcome = RunClosedLoop(scene, request);
+  progress.Finish();
   for (const std::string& png : outcome.pictures) std::printf("wrote %s\n", png.c_str());
 
   const LoopResult& r = outcome.record.result;

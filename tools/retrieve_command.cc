@@ -182,8 +182,11 @@ int RunRetrieve(const std::vector<std::string>& args) {
   const OutputTarget target{output_path, request.force, request.inputs, "result"};
   CheckOutputs(RetrieveOutputs(target, request));
   const Provenance provenance = MakeProvenance("retrieve", args);
+  ProgressDisplay progress;
+  request.progress = progress.Sink();
   const ResultRecord result =
       fits ? RetrieveFromFits(request, provenance) : RetrieveFromDataset(request, provenance);
+  progress.Finish();
   WriteResult(target, result);
   PrintWarnings(result);
   if (vm.count("json")) {
@@ -239,12 +242,15 @@ int RunRun(const std::vector<std::string>& args) {
   std::vector<OutputTarget> outputs = RetrieveOutputs(result_target, request);
   outputs.insert(outputs.begin(), run_target);
   CheckOutputs(outputs);
-  ProgressBar progress("simulate", frames);
-  const SimulationReport sim = SimulateToFile(scene, run_target, frames, noiseless, MakeProvenance("run", args),
-                                              [&](int k) { progress.Update(k); });
+  ProgressDisplay progress;
+  const SimulationReport sim =
+      SimulateToFile(scene, run_target, frames, noiseless, MakeProvenance("run", args), progress.Sink());
+  progress.Finish();
   if (!vm.count("json")) PrintSimulationReport(run_path, scene, sim);
   request.dataset_path = run_path;
+  request.progress = progress.Sink();
   const ResultRecord result = RetrieveFromDataset(request, MakeProvenance("run", args));
+  progress.Finish();
   WriteResult(result_target, result);
   PrintWarnings(result);
   if (vm.count("json")) {

@@ -75,9 +75,10 @@ int RunSimulate(const std::vector<std::string>& args) {
   const OutputTarget target{output_path, force, SceneSourceFiles(scene_path), "dataset"};
   CheckOutput(target);
   CheckResources(EstimateSimulateToFile(scene, frames, noiseless), "the simulation", output_path, force);
-  ProgressBar progress("simulate", frames);
-  const SimulationReport report = SimulateToFile(scene, target, frames, noiseless, MakeProvenance("simulate", args),
-                                                 [&](int k) { progress.Update(k); });
+  ProgressDisplay progress;
+  const SimulationReport report =
+      SimulateToFile(scene, target, frames, noiseless, MakeProvenance("simulate", args), progress.Sink());
+  progress.Finish();
   PrintSimulationReport(output_path, scene, report);
   return kExitOk;
 }
