@@ -198,18 +198,19 @@ class ProgressDisplay {
     drawn_final_ = final;
   }
 
-  // The bar is narrowed, then dropped, before the line is cut to the width.
+  // What does not fit the width goes: the bar is narrowed, then dropped,
+  // then the detail; the line is cut only if it still does not fit.
   void Draw(double now, bool final) {
-    const std::string rest = Count() + Detail() + "  " + Timing(now, final);
+    const std::string timing = "  " + Timing(now, final);
     const long limit = std::max(o_.width - 1, 10);
-    std::string text = current_.stage + ' ';
-    const long room = limit - static_cast<long>(text.size() + rest.size()) - 3;
-    const long bar = std::min(room, 24L);
+    std::string text = current_.stage + ' ' + Count();
+    if (static_cast<long>(text.size() + Detail().size() + timing.size()) <= limit) text += Detail();
+    text += timing;
+    const long bar = std::min(limit - static_cast<long>(text.size()) - 3, 24L);
     if (current_.total > 0 && bar >= 8) {
       const long filled = std::clamp(bar * current_.done / current_.total, 0L, bar);
-      text += '[' + std::string(filled, '#') + std::string(bar - filled, '.') + "] ";
+      text.insert(current_.stage.size() + 1, '[' + std::string(filled, '#') + std::string(bar - filled, '.') + "] ");
     }
-    text += rest;
     if (static_cast<long>(text.size()) > limit) text.resize(limit);
     const size_t length = text.size();
     if (text.size() < bar_length_) text += std::string(bar_length_ - text.size(), ' ');

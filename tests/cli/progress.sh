@@ -9,72 +9,75 @@ NLCS=$1 SRC=$2 WORK=$3
 PY=/usr/bin/python3
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
 small=(--set simulation.pupil_samples=96 --set simulation.pixel_oversample=1)
+grid=(--set retrieval.grid=128 --set retrieval.pitch=32um)
 scene="$SRC/scenes/paper-sim-f300.toml"
-frames=40
 
 # Off a terminal, a line at most every 0.3 s (the default is 5 s; the test
-# shortens it to stay quick): fewer lines than frames, each well apart.
-start=$(date +%s.%N)
-NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" simulate "$scene" -o sim.h5 --frames $frames "${small[@]}" > /dev/null 2> plain.txt
-end=$(date +%s.%N)
-$PY - "$start" "$end" $frames <<'PYEOF'
+# shortens it to stay quick) and one as each stage ends.
+NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" simulate "$scene" -o sim.h5 --frames 2 "${small[@]}" > /dev/null 2> simulate.txt
+grep -q "^simulate: frames 2/2, done in " simulate.txt || { cat simulate.txt; echo "no final simulate line"; exit 1; }
+# The retrieval: four L-BFGS stages of up to 300 evaluations, about 1 s each here.
+NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" retrieve sim.h5 -o lbfgs.h5 --iterations 300 "${grid[@]}" > /dev/null 2> plain.txt
+$PY - simulate.txt plain.txt <<'PYEOF'
 import re, sys
-start, end, frames = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
-text = open("plain.txt").read()
-assert "\r" not in text, "a carriage return off a terminal"
-lines = text.splitlines()
-assert lines, "no progress line off a terminal"
-pattern = re.compile(r"^simulate: frames (\d+)/%d, (?:([\d.]+) s elapsed, (?:about .* left|less than 1 s left|"
-                     r"time left not known yet)|done in .*)$" % frames)
-for line in lines:
-    assert pattern.match(line), "unexpected stderr line: %r" % line
-assert lines[-1].startswith("simulate: frames %d/%d, done in " % (frames, frames)), lines[-1]
-assert sum("done in" in l for l in lines) == 1, "one final line per stage"
-# Throttled: no more lines than the run's length allows (one per 0.3 s and
-# the final one), and fewer than one per frame.
-wall = end - start
-assert len(lines) <= wall / 0.3 + 1, (len(lines), wall)
-assert len(lines) < frames, "one line per frame: not throttled"
-# Consecutive intermediate lines at least 0.3 s apart (elapsed is shown to 0.1 s).
-elapsed = [float(pattern.match(l).group(2)) for l in lines[:-1]]
-for a, b in zip(elapsed, elapsed[1:]):
-    assert b - a >= 0.3 - 0.1 + 1e-9, elapsed
+line = re.compile(r"^(simulate: frames|retrieve: lbfgs stage \d/4) (\d+)/(\d+)(?:, [a-z ]+[0-9.e+-]+)?, "
+                  r"(?:([\d.]+) s elapsed, (?:about [\d.]+ s left|less than 1 s left|time left not known yet)"
+                  r"|done in ([\d.]+) s)$")
+for name in sys.argv[1:]:
+    text = open(name).read()
+    assert "\r" not in text, name + ": a carriage return off a terminal"
+    stages = {}
+    for l in text.splitlines():
+        if l.startswith("warning: "):
+            continue
+        m = line.match(l)
+        assert m, "%s: unexpected stderr line: %r" % (name, l)
+        stages.setdefault(m.group(1), []).append(m)
+    assert stages, name + ": no progress line off a terminal"
+    for stage, ms in stages.items():
+        # Exactly one final line per stage, the last.
+        assert [m.group(5) is not None for m in ms] == [False] * (len(ms) - 1) + [True], (stage, ms)
+        took = float(ms[-1].group(5))
+        elapsed = [float(m.group(4)) for m in ms[:-1]]
+        # Throttled: intermediate lines 0.3 s apart (elapsed is printed to 0.1 s),
+        # so no more of them than the stage's length allows.
+        assert all(b - a >= 0.3 - 0.1 - 1e-9 for a, b in zip(elapsed, elapsed[1:])), (stage, elapsed)
+        assert len(elapsed) <= took / 0.3 + 1e-9, (stage, elapsed, took)
+        evaluations = int(ms[-1].group(2))
+        assert len(ms) < evaluations or evaluations <= 2, "a line per unit: not throttled"
+    if name == "plain.txt":
+        assert sorted(stages) == ["retrieve: lbfgs stage %d/4" % k for k in range(1, 5)], sorted(stages)
+        assert any(len(ms) > 1 for ms in stages.values()), "no intermediate line in ~1 s stages"
 PYEOF
 
-# --quiet: nothing on stderr (this run has no warning to give).
-"$NLCS" simulate "$scene" -o quiet.h5 --frames 3 --quiet "${small[@]}" > /dev/null 2> quiet.txt
+# GS: its iterations and cost.
+"$NLCS" retrieve sim.h5 -o gs.h5 --algorithm gs --iterations 30 "${grid[@]}" > /dev/null 2> gs.txt
+grep -q "^retrieve: gs [0-9]*/30, cost [0-9.e+-]*, done in " gs.txt || { cat gs.txt; echo "no GS line"; exit 1; }
+
+# --quiet / -q: no progress (a warning, which this grid gives, still prints).
+"$NLCS" simulate "$scene" -o quiet.h5 --quiet "${small[@]}" > /dev/null 2> quiet.txt
 [ ! -s quiet.txt ] || { cat quiet.txt; echo "--quiet printed progress"; exit 1; }
+"$NLCS" retrieve sim.h5 -o gs-quiet.h5 --algorithm gs --iterations 30 "${grid[@]}" -q > /dev/null 2> gs-quiet.txt
+if grep -v "^warning: " gs-quiet.txt; then echo "-q printed progress"; exit 1; fi
+grep -q "^warning: channel" gs-quiet.txt || { cat gs.txt; echo "-q silenced a warning"; exit 1; }
 "$NLCS" simulate --help | grep -q -- "--quiet"
 
-# The retrieval's stages, each ending with its line: L-BFGS per band, then GS.
-"$NLCS" retrieve sim.h5 -o lbfgs.h5 --iterations 20 --set retrieval.grid=128 > /dev/null 2> retrieve.txt
-for stage in 1 2 3 4; do
-  grep -q "^retrieve: lbfgs stage $stage/4 [0-9]*/20, best cost [0-9.e+-]*, done in " retrieve.txt \
-    || { cat retrieve.txt; echo "no final line for L-BFGS stage $stage"; exit 1; }
-done
-"$NLCS" retrieve sim.h5 -o gs.h5 --algorithm gs --iterations 30 --set retrieval.grid=128 > /dev/null 2> gs.txt
-grep -q "^retrieve: gs [0-9]*/30, cost [0-9.e+-]*, done in " gs.txt || { cat gs.txt; echo "no GS line"; exit 1; }
-"$NLCS" retrieve sim.h5 -o gs-quiet.h5 --algorithm gs --iterations 30 --set retrieval.grid=128 -q \
-  > /dev/null 2> gs-quiet.txt
-[ ! -s gs-quiet.txt ] || { cat gs-quiet.txt; echo "-q printed progress"; exit 1; }
-
-# On a terminal: the live bar, redrawn in place ("\r"), its stage ended by a newline.
+# On a terminal: the live bar, redrawn in place ("\r"), each stage ended by a newline.
 if command -v script > /dev/null; then
-  script -qec "'$NLCS' simulate '$scene' -o tty.h5 --frames $frames ${small[*]} > /dev/null" /dev/null \
+  script -qec "'$NLCS' retrieve sim.h5 -o tty.h5 --force --iterations 300 ${grid[*]} > /dev/null" /dev/null \
     < /dev/null > tty.txt
-  $PY - $frames <<'PYEOF'
-import sys
-frames = int(sys.argv[1])
+  $PY <<'PYEOF'
 text = open("tty.txt", "rb").read().decode()
-bars = text.count("\rsimulate: frames [")
-assert bars >= 2, "no redrawn bar on a terminal: %r" % text[:300]
-assert ("] %d/%d  done in " % (frames, frames)) in text, text[-300:]
-# Redrawn, not one line per update: the bar's drawings share one line.
-assert text.count("\n") <= 2, text.count("\n")
+for k in range(1, 5):
+    stage = "\rretrieve: lbfgs stage %d/4 " % k
+    assert text.count(stage) >= 2, "stage %d: no redrawn bar on a terminal: %r" % (k, text[:300])
+assert "done in" in text and "elapsed" in text, text[-300:]
+# Redrawn in place: a line per stage (and the warning), not one per update.
+assert text.count("\n") <= 6, text.count("\n")
 PYEOF
-  script -qec "'$NLCS' simulate '$scene' -o tty-quiet.h5 --frames 3 --quiet ${small[*]} > /dev/null" /dev/null \
+  script -qec "'$NLCS' retrieve sim.h5 -o tty-quiet.h5 --quiet --iterations 30 ${grid[*]} > /dev/null" /dev/null \
     < /dev/null > tty-quiet.txt
-  if grep -q "simulate: frames" tty-quiet.txt; then cat tty-quiet.txt; echo "--quiet drew the bar"; exit 1; fi
+  if grep -q "retrieve: " tty-quiet.txt; then cat tty-quiet.txt; echo "--quiet drew the bar"; exit 1; fi
 else
   echo "util-linux script not found: the terminal half of this test did not run"
 fi

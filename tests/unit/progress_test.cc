@@ -136,7 +136,7 @@ TEST_CASE("the terminal bar: redrawn in place at most 10 times a second and a ne
   CHECK(lines[1].find("1/300, best cost 0.5  0.0 s elapsed, time left not known yet") != std::string::npos);
 }
 
-TEST_CASE("the terminal bar: narrowed and then dropped to fit the terminal's width") {
+TEST_CASE("the terminal bar: narrowed and then dropped and then the detail to fit the terminal's width") {
   Fixture f;
   ProgressDisplayOptions o = f.Options(true);
   o.width = 80;
@@ -147,27 +147,27 @@ TEST_CASE("the terminal bar: narrowed and then dropped to fit the terminal's wid
   display.Finish();
   f.out.str("");
   display.Report({"retrieve: lbfgs stage 1/4", 2, 300, "best cost 0.5"});
-  // 26 + 61 columns of text: no room for a bar, and the line is cut at 79.
-  const std::string line = "retrieve: lbfgs stage 1/4 2/300, best cost 0.5  0.0 s elapsed, time left not known yet";
-  CHECK(f.out.str() == "\r" + line.substr(0, 79));
+  // 87 columns with the detail: it goes, and there is no room for a bar.
+  CHECK(f.out.str() == "\rretrieve: lbfgs stage 1/4 2/300  0.0 s elapsed, time left not known yet");
+  display.Finish();
+  f.out.str("");
+  display.Report({"calibrate: a stage whose name alone is longer than the terminal is wide, which is silly", 1, 3, ""});
+  CHECK(f.out.str().size() == 1 + 79);  // cut
 }
 
 TEST_CASE("the terminal bar: a shorter redraw blanks the longer one: a message gets its own line") {
   Fixture f;
-  ProgressDisplayOptions o = f.Options(true);
-  o.width = 60;
-  ProgressDisplay display(o);
-  display.Report({"loop: frames", 1, 0, "residual 0.123456789 rad RMS, a long phrase to be cut"});
-  const std::string long_bar = f.out.str();
-  CHECK(long_bar.size() == 1 + 59);  // "\r" and the line cut to the width less one
+  ProgressDisplay display(f.Options(true));
+  display.Report({"loop: frames", 1, 0, "residual 0.123 rad RMS"});
+  const std::string first = "loop: frames 1, residual 0.123 rad RMS  0.0 s elapsed, total not known";
+  CHECK(f.out.str() == "\r" + first);
   f.now += 1.0;
   display.Report({"loop: frames", 2, 0, "r"});
-  const std::string second = f.out.str().substr(long_bar.size());
-  CHECK(second.size() == 1 + 59);  // padded with spaces over the first
+  const std::string second = "loop: frames 2, r  1.0 s elapsed, total not known";
+  CHECK(f.out.str() == "\r" + first + "\r" + second + std::string(first.size() - second.size(), ' '));
+  f.out.str("");
   display.Message("loop: measuring the interaction matrix");
-  const size_t visible = second.find_last_not_of(' ');  // the second bar's length ("\r" is at 0)
-  CHECK(f.out.str().substr(long_bar.size() + second.size()) ==
-        "\r" + std::string(visible, ' ') + "\rloop: measuring the interaction matrix\n");
+  CHECK(f.out.str() == "\r" + std::string(second.size(), ' ') + "\rloop: measuring the interaction matrix\n");
 }
 
 TEST_CASE("an error ends the display without a final line: on a terminal the bar's line is closed") {
