@@ -43,6 +43,8 @@ expect_full() {
   shift
   local k
   for k in "${kept[@]}"; do cp "$k" "$WORK/$name.before.$(basename "$k")"; done
+  # nlcs --quiet: a stage that finished before the disk filled has its progress line.
+  [ "$1" != "$NLCS" ] || set -- "$@" --quiet
   "$@" > "$WORK/$name.out" 2> "$WORK/$name.all"
   local rc=$?
   # nlcs loop announces its interaction matrix on stderr; everything else counts.
