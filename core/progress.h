@@ -19,8 +19,10 @@ struct Progress {
   std::string detail;
 };
 
-// Called from the thread doing the work, at most a few times a second for a
-// fast loop and at least once per unit of a slow one; must not throw.
+// Called from the thread doing the work, at least once per unit of a slow
+// loop; a fast one (the retrieval's evaluations, ~1 ms each) may call it per
+// unit too, as the display throttles what it draws (tools/progress.h). Must
+// not throw.
 using ProgressSink = std::function<void(const Progress&)>;
 
 // A number for Progress::detail, to 3 significant digits ("0.0123", "8.59e+06").

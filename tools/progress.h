@@ -128,6 +128,7 @@ class ProgressDisplay {
       last_draw_ = now;
       last_line_ = now;
       drawn_final_ = false;
+      bar_width_ = -1;
       samples_ = 0;
       current_ = p;
       latest_time_ = now;
@@ -198,19 +199,27 @@ class ProgressDisplay {
     drawn_final_ = final;
   }
 
-  // What does not fit the width goes: the bar is narrowed, then dropped,
-  // then the detail; the line is cut only if it still does not fit.
+  // The bar's width is chosen once per stage, from the room a typical line
+  // leaves (so that it does not jump between drawings), and is 0 when under 8
+  // columns; the detail goes when the line would not fit, and a line that
+  // still does not fit is cut.
   void Draw(double now, bool final) {
-    const std::string timing = "  " + Timing(now, final);
     const long limit = std::max(o_.width - 1, 10);
-    std::string text = current_.stage + ' ' + Count();
+    if (bar_width_ < 0) {
+      constexpr long kTiming = 40;  // "  1 min 05 s elapsed, about 3 min 36 s left"
+      const long count = 2 * static_cast<long>(std::to_string(current_.total).size()) + 1;
+      const long room = limit - static_cast<long>(current_.stage.size()) - 1 - count - kTiming - 3;
+      bar_width_ = current_.total > 0 && room >= 8 ? std::min(room, 24L) : 0;
+    }
+    std::string text = current_.stage + ' ';
+    if (bar_width_ > 0) {
+      const long filled = std::clamp(bar_width_ * current_.done / current_.total, 0L, bar_width_);
+      text += '[' + std::string(filled, '#') + std::string(bar_width_ - filled, '.') + "] ";
+    }
+    text += Count();
+    const std::string timing = "  " + Timing(now, final);
     if (static_cast<long>(text.size() + Detail().size() + timing.size()) <= limit) text += Detail();
     text += timing;
-    const long bar = std::min(limit - static_cast<long>(text.size()) - 3, 24L);
-    if (current_.total > 0 && bar >= 8) {
-      const long filled = std::clamp(bar * current_.done / current_.total, 0L, bar);
-      text.insert(current_.stage.size() + 1, '[' + std::string(filled, '#') + std::string(bar - filled, '.') + "] ");
-    }
     if (static_cast<long>(text.size()) > limit) text.resize(limit);
     const size_t length = text.size();
     if (text.size() < bar_length_) text += std::string(bar_length_ - text.size(), ' ');
@@ -245,6 +254,7 @@ class ProgressDisplay {
   int samples_ = 0;           // its reports with distinct counts
   double last_draw_ = 0.0;    // terminal: when the bar was last drawn
   size_t bar_length_ = 0;     // terminal: the visible bar's length
+  long bar_width_ = -1;       // terminal: the stage's bar, in columns (-1: not chosen yet)
   double last_line_ = 0.0;    // plain: when the last line was written (or the stage began)
   bool drawn_final_ = false;  // plain: the stage's final line is written
 };
