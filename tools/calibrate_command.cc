@@ -88,11 +88,10 @@ int RunCalibrate(const std::vector<std::string>& args) {
   request.force = vm.count("force") > 0;
   request.provenance = MakeProvenance("calibrate", args);
 
-  ProgressBar bar("calibrating", 0);
-  fit.progress = [&](const Progress& p) {
-    bar.Update(static_cast<int>(p.done), static_cast<int>(p.total));
-  };
+  ProgressDisplay progress;
+  fit.progress = progress.Sink();
   const CalibrateOutcome outcome = Calibrate(request);
+  progress.Finish();
   std::cout << outcome.report << "wrote " << request.output_path << " and " << outcome.report_path << "\n";
   return kExitOk;
 }
