@@ -65,9 +65,11 @@ void AcquireRequest::Validate() const {
 
 double PokeFileBytes(const PokeHeader& header) {
   const double pokes = static_cast<double>(header.commands.rows());
-  double per_poke = static_cast<double>(header.detector_nx) * header.detector_ny * 4.0;
+  const double bytes = PokeStorageType(header) == h5::Type::kUint16 ? 2.0 : 4.0;
+  double per_poke =
+      header.full_frames ? static_cast<double>(header.detector_nx) * header.detector_ny * bytes : 0.0;
   for (const ChannelRecord& c : header.channels)
-    per_poke += static_cast<double>(c.roi.size) * c.roi.size * 4.0;
+    per_poke += static_cast<double>(c.roi.size) * c.roi.size * bytes;
   // Planned command, pattern and applied command (double), the time stamp.
   per_poke += 3.0 * static_cast<double>(header.commands.cols()) * 8.0 + 32.0;
   constexpr double kHeader = 1e6;  // scene text, attributes, fault table, HDF5's structures
@@ -138,6 +140,9 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
   header.source = back_end->source();
   header.frames_per_poke = seq.frames_per_poke;
   header.settle_time = seq.settle_time;
+  header.full_frames = previous ? previous->header().full_frames : request.full_frames;
+  header.integer_counts = previous ? previous->header().integer_counts : back_end->integer_counts();
+  header.max_adu = scene.detector.MaxAdu();  // what the writer takes from the scene anyway
   if (const std::optional<BackEnd::Recorded> recorded = back_end->recorded()) {
     header.frames_per_poke = recorded->frames_per_poke;
     header.settle_time = recorded->settle_time;

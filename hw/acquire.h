@@ -2,7 +2,7 @@
 // poke journal's rules (a new journal never replaces a file without --force;
 // --resume finishes the same plan from the same system), the lock that keeps
 // a second process off the journal for the whole acquisition, the disk the
-// preallocated journal takes, its header, and the sequencer
+// journal may take, its header, and the sequencer
 // (hw/sequencer.h) run through a back end: simulated (hw/simulated.h) or
 // replayed (hw/replay.h).
 #pragma once
@@ -46,6 +46,10 @@ class BackEnd {
     double settle_time = 0.0;  // s
   };
   virtual std::optional<Recorded> recorded() const { return std::nullopt; }
+  // Whether the camera's frames are counts (whole ADU, stored as integer
+  // sums) or expected values (a noiseless simulation, a recording of float
+  // means: stored as float32 means), io/pokes.h PokeHeader::integer_counts.
+  virtual bool integer_counts() const { return true; }
 };
 
 // Builds the back end for the scene the acquisition uses (turbulence off).
@@ -63,6 +67,9 @@ struct AcquireRequest {
   std::optional<double> amplitude;     // m of DM surface per unit pattern value (50 nm)
   std::optional<int> frames_per_poke;  // frames averaged per poke (1)
   std::optional<double> settle_time;   // s after each DM command (1 ms)
+  // Store whole detector frames beside the channel ROIs (--full-frames); a
+  // resume keeps the journal's choice.
+  bool full_frames = false;
   int num_modes = 0;                   // zernike: 0 = min(actuators - 1, 35)
   double frame_timeout = 1.0;          // s
   int max_attempts = 3;                // per poke
@@ -92,9 +99,13 @@ struct AcquireOutcome {
 AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
                        const BackEndFactory& make_back_end);
 
-// Bytes of a new journal for `header` on disk: it is preallocated at
-// creation (every planned poke's detector frame and ROI images in float,
-// commands and patterns in double), so this is what creating it takes.
+// At most the bytes a new journal for `header` takes on disk once complete:
+// every planned poke's ROI images (and detector frame, with full_frames)
+// uncompressed, in the sum type io/pokes.h chooses (uint16 or uint32), the
+// commands and patterns in double. The journal grows poke by poke (nothing
+// is preallocated) and shuffle + deflate usually keep it well below this
+// (docs/hdf5-schema.md gives the lab figure), but noise does not compress,
+// so no smaller bound holds for every camera.
 double PokeFileBytes(const PokeHeader& header);
 
 }  // namespace nlcs::hw

@@ -29,6 +29,7 @@ Recording LoadPokeFileRecording(const std::string& path) {
   r.pixel_pitch = h.pixel_pitch;
   r.bias = h.bias;
   r.gain = h.gain;
+  r.integer_counts = h.integer_counts;
   r.load_frame = [reader](int p) { return reader->MeanFrame(p); };
   r.files = {path};
   return r;
@@ -100,6 +101,7 @@ class ReplayBackEnd : public BackEnd {
   std::optional<Recorded> recorded() const override {
     return Recorded{recording_->frames_per_poke, recording_->settle_time};
   }
+  bool integer_counts() const override { return recording_->integer_counts; }
 
  private:
   std::shared_ptr<const Recording> recording_;

@@ -34,6 +34,9 @@ struct Recording {
   double pixel_pitch = 0.0;        // m
   double bias = 0.0, gain = 1.0;   // ADU, electrons per ADU
   double max_adu = std::numeric_limits<double>::infinity();
+  // Frames are whole ADU (a v2 poke file of counts): the journal stores them
+  // as integer sums; else (FITS frames, v1 files, expected values) as float32 means.
+  bool integer_counts = false;
   // Loads poke p's frame (ny x nx ADU, row-major) on demand: a lab's set does
   // not fit in memory. Throws IoError naming the file.
   std::function<std::vector<float>(int)> load_frame;

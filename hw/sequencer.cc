@@ -131,9 +131,9 @@ AcquisitionPlan MakePlan(const PlanDm& dm, const Eigen::VectorXd& base, const Pl
 
 namespace {
 
-// One attempt at poke p: returns the averaged frame and the read-back.
+// One attempt at poke p: returns the sum of its frames and the read-back.
 // Throws DeviceFault on any failure.
-std::pair<std::vector<float>, Eigen::VectorXd> AttemptPoke(
+std::pair<std::vector<double>, Eigen::VectorXd> AttemptPoke(
     Camera& camera, DmDevice& dm, const Eigen::VectorXd& command, int poke, int attempt,
     const SequencerOptions& options, std::optional<std::uint64_t>* last_sequence) {
   AcquisitionTag tag{poke, -1, attempt};
@@ -178,9 +178,7 @@ std::pair<std::vector<float>, Eigen::VectorXd> AttemptPoke(
     CheckFrame(frame, nx, ny, camera.max_adu());
     for (size_t i = 0; i < sum.size(); ++i) sum[i] += frame.adu[i];
   }
-  std::vector<float> mean(sum.size());
-  for (size_t i = 0; i < sum.size(); ++i) mean[i] = static_cast<float>(sum[i] / options.frames_per_poke);
-  return {std::move(mean), read};
+  return {std::move(sum), read};
 }
 
 }  // namespace
@@ -209,8 +207,8 @@ AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writ
     const Eigen::VectorXd command = plan.commands.row(p).transpose();
     for (int attempt = 1;; ++attempt) {
       try {
-        auto [mean, read] = AttemptPoke(camera, dm, command, p, attempt, options, &last_sequence);
-        writer.Append(mean, read, UtcNow());
+        auto [sum, read] = AttemptPoke(camera, dm, command, p, attempt, options, &last_sequence);
+        writer.Append(sum, options.frames_per_poke, read, UtcNow());
         break;
       } catch (const DeviceFault& fault) {
         ++summary.faults;

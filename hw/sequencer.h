@@ -81,7 +81,7 @@ struct AcquisitionSummary {
 // Plays pokes writer.num_completed() .. end of `plan` through `dm` and
 // `camera` into `writer`: per poke, apply the command, wait settle_time, check
 // the read-back, acquire and check frames_per_poke frames (size, values, frame
-// counter), average them, Append. A DeviceFault at any step is recorded with
+// counter), sum them, Append. A DeviceFault at any step is recorded with
 // writer.RecordFault and the poke retried from the start; after max_attempts
 // failures it throws HardwareError naming the poke, the last fault and what to
 // do (every completed poke stays in the file). `progress(done, planned)` is

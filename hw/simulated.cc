@@ -223,7 +223,8 @@ namespace {
 
 class SimulatedBackEnd : public BackEnd {
  public:
-  SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) : sim_(scene, 1) {
+  SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options)
+      : sim_(scene, 1), noiseless_(options.noiseless) {
     SimulatedBenchOptions bench;
     bench.noise_seed = scene.simulation.noise_seed;
     bench.noiseless = options.noiseless;
@@ -238,9 +239,11 @@ class SimulatedBackEnd : public BackEnd {
   std::vector<std::pair<std::string, std::int64_t>> seeds() const override {
     return {{"simulation.noise_seed", static_cast<std::int64_t>(sim_.scene().simulation.noise_seed)}};
   }
+  bool integer_counts() const override { return !noiseless_; }  // noiseless: expected ADU
 
  private:
   SystemSimulator sim_;
+  bool noiseless_ = false;
   SimulatedBench bench_;
 };
 

@@ -137,12 +137,28 @@ void CheckStatus(herr_t status, const std::string& where, const std::string& wha
 hid_t NativeType(Type t) {
   switch (t) {
     case Type::kUint16: return H5T_NATIVE_UINT16;
+    case Type::kUint32: return H5T_NATIVE_UINT32;
     case Type::kInt64: return H5T_NATIVE_INT64;
     case Type::kFloat32: return H5T_NATIVE_FLOAT;
     case Type::kFloat64: return H5T_NATIVE_DOUBLE;
   }
   return H5T_NATIVE_DOUBLE;
 }
+
+}  // namespace
+
+const char* TypeName(Type t) {
+  switch (t) {
+    case Type::kUint16: return "uint16";
+    case Type::kUint32: return "uint32";
+    case Type::kInt64: return "int64";
+    case Type::kFloat32: return "float32";
+    case Type::kFloat64: return "float64";
+  }
+  return "?";
+}
+
+namespace {
 
 std::shared_ptr<Id> StringType() {
   hid_t t = H5Tcopy(H5T_C_S1);
@@ -334,8 +350,21 @@ Dims Dataset::Shape() const {
 
 Type Dataset::ElementType() const {
   auto t = Check(H5Dget_type(id_->id), Where(), "cannot read the element type");
-  if (H5Tget_class(t->id) == H5T_FLOAT) return H5Tget_size(t->id) == 4 ? Type::kFloat32 : Type::kFloat64;
-  if (H5Tget_class(t->id) == H5T_INTEGER) return H5Tget_size(t->id) == 2 ? Type::kUint16 : Type::kInt64;
+  const H5T_class_t cls = H5Tget_class(t->id);
+  const size_t size = H5Tget_size(t->id);
+  if (cls == H5T_FLOAT) {
+    if (size == 4) return Type::kFloat32;
+    if (size == 8) return Type::kFloat64;
+    throw IoError(Concat(Where(), ": holds ", 8 * size, "-bit floats, not a type nlcs stores"));
+  }
+  if (cls == H5T_INTEGER) {
+    const bool is_signed = H5Tget_sign(t->id) == H5T_SGN_2;
+    if (!is_signed && size == 2) return Type::kUint16;
+    if (!is_signed && size == 4) return Type::kUint32;
+    if (is_signed && size == 8) return Type::kInt64;
+    throw IoError(Concat(Where(), ": holds ", is_signed ? "int" : "uint", 8 * size,
+                         " integers, not a type nlcs stores"));
+  }
   throw IoError(Concat(Where(), ": not a numeric dataset"));
 }
 
@@ -667,6 +696,33 @@ Dataset Group::CreatePreallocated(const std::string& name, const Dims& shape, T 
   return Dataset(id, file_, Join(path_, name));
 }
 
+template <typename T>
+Dataset Group::CreateCompressedEntries(const std::string& name, const Dims& shape,
+                                       int deflate_level) const {
+  const std::string where = file_ + ":" + Join(path_, name);
+  NLCS_CHECK(!shape.empty(), where, ": a dataset of entries needs an axis 0");
+  NLCS_CHECK(deflate_level >= 1 && deflate_level <= 9, where, ": deflate level ", deflate_level);
+  auto space = Space(shape);
+  auto plist = std::make_shared<Id>(H5Pcreate(H5P_DATASET_CREATE));
+  H5Pset_obj_track_times(plist->id, 0);
+  std::vector<hsize_t> chunk(shape.begin(), shape.end());
+  for (hsize_t& c : chunk) c = std::max<hsize_t>(c, 1);
+  chunk[0] = 1;
+  H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
+  // Shuffle puts the bytes of equal significance together (the high bytes of
+  // detector counts are nearly constant), then deflate; the checksum last,
+  // so it covers the bytes on disk.
+  H5Pset_shuffle(plist->id);
+  H5Pset_deflate(plist->id, static_cast<unsigned>(deflate_level));
+  H5Pset_fletcher32(plist->id);
+  H5Pset_alloc_time(plist->id, H5D_ALLOC_TIME_INCR);
+  H5Pset_fill_time(plist->id, H5D_FILL_TIME_NEVER);
+  auto id = Check(H5Dcreate2(id_->id, name.c_str(), NativeType(TypeOf<T>()), space->id, H5P_DEFAULT,
+                             plist->id, H5P_DEFAULT),
+                  where, "cannot create dataset");
+  return Dataset(id, file_, Join(path_, name));
+}
+
 Dataset Group::CreateFixedStrings(const std::string& name, std::uint64_t count,
                                   std::uint64_t width) const {
   const std::string where = file_ + ":" + Join(path_, name);
@@ -835,6 +891,13 @@ template std::vector<std::uint16_t> Dataset::Read(const Dims*) const;
 template std::vector<float> Dataset::Read(const Dims*) const;
 template std::vector<double> Dataset::Read(const Dims*) const;
 template std::vector<std::int64_t> Dataset::Read(const Dims*) const;
+template std::vector<std::uint32_t> Dataset::Read(const Dims*) const;
+template std::vector<std::uint32_t> Dataset::ReadSlice(std::uint64_t) const;
+template void Dataset::WriteSlice(std::uint64_t, const std::uint16_t*);
+template void Dataset::WriteSlice(std::uint64_t, const std::uint32_t*);
+template Dataset Group::CreateCompressedEntries<std::uint16_t>(const std::string&, const Dims&, int) const;
+template Dataset Group::CreateCompressedEntries<std::uint32_t>(const std::string&, const Dims&, int) const;
+template Dataset Group::CreateCompressedEntries<float>(const std::string&, const Dims&, int) const;
 template std::vector<std::uint16_t> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<std::int64_t> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<float> Dataset::ReadSlice(std::uint64_t) const;

@@ -128,11 +128,12 @@ SceneLimits LimitsOf(const std::string& scene_toml, const std::string& where) {
 }
 
 // CRC-32 (zlib) of `count` values as they lie in memory, which is how HDF5
-// stores them (native little-endian float).
-std::int64_t Crc32(const float* values, size_t count) {
+// hands them over (native little-endian float32 in v1, uint16 or uint32 in v2).
+template <typename T>
+std::int64_t Crc32(const T* values, size_t count) {
   uLong crc = crc32(0L, Z_NULL, 0);
   const auto* bytes = reinterpret_cast<const Bytef*>(values);
-  size_t left = count * sizeof(float);
+  size_t left = count * sizeof(T);
   while (left > 0) {  // zlib takes uInt lengths
     const uInt n = static_cast<uInt>(std::min<size_t>(left, 1u << 30));
     crc = crc32(crc, bytes, n);
@@ -158,7 +159,6 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   const std::int64_t planned = h.commands.rows();
   const std::uint64_t np = static_cast<std::uint64_t>(planned);
   const std::uint64_t k = static_cast<std::uint64_t>(h.num_actuators);
-  const float nan_f = std::numeric_limits<float>::quiet_NaN();
   const double nan_d = std::numeric_limits<double>::quiet_NaN();
 
   const h5::Group entry = CreateNlcsEntry(f, kPokeSchema, kPokeSchemaVersion, h.provenance.nlcs_version);
@@ -174,13 +174,38 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   entry.SetAttribute("completed", std::int64_t{0});
   entry.SetAttribute("complete", std::int64_t{0});
 
-  const h5::Group pokes = entry.CreateGroup("pokes", "NXdata");
-  Axes(pokes, h.detector_nx, h.detector_ny, h.pixel_pitch);
-  const h5::Dataset data = pokes.CreatePreallocated<float>(
-      "data", {np, static_cast<std::uint64_t>(h.detector_ny), static_cast<std::uint64_t>(h.detector_nx)},
-      nan_f, /*write_fill=*/false);
-  Sampling(data, "ADU", h.pixel_pitch, "detector");
-  data.SetAttribute("description", "mean of frames_per_poke detector frames; only pokes [0, completed) hold data");
+  const h5::Type storage = PokeStorageType(h);
+  // Integer sums of frames_per_poke frames (or float32 means of expected
+  // values), one shuffled, deflated and checksummed chunk per poke,
+  // allocated as the poke is stored.
+  const auto frames = [&](const h5::Group& g, std::uint64_t ny, std::uint64_t nx) {
+    const h5::Dims shape = {np, ny, nx};
+    h5::Dataset d =
+        storage == h5::Type::kUint32
+            ? g.CreateCompressedEntries<std::uint32_t>("data", shape, kPokeDeflateLevel)
+        : storage == h5::Type::kUint16
+            ? g.CreateCompressedEntries<std::uint16_t>("data", shape, kPokeDeflateLevel)
+            : g.CreateCompressedEntries<float>("data", shape, kPokeDeflateLevel);
+    if (h.integer_counts) d.SetAttribute("frames_summed", h.frames_per_poke);
+    d.SetAttribute(
+        "description",
+        h.integer_counts
+            ? Concat("sum of frames_per_poke = ", h.frames_per_poke,
+                     " detector frames (integer ADU; the mean is data / frames_per_poke); only "
+                     "pokes [0, completed) hold data")
+            : std::string("mean of frames_per_poke expected frames (ADU, float32: the back end "
+                          "gave expected values, not counts); only pokes [0, completed) hold "
+                          "data"));
+    return d;
+  };
+  entry.SetAttribute("full_frames", h.full_frames ? 1 : 0);
+  const h5::Group pokes = entry.CreateGroup("pokes", h.full_frames ? "NXdata" : "NXcollection");
+  if (h.full_frames) {
+    Axes(pokes, h.detector_nx, h.detector_ny, h.pixel_pitch);
+    const h5::Dataset data = frames(pokes, static_cast<std::uint64_t>(h.detector_ny),
+                                    static_cast<std::uint64_t>(h.detector_nx));
+    Sampling(data, "ADU", h.pixel_pitch, "detector");
+  }
   // One checksummed chunk per poke: storing a poke rewrites its chunk in place.
   const h5::Dataset applied = pokes.CreatePreallocated<double>("applied_command", {np, k}, nan_d);
   applied.SetAttribute("units", "m");
@@ -191,14 +216,15 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
                                                                      h.dead_actuators.end()));
   }
   pokes.CreateFixedStrings("utc_time", np, kTimeWidth);
-  // The frames are unfiltered (h5.h, "Checksums"): their CRC-32s, column 0
-  // the whole frame's, column 1 + c channel c's ROI; -1 until acquired.
+  // Beside HDF5's Fletcher-32: each poke's CRC-32, column 0 the whole
+  // frame's (-1 without full frames), column 1 + c channel c's ROI; -1 until acquired.
   pokes
       .CreatePreallocated<std::int64_t>(
           "crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())}, std::int64_t{-1})
       .SetAttribute("description",
-                    "CRC-32 (zlib) of each poke's float32 data as stored: column 0 "
-                    "/entry/pokes/data, column 1 + c /entry/channels/<order[c]>/data");
+                    Concat("CRC-32 (zlib) of each poke's ", h5::TypeName(storage),
+                           " little-endian data: column 0 /entry/pokes/data (-1 when not "
+                           "stored), column 1 + c /entry/channels/<order[c]>/data"));
 
   const h5::Group plan = entry.CreateGroup("plan", "NXcollection");
   const std::vector<double> commands = RowMajor(h.commands), patterns = RowMajor(h.patterns);
@@ -220,7 +246,7 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
     const h5::Group g = channels.CreateGroup(c.name, "NXdata");
     Axes(g, c.roi.size, c.roi.size, c.pitch);
     const std::uint64_t n = static_cast<std::uint64_t>(c.roi.size);
-    const h5::Dataset d = g.CreatePreallocated<float>("data", {np, n, n}, nan_f, /*write_fill=*/false);
+    const h5::Dataset d = frames(g, n, n);
     Sampling(d, "ADU", c.pitch, "detector");
     WriteChannelAttributes(g, c);
     WriteChannelAttributes(d, c);
@@ -278,8 +304,27 @@ void CheckPlan(const std::string& path, const PokeHeader& h) {
   }
 }
 
-void CheckSchema(const h5::File& f, const std::string& path) {
-  CheckNlcsSchema(f, path, kPokeSchema, kPokeSchemaVersion, "poke file", "make one with nlcs acquire");
+// Versions 1 (float32 means) and 2 (integer sums) are read; returns which.
+std::int64_t CheckSchema(const h5::File& f, const std::string& path) {
+  const std::int64_t version =
+      f.HasAttribute("nlcs_schema_version") ? f.IntAttribute("nlcs_schema_version") : 0;
+  CheckNlcsSchema(f, path, kPokeSchema, version == 1 ? 1 : kPokeSchemaVersion, "poke file",
+                  "make one with nlcs acquire");
+  return version;
+}
+
+// The element type a frame dataset must have: float32 in v1; uint16 or
+// uint32 sums, or float32 means, in v2 (PokeStorageType).
+h5::Type CheckFrameType(const h5::Dataset& d, std::int64_t version) {
+  const h5::Type t = d.ElementType();
+  const bool ok = t == h5::Type::kFloat32 ||
+                  (version >= 2 && (t == h5::Type::kUint16 || t == h5::Type::kUint32));
+  if (ok) return t;
+  throw IoError(Concat(d.Where(), ": holds ", h5::TypeName(t), ", a version-", version,
+                       " poke file stores ",
+                       version == 1 ? "float32 means" : "uint16 or uint32 sums or float32 means",
+                       " of ADU; the file was not written by nlcs acquire or is damaged: make it "
+                       "again with nlcs acquire"));
 }
 
 }  // namespace
@@ -304,6 +349,7 @@ PokeWriter PokeWriter::Create(const OutputTarget& target, const PokeHeader& head
   if (!(h.max_adu > 0.0)) h.max_adu = limits.max_adu;
   if (!(h.readback_tolerance > 0.0)) h.readback_tolerance = limits.readback_tolerance;
   if (h.dead_actuators.empty()) h.dead_actuators = limits.dead;
+  PokeStorageType(h);  // refuses sums no type holds
   // Without overwrite, a file that appeared meanwhile is never replaced.
   h5::WriteAtomically(
       target, [&](const h5::File& f) { WriteFile(f, h); },
@@ -312,6 +358,8 @@ PokeWriter PokeWriter::Create(const OutputTarget& target, const PokeHeader& head
   w.planned_ = static_cast<int>(h.commands.rows());
   w.completed_ = 0;
   w.max_adu_ = h.max_adu;
+  w.frames_per_poke_ = h.frames_per_poke;
+  w.storage_ = PokeStorageType(h);
   return w;
 }
 
@@ -320,6 +368,11 @@ PokeWriter PokeWriter::Resume(const std::string& path, const Eigen::MatrixXd& ex
   if (reader.complete()) {
     throw IoError(Concat(path, ": already complete (", reader.num_planned(),
                          " pokes); nothing to resume"));
+  }
+  if (reader.header().schema_version != kPokeSchemaVersion) {
+    throw IoError(Concat(path, ": a version-", reader.header().schema_version,
+                         " poke file (float frames), which this nlcs reads but does not extend: "
+                         "acquire again into a new file"));
   }
   const Eigen::MatrixXd& stored = reader.header().commands;
   if (stored.rows() != expected_commands.rows() || stored.cols() != expected_commands.cols()) {
@@ -340,36 +393,75 @@ PokeWriter PokeWriter::Resume(const std::string& path, const Eigen::MatrixXd& ex
   w.planned_ = reader.num_planned();
   w.completed_ = reader.num_completed();
   w.max_adu_ = reader.header().max_adu;
+  w.frames_per_poke_ = reader.header().frames_per_poke;
+  const h5::File f = OpenJournal(path, false);
+  const h5::Dataset d = f.OpenGroup("entry")
+                            .OpenGroup("channels")
+                            .OpenGroup(reader.header().channels.front().name)
+                            .OpenDataset("data");
+  w.storage_ = d.ElementType();
   return w;
 }
 
 int PokeWriter::num_planned() const { return planned_; }
 int PokeWriter::num_completed() const { return completed_; }
 
-void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorXd& applied_command,
-                        const std::string& utc_time) {
+void PokeWriter::Append(const std::vector<double>& sum_adu, int num_frames,
+                        const Eigen::VectorXd& applied_command, const std::string& utc_time) {
   NLCS_CHECK(completed_ < planned_, "Append beyond the plan: ", completed_, " of ", planned_);
+  NLCS_CHECK(num_frames >= 1, "Append of ", num_frames, " frames");
   const int p = completed_;
-  for (size_t i = 0; i < mean_adu.size(); ++i) {
-    const float v = mean_adu[i];
+  const bool means = storage_ == h5::Type::kFloat32;
+  // Stored: the sum of frames_per_poke frames, or the mean of expected frames.
+  const double scale = means ? 1.0 / num_frames : static_cast<double>(frames_per_poke_) / num_frames;
+  const int stored_frames = means ? 1 : frames_per_poke_;
+  const double limit =
+      max_adu_ > 0.0 ? stored_frames * max_adu_
+                     : (means ? std::numeric_limits<double>::max() : stored_frames * 65535.0);
+  std::vector<float> mean(means ? sum_adu.size() : 0);
+  std::vector<std::uint32_t> sum(sum_adu.size());
+  for (size_t i = 0; i < sum_adu.size(); ++i) {
+    const double v = sum_adu[i] * scale;
     if (!std::isfinite(v)) {
       throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds a non-finite value; "
                                    "it was not stored"));
     }
-    if (max_adu_ > 0.0 && (v < 0.0f || v > max_adu_)) {
+    if (v < 0.0 || v > limit) {
       throw InvalidArgument(
-          Concat(path_, ": poke ", p, ": the frame holds ", v, " ADU (pixel ", i,
-                 "), outside the detector's range [0, ", max_adu_,
+          Concat(path_, ": poke ", p, ": the frame holds ", v / stored_frames, " ADU (pixel ", i,
+                 "), outside the detector's range [0, ", limit / stored_frames,
                  "] (the scene's "
                  "detector.bit_depth); it was not stored: check the camera or the scene"));
     }
+    if (means) {
+      mean[i] = static_cast<float>(v);
+      continue;
+    }
+    // A recorded frame is a float mean: its sum is whole to float rounding
+    // (2^-24 relative); anything further off is not a camera's counts.
+    const double whole = std::round(v);
+    if (std::abs(v - whole) > 1e-3 + 0x1p-23 * v) {
+      throw InvalidArgument(Concat(
+          path_, ": poke ", p, ": pixel ", i, " holds ", v / frames_per_poke_, " ADU, whose sum over ",
+          frames_per_poke_, " frame(s) (", v,
+          ") is not a whole number of ADU; the poke file stores the camera's integer counts: "
+          "give the frames as the camera read them (not dark-subtracted or rescaled)"));
+    }
+    sum[i] = static_cast<std::uint32_t>(whole);
   }
   if (!applied_command.allFinite()) {
     throw InvalidArgument(Concat(path_, ": poke ", p, ": the DM command holds a non-finite value"));
   }
   try {
     h5::File f = OpenJournal(path_, true);
-    StorePoke(f, p, mean_adu, applied_command, utc_time);
+    if (means) {
+      StorePoke(f, p, mean, applied_command, utc_time);
+    } else if (storage_ == h5::Type::kUint32) {
+      StorePoke(f, p, sum, applied_command, utc_time);
+    } else {
+      const std::vector<std::uint16_t> narrow(sum.begin(), sum.end());  // <= 65535: checked above
+      StorePoke(f, p, narrow, applied_command, utc_time);
+    }
     f.Close();  // every byte on disk, or an IoError (a full disk)
   } catch (const IoError& e) {
     // `completed` is written last: the journal still ends at poke p - 1.
@@ -380,36 +472,39 @@ void PokeWriter::Append(const std::vector<float>& mean_adu, const Eigen::VectorX
   completed_ = p + 1;
 }
 
-void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<float>& mean_adu,
+template <typename T>
+void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<T>& sum,
                            const Eigen::VectorXd& applied_command,
                            const std::string& utc_time) const {
   const h5::Group entry = f.OpenGroup("entry");
   const h5::Group pokes = entry.OpenGroup("pokes");
-  h5::Dataset data = pokes.OpenDataset("data");
-  const h5::Dims shape = data.Shape();
-  NLCS_CHECK(shape.size() == 3 && mean_adu.size() == shape[1] * shape[2], "frame of ", mean_adu.size(),
-             " pixels for a ", shape.size() == 3 ? shape[1] : 0, "x", shape.size() == 3 ? shape[2] : 0,
-             " detector");
-  const int nx = static_cast<int>(shape[2]);
+  const std::vector<double> size = entry.OpenGroup("detector").DoublesAttribute("size");
+  NLCS_CHECK(size.size() == 2 && sum.size() == static_cast<size_t>(size[0] * size[1]),
+             "frame of ", sum.size(), " pixels for a ", size.size() == 2 ? size[0] : 0, "x",
+             size.size() == 2 ? size[1] : 0, " detector");
+  const int nx = static_cast<int>(size[0]);
   h5::Dataset applied = pokes.OpenDataset("applied_command");
   NLCS_CHECK(applied.Shape().size() == 2 && applied.Shape()[1] == static_cast<std::uint64_t>(applied_command.size()),
              "applied command of ", applied_command.size(), " actuators");
   const std::uint64_t index = static_cast<std::uint64_t>(p);
-  data.WriteSlice(index, mean_adu.data());
+  std::vector<std::int64_t> crc = {-1};
+  if (pokes.Has("data")) {
+    pokes.OpenDataset("data").WriteSlice(index, sum.data());
+    crc[0] = Crc32(sum.data(), sum.size());
+  }
   applied.WriteSlice(index, applied_command.data());
   pokes.OpenDataset("utc_time").WriteStringAt(index, utc_time);
-  std::vector<std::int64_t> crc = {Crc32(mean_adu.data(), mean_adu.size())};
 
   const h5::Group channels = entry.OpenGroup("channels");
   for (const std::string& name : channels.StringsAttribute("order")) {
     h5::Dataset d = channels.OpenGroup(name).OpenDataset("data");
     const std::vector<double> roi_attr = d.DoublesAttribute("roi");
     const int x0 = static_cast<int>(roi_attr[0]), y0 = static_cast<int>(roi_attr[1]),
-              size = static_cast<int>(roi_attr[2]);
-    std::vector<float> roi(static_cast<size_t>(size) * size);
-    for (int i = 0; i < size; ++i)
-      for (int j = 0; j < size; ++j)
-        roi[static_cast<size_t>(i) * size + j] = mean_adu[static_cast<size_t>(y0 + i) * nx + x0 + j];
+              side = static_cast<int>(roi_attr[2]);
+    std::vector<T> roi(static_cast<size_t>(side) * side);
+    for (int i = 0; i < side; ++i)
+      for (int j = 0; j < side; ++j)
+        roi[static_cast<size_t>(i) * side + j] = sum[static_cast<size_t>(y0 + i) * nx + x0 + j];
     d.WriteSlice(index, roi.data());
     crc.push_back(Crc32(roi.data(), roi.size()));
   }
@@ -458,9 +553,9 @@ void PokeWriter::RecordFault(const PokeFault& fault) {
 
 PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::File f = OpenJournal(path, false);
-  CheckSchema(f, path);
-  const h5::Group entry = f.OpenGroup("entry");
   PokeHeader& h = header_;
+  h.schema_version = static_cast<int>(CheckSchema(f, path));
+  const h5::Group entry = f.OpenGroup("entry");
   h.scene_name = entry.StringAttribute("title");
   h.pattern = entry.StringAttribute("pattern");
   h.source = entry.HasAttribute("source") ? entry.StringAttribute("source") : "";
@@ -483,26 +578,42 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   plan.OpenDataset("commands").StringAttribute("units");
 
   const h5::Group pokes = entry.OpenGroup("pokes");
-  const h5::Dataset data = pokes.OpenDataset("data");
-  data.StringAttribute("units");
-  data.StringAttribute("plane");
-  h.pixel_pitch = data.DoubleAttribute("pitch_m");
+  const h5::Group detector = entry.OpenGroup("detector");
+  // v1 always stores the frames; v2 says whether it does.
+  h.full_frames = h.schema_version == 1 || entry.IntAttribute("full_frames") != 0;
+  if (h.full_frames) {
+    const h5::Dataset data = pokes.OpenDataset("data");
+    CheckFrameType(data, h.schema_version);
+    data.StringAttribute("units");
+    data.StringAttribute("plane");
+    h.pixel_pitch = data.DoubleAttribute("pitch_m");
+    const h5::Dims shape = data.Shape();
+    if (shape.size() != 3 || static_cast<std::int64_t>(shape[0]) != planned) {
+      throw IoError(Concat(data.Where(), ": expected ", planned, " pokes of ny x nx"));
+    }
+    h.detector_ny = static_cast<int>(shape[1]);
+    h.detector_nx = static_cast<int>(shape[2]);
+  } else {
+    h.pixel_pitch = detector.DoubleAttribute("pixel_pitch_m");
+    const std::vector<double> size = detector.DoublesAttribute("size");
+    if (size.size() != 2 || !(size[0] >= 1 && size[0] <= 1e6) || !(size[1] >= 1 && size[1] <= 1e6) ||
+        size[0] != std::floor(size[0]) || size[1] != std::floor(size[1])) {
+      throw IoError(Concat(detector.Where(), ": attribute size must hold the detector's nx, ny "
+                           "(whole pixel counts); the file is damaged"));
+    }
+    h.detector_nx = static_cast<int>(size[0]);
+    h.detector_ny = static_cast<int>(size[1]);
+  }
   if (!(h.pixel_pitch > 0.0) || !std::isfinite(h.pixel_pitch)) {
-    throw IoError(Concat(data.Where(), ": attribute pitch_m = ", h.pixel_pitch, ": must be finite and > 0"));
+    throw IoError(Concat(path, ":/entry/", h.full_frames ? "pokes/data" : "detector",
+                         ": attribute pitch_m = ", h.pixel_pitch, ": must be finite and > 0"));
   }
-  const h5::Dims shape = data.Shape();
-  if (shape.size() != 3 || static_cast<std::int64_t>(shape[0]) != planned) {
-    throw IoError(Concat(data.Where(), ": expected ", planned, " pokes of ny x nx"));
-  }
-  h.detector_ny = static_cast<int>(shape[1]);
-  h.detector_nx = static_cast<int>(shape[2]);
   const h5::Dims applied_shape = pokes.OpenDataset("applied_command").Shape();
   if (applied_shape != h5::Dims{static_cast<std::uint64_t>(planned), static_cast<std::uint64_t>(h.num_actuators)}) {
     throw IoError(Concat(path, ":/entry/pokes/applied_command: expected ", planned, " x ",
                          h.num_actuators));
   }
   pokes.OpenDataset("utc_time");
-  const h5::Group detector = entry.OpenGroup("detector");
   h.bias = detector.DoubleAttribute("bias_adu");
   h.gain = detector.DoubleAttribute("gain_e_per_adu");
   if (!std::isfinite(h.bias) || !std::isfinite(h.gain) || !(h.gain > 0.0)) {
@@ -542,6 +653,7 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group channels = entry.OpenGroup("channels");
   for (const std::string& name : channels.StringsAttribute("order")) {
     const h5::Dataset d = channels.OpenGroup(name).OpenDataset("data");
+    h.integer_counts = CheckFrameType(d, h.schema_version) != h5::Type::kFloat32;
     ChannelRecord c;
     c.name = name;
     c.pitch = d.DoubleAttribute("pitch_m");
@@ -564,6 +676,12 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
       }
     }
     c.roi = {static_cast<int>(roi[0]), static_cast<int>(roi[1]), static_cast<int>(roi[2])};
+    if (c.roi.size < 1 || c.roi.x < 0 || c.roi.y < 0 || c.roi.x + c.roi.size > h.detector_nx ||
+        c.roi.y + c.roi.size > h.detector_ny) {
+      throw IoError(Concat(d.Where(), ": attribute roi (", c.roi.x, ", ", c.roi.y, ", ", c.roi.size,
+                           ") is not on the ", h.detector_nx, "x", h.detector_ny,
+                           " detector; the file is damaged"));
+    }
     c.flux_fraction = d.DoubleAttribute("flux_fraction");
     c.fraunhofer_distance = d.DoubleAttribute("fraunhofer_distance_m");
     if (d.HasAttribute("z_eff_m")) c.z_eff = d.DoubleAttribute("z_eff_m");
@@ -582,10 +700,11 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
 }
 
 namespace {
-// Poke `poke` of `d` (float32, one poke per entry of axis 0) as stored,
-// checked against column `column` of /entry/pokes/crc32 when the file has it.
-std::vector<float> ReadPokeData(const h5::File& f, const h5::Dataset& d, int poke, int column) {
-  std::vector<float> v = d.ReadSlice<float>(static_cast<std::uint64_t>(poke));
+// Poke `poke` of `d` as stored, checked against column `column` of
+// /entry/pokes/crc32 when the file has it.
+template <typename T>
+std::vector<T> ReadPokeData(const h5::File& f, const h5::Dataset& d, int poke, int column) {
+  std::vector<T> v = d.ReadSlice<T>(static_cast<std::uint64_t>(poke));
   const h5::Group pokes = f.OpenGroup("entry").OpenGroup("pokes");
   if (!pokes.Has("crc32")) return v;
   const std::vector<std::int64_t> crc =
@@ -603,6 +722,26 @@ std::vector<float> ReadPokeData(const h5::File& f, const h5::Dataset& d, int pok
   }
   return v;
 }
+
+// Poke `poke` of frame dataset `d` as mean ADU per frame: v1's float32
+// means as stored, v2's integer sums over `frames`.
+std::vector<double> ReadMeanAdu(const h5::File& f, const h5::Dataset& d, int poke, int column,
+                                int version, int frames) {
+  const h5::Type type = CheckFrameType(d, version);
+  std::vector<double> out;
+  const auto mean = [&](const auto& stored, double scale) {
+    out.resize(stored.size());
+    for (size_t k = 0; k < stored.size(); ++k) out[k] = static_cast<double>(stored[k]) * scale;
+  };
+  if (type == h5::Type::kFloat32) {
+    mean(ReadPokeData<float>(f, d, poke, column), 1.0);
+  } else if (type == h5::Type::kUint16) {
+    mean(ReadPokeData<std::uint16_t>(f, d, poke, column), 1.0 / frames);
+  } else {
+    mean(ReadPokeData<std::uint32_t>(f, d, poke, column), 1.0 / frames);
+  }
+  return out;
+}
 }  // namespace
 
 RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
@@ -615,8 +754,8 @@ RealArray<double> PokeReader::ChannelImage(int channel, int poke) const {
   const h5::File f = OpenJournal(path_, false);
   const h5::Dataset d =
       f.OpenGroup("entry").OpenGroup("channels").OpenGroup(c.name).OpenDataset("data");
-  const std::vector<float> stored = ReadPokeData(f, d, poke, 1 + channel);
-  const std::vector<double> adu(stored.begin(), stored.end());
+  const std::vector<double> adu =
+      ReadMeanAdu(f, d, poke, 1 + channel, header_.schema_version, header_.frames_per_poke);
   CheckAduImage(adu, c.roi.size, header_.max_adu, d.Where(),
                 Concat("poke ", poke, " (channel ", c.name, ")"));
   RealArray<double> image(c.roi.size, c.roi.size);
@@ -671,11 +810,32 @@ std::vector<float> PokeReader::MeanFrame(int poke) const {
                          num_planned(), " completed)"));
   }
   const h5::File f = OpenJournal(path_, false);
-  const h5::Dataset d = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("data");
-  std::vector<float> frame = ReadPokeData(f, d, poke, 0);
-  CheckAduImage(std::vector<double>(frame.begin(), frame.end()), header_.detector_nx,
-                header_.max_adu, d.Where(), Concat("poke ", poke));
-  return frame;
+  const h5::Group entry = f.OpenGroup("entry");
+  const size_t nx = static_cast<size_t>(header_.detector_nx);
+  if (!header_.full_frames) {
+    // The ROIs on a bias-level frame: what a replay stores again.
+    std::vector<float> frame(nx * static_cast<size_t>(header_.detector_ny),
+                             static_cast<float>(header_.bias));
+    for (size_t c = 0; c < header_.channels.size(); ++c) {
+      const ChannelRecord& ch = header_.channels[c];
+      const h5::Dataset d = entry.OpenGroup("channels").OpenGroup(ch.name).OpenDataset("data");
+      const std::vector<double> adu = ReadMeanAdu(f, d, poke, static_cast<int>(1 + c),
+                                                  header_.schema_version, header_.frames_per_poke);
+      CheckAduImage(adu, ch.roi.size, header_.max_adu, d.Where(),
+                    Concat("poke ", poke, " (channel ", ch.name, ")"));
+      const size_t n = static_cast<size_t>(ch.roi.size);
+      for (size_t i = 0; i < n; ++i)
+        for (size_t j = 0; j < n; ++j)
+          frame[(static_cast<size_t>(ch.roi.y) + i) * nx + static_cast<size_t>(ch.roi.x) + j] =
+              static_cast<float>(adu[i * n + j]);
+    }
+    return frame;
+  }
+  const h5::Dataset d = entry.OpenGroup("pokes").OpenDataset("data");
+  const std::vector<double> adu =
+      ReadMeanAdu(f, d, poke, 0, header_.schema_version, header_.frames_per_poke);
+  CheckAduImage(adu, header_.detector_nx, header_.max_adu, d.Where(), Concat("poke ", poke));
+  return std::vector<float>(adu.begin(), adu.end());
 }
 
 std::vector<PokeFault> PokeReader::Faults() const {
@@ -702,25 +862,54 @@ std::vector<PokeFault> PokeReader::Faults() const {
   return out;
 }
 
-PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete) {
+bool PokeSumsAreWide(int frames_per_poke, double max_adu) {
+  const double largest = frames_per_poke * (max_adu > 0.0 ? max_adu : 65535.0);
+  if (!(largest <= 4294967295.0)) {
+    throw InvalidArgument(Concat("frames_per_poke = ", frames_per_poke, ": the sum of so many frames of ",
+                                 max_adu > 0.0 ? max_adu : 65535.0,
+                                 " ADU at most does not fit the poke file's uint32; take fewer frames"));
+  }
+  return largest > 65535.0;
+}
+
+h5::Type PokeStorageType(const PokeHeader& header) {
+  if (!header.integer_counts) return h5::Type::kFloat32;
+  return PokeSumsAreWide(header.frames_per_poke, header.max_adu) ? h5::Type::kUint32
+                                                                 : h5::Type::kUint16;
+}
+
+std::vector<RealArray<double>> PokeSetSource::Images(int poke) const {
+  NLCS_CHECK(poke >= 0 && static_cast<size_t>(poke) < set_.images.size(), "poke ", poke, " of ",
+             set_.images.size());
+  return set_.images[static_cast<size_t>(poke)];
+}
+
+PokeFileSource::PokeFileSource(const PokeReader& reader, bool allow_incomplete) : reader_(reader) {
   if (!reader.complete() && !allow_incomplete) {
     throw IoError(Concat(reader.path(), ": holds ", reader.num_completed(), " of ",
                          reader.num_planned(), " planned pokes (an unfinished acquisition); "
                          "finish it with nlcs acquire --resume"));
   }
-  const PokeHeader& h = reader.header();
-  const int n = reader.num_completed();
+  commands_ = reader.header().commands.topRows(reader.num_completed());
+  patterns_ = reader.header().patterns.topRows(reader.num_completed());
+}
+
+std::vector<RealArray<double>> PokeFileSource::Images(int poke) const {
+  reader_.AppliedCommand(poke);  // the DM did what the plan (commands()) says
+  std::vector<RealArray<double>> images;
+  for (int c = 0; c < static_cast<int>(reader_.header().channels.size()); ++c)
+    images.push_back(reader_.ChannelImage(c, poke));
+  return images;
+}
+
+PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete) {
+  const PokeFileSource source(reader, allow_incomplete);
   PokeSet set;
-  set.pattern = h.pattern;
-  set.amplitude = h.amplitude;
-  set.commands = h.commands.topRows(n);
-  set.patterns = h.patterns.topRows(n);
-  for (int p = 0; p < n; ++p) {
-    reader.AppliedCommand(p);  // the DM did what the plan (set.commands) says
-    std::vector<RealArray<double>> images;
-    for (int c = 0; c < static_cast<int>(h.channels.size()); ++c) images.push_back(reader.ChannelImage(c, p));
-    set.images.push_back(std::move(images));
-  }
+  set.pattern = source.pattern();
+  set.amplitude = source.amplitude();
+  set.commands = source.commands();
+  set.patterns = source.patterns();
+  for (int p = 0; p < source.num_pokes(); ++p) set.images.push_back(source.Images(p));
   return set;
 }
 

@@ -1,6 +1,7 @@
-// nlcs poke datasets (HDF5, schema nlcs.pokes v1 in docs/hdf5-schema.md): a
+// nlcs poke datasets (HDF5, schema nlcs.pokes v2 in docs/hdf5-schema.md): a
 // calibration acquisition, i.e. a flat reference then DM poke patterns, each
-// the average of N detector frames, with the commands that made them.
+// the sum of N detector frames in integer ADU, with the commands that made
+// them. Version 1 files (float32 means, full frames always) are still read.
 //
 // Unlike a run file, a poke file is a journal: it is written in place as the
 // acquisition goes, and the file is closed (everything flushed) after every
@@ -9,6 +10,16 @@
 // trusts only pokes [0, completed). `complete` turns true when all planned
 // pokes are in. Consumers (calibrate, imat) refuse an incomplete file unless
 // told otherwise; `nlcs acquire --resume` finishes it.
+//
+// Storage (v2): each channel's ROI, and the whole detector frame only when
+// asked (PokeHeader::full_frames), as the SUM of the poke's frames_per_poke
+// frames in the narrowest unsigned type that holds frames_per_poke x max_adu
+// (uint16 for a 12-bit camera up to 16 frames or a 16-bit camera's single
+// frame, else uint32): integers, so nothing the camera gave is lost or
+// rounded. A back end whose frames are expected values, not counts (a
+// noiseless simulation, a recording of float means), is stored as float32
+// means instead (PokeHeader::integer_counts). One chunk per poke, shuffled and deflated, Fletcher-32 and the
+// per-poke CRC-32 on top.
 #pragma once
 
 #include <Eigen/Core>
@@ -23,7 +34,10 @@
 namespace nlcs {
 
 inline constexpr const char* kPokeSchema = "nlcs.pokes";
-inline constexpr std::int64_t kPokeSchemaVersion = 1;
+inline constexpr std::int64_t kPokeSchemaVersion = 2;
+// The deflate level of the v2 frames: level 1 keeps most of the gain of
+// shuffle + deflate at a fraction of level 9's time (docs/hdf5-schema.md).
+inline constexpr int kPokeDeflateLevel = 1;
 
 // One fault met during acquisition and what became of it.
 struct PokeFault {
@@ -58,7 +72,15 @@ struct PokeHeader {
   // "replay of PATH" (added for hw/; empty in files that lack it).
   std::string source;
   double amplitude = 0.0;         // m of DM surface per unit pattern value
-  int frames_per_poke = 1;        // frames averaged per poke
+  int frames_per_poke = 1;        // frames summed (stored) or averaged (read) per poke
+  // Whether whole detector frames are stored beside the channel ROIs
+  // (/entry/pokes/data; `nlcs acquire --full-frames`). Always true in v1 files.
+  bool full_frames = false;
+  // Frames are camera counts (whole ADU): stored as integer sums. False: they
+  // are expected values (noiseless simulation) or float recordings, stored
+  // as float32 means. Read back: true when the file holds integer sums.
+  bool integer_counts = true;
+  int schema_version = kPokeSchemaVersion;  // as read (1 or 2); written: always the current
   double settle_time = 0.0;       // s waited after each DM command
   int num_actuators = 0;
   // The planned sequence: row p is poke p's absolute DM command (m of
@@ -88,23 +110,39 @@ class PokeWriter {
 
   int num_planned() const;
   int num_completed() const;
-  // Stores poke `num_completed()`: its averaged frame (ADU, float, ny x nx
-  // row-major), the command read back from the DM, and the UTC time. Then
-  // updates `completed`, and `complete` after the last one.
-  void Append(const std::vector<float>& mean_adu, const Eigen::VectorXd& applied_command,
-              const std::string& utc_time);
+  // Stores poke `num_completed()`: `sum_adu`, the sum of `num_frames`
+  // detector frames (ADU, ny x nx row-major), the command read back from the
+  // DM, and the UTC time. The file holds the sum of the header's
+  // frames_per_poke frames: sum_adu x frames_per_poke / num_frames (a
+  // recording replays one frame per poke, already averaged), which must be a
+  // whole number of ADU (to float rounding) within [0, frames_per_poke x
+  // max_adu]; else InvalidArgument and nothing is stored. Then updates
+  // `completed`, and `complete` after the last one.
+  void Append(const std::vector<double>& sum_adu, int num_frames,
+              const Eigen::VectorXd& applied_command, const std::string& utc_time);
   // Records a fault in /entry/faults (kept even if the poke later succeeds).
   void RecordFault(const PokeFault& fault);
 
  private:
   explicit PokeWriter(std::string path);
-  void StorePoke(const h5::File& f, int p, const std::vector<float>& mean_adu,
+  template <typename T>
+  void StorePoke(const h5::File& f, int p, const std::vector<T>& sum,
                  const Eigen::VectorXd& applied_command, const std::string& utc_time) const;
   std::string path_;
   int planned_ = 0;
   int completed_ = 0;
   double max_adu_ = 0.0;  // 0: unknown (only finiteness is checked)
+  int frames_per_poke_ = 1;
+  h5::Type storage_ = h5::Type::kUint16;  // uint16 or uint32 sums, or float32 means
 };
+
+// The element type of a v2 file's integer sums of `frames_per_poke` frames
+// of a detector whose largest code is `max_adu` (0 = unknown: taken as 16
+// bits): false = uint16, true = uint32. Throws InvalidArgument if even
+// uint32 cannot hold the sum.
+bool PokeSumsAreWide(int frames_per_poke, double max_adu);
+// The element type a v2 journal for `header` stores its frames in.
+h5::Type PokeStorageType(const PokeHeader& header);
 
 // A poke file opened for reading; checks the schema, every required dataset
 // and attribute, and refuses a bad file with its HDF5 path in the message.
@@ -127,8 +165,12 @@ class PokeReader {
   RealArray<double> ChannelImage(int channel, int poke) const;
   // The command the DM reported for poke p.
   Eigen::VectorXd AppliedCommand(int poke) const;
-  // The whole averaged detector frame of poke p (ADU, ny x nx row-major), as stored.
+  // The whole averaged detector frame of poke p (ADU, ny x nx row-major): the
+  // stored frame over frames_per_poke, or, in a file without full frames,
+  // the channel ROIs on a frame at the bias level (what a replay needs:
+  // it stores the same ROIs again).
   std::vector<float> MeanFrame(int poke) const;
+  bool has_full_frames() const { return header_.full_frames; }
   std::vector<PokeFault> Faults() const;
 
  private:
@@ -147,6 +189,54 @@ struct PokeSet {
   // images[p][c]: channel c's ROI image for poke p, electrons above bias.
   std::vector<std::vector<RealArray<double>>> images;
 };
+// Pokes one at a time, whether in memory or in a file: what the interaction
+// matrix streams, so a lab set (281 pokes x 4 ROIs of 870^2) never has to be
+// in memory at once.
+class PokeSource {
+ public:
+  virtual ~PokeSource() = default;
+  virtual const std::string& pattern() const = 0;
+  virtual double amplitude() const = 0;
+  virtual const Eigen::MatrixXd& commands() const = 0;  // row p = absolute command of poke p
+  virtual const Eigen::MatrixXd& patterns() const = 0;  // row p = pattern coefficients
+  int num_pokes() const { return static_cast<int>(commands().rows()); }
+  // Channel images of poke p < num_pokes(), electrons above bias.
+  virtual std::vector<RealArray<double>> Images(int poke) const = 0;
+};
+
+// A PokeSet in memory as a source (it must outlive the view).
+class PokeSetSource : public PokeSource {
+ public:
+  explicit PokeSetSource(const PokeSet& set) : set_(set) {}
+  const std::string& pattern() const override { return set_.pattern; }
+  double amplitude() const override { return set_.amplitude; }
+  const Eigen::MatrixXd& commands() const override { return set_.commands; }
+  const Eigen::MatrixXd& patterns() const override { return set_.patterns; }
+  std::vector<RealArray<double>> Images(int poke) const override;
+  const PokeSet& set() const { return set_; }
+
+ private:
+  const PokeSet& set_;
+};
+
+// A poke file's completed pokes as a source, read and checked (images and
+// read-back commands, as LoadPokeSet does) one poke at a time. Throws
+// IoError as LoadPokeSet for an incomplete file unless `allow_incomplete`.
+// `reader` must outlive the source.
+class PokeFileSource : public PokeSource {
+ public:
+  explicit PokeFileSource(const PokeReader& reader, bool allow_incomplete = false);
+  const std::string& pattern() const override { return reader_.header().pattern; }
+  double amplitude() const override { return reader_.header().amplitude; }
+  const Eigen::MatrixXd& commands() const override { return commands_; }
+  const Eigen::MatrixXd& patterns() const override { return patterns_; }
+  std::vector<RealArray<double>> Images(int poke) const override;
+
+ private:
+  const PokeReader& reader_;
+  Eigen::MatrixXd commands_, patterns_;  // the completed pokes' rows
+};
+
 // Loads every completed poke, each checked as PokeReader reads it (images
 // and the read-back commands); throws IoError naming the file if it is
 // incomplete and `allow_incomplete` is false.

@@ -172,7 +172,7 @@ void CheckPokes(const std::string& path, Checker& c, DataCheck* out) {
   c.SetAduRange(h.max_adu);
   const int n = reader.num_completed();
   for (int p = 0; p < n; ++p) {
-    c.Try([&] { reader.MeanFrame(p); });
+    if (reader.has_full_frames()) c.Try([&] { reader.MeanFrame(p); });
     c.Try([&] { reader.AppliedCommand(p); });
     for (int ch = 0; ch < static_cast<int>(h.channels.size()); ++ch) {
       c.Try([&] { reader.ChannelImage(ch, p); });

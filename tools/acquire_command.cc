@@ -66,6 +66,8 @@ int RunAcquire(const std::vector<std::string>& args) {
        "wait after each DM command, with a unit (e.g. 1ms)")
       ("timeout", po::value(&timeout_text)->default_value(timeout_text), "wait for one frame at most")
       ("max-attempts", po::value(&max_attempts)->default_value(3), "attempts per poke before giving up")
+      ("full-frames", "store whole detector frames beside the channel ROIs (larger; for a lab "
+                      "that wants the raw chip, e.g. to redo the ROI cuts)")
       ("resume", "finish an unfinished POKES.h5 (the same scene and plan)")
       ("force", "replace an existing POKES.h5, and acquire even where the estimates of its size "
                 "or of the simulator's memory exceed what the machine has")
@@ -88,6 +90,7 @@ int RunAcquire(const std::vector<std::string>& args) {
   request.output = output_path;
   request.resume = vm.count("resume") > 0;
   request.force = vm.count("force") > 0;
+  request.full_frames = vm.count("full-frames") > 0;
   // Unset settings are the defaults, or on --resume the journal's own.
   if (!vm["pattern"].defaulted()) request.pattern = pattern_name;
   if (!vm["amplitude"].defaulted()) request.amplitude = Quantity("amplitude", amplitude_text, Dimension::kLength);

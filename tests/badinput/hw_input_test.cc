@@ -129,9 +129,9 @@ TEST_CASE("a NaN frame is never stored in the journal") {
   const std::string path = Scratch("nan.h5");
   const PokeHeader h = SmallHeader(SmallScene(), 2);
   PokeWriter w = PokeWriter::Create(path, h);
-  std::vector<float> frame(static_cast<size_t>(h.detector_nx) * h.detector_ny, 100.0f);
-  frame[7] = std::nanf("");
-  CHECK_THROWS_WITH_AS(w.Append(frame, Eigen::VectorXd::Zero(3), "t"), doctest::Contains("poke 0"), InvalidArgument);
+  std::vector<double> frame(static_cast<size_t>(h.detector_nx) * h.detector_ny, 100.0);
+  frame[7] = std::nan("");
+  CHECK_THROWS_WITH_AS(w.Append(frame, 1, Eigen::VectorXd::Zero(3), "t"), doctest::Contains("poke 0"), InvalidArgument);
   CHECK(PokeReader(path).num_completed() == 0);
   fs::remove(path);
 }

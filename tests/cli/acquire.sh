@@ -23,6 +23,15 @@ one_line() { [ "$(wc -l < "$1")" -eq 1 ] || { cat "$1"; fail "expected one line 
 grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 2 frame(s) each)" clean.log
 $CHECK valid clean.h5 --complete
 h5dump -H clean.h5 > /dev/null
+# Schema 2: the ROIs' integer sums (12-bit, 2 frames: uint16), shuffled and
+# deflated per poke; whole frames only with --full-frames (the same ROIs);
+# a noiseless camera's expected ADU as float32 means.
+$CHECK layout clean.h5
+"$NLCS" acquire "$SCENE" -o full.h5 --frames 2 --settle 0 --full-frames > /dev/null
+$CHECK layout full.h5 --full-frames
+$CHECK same clean.h5 full.h5
+"$NLCS" acquire "$SCENE" -o expected.h5 --settle 0 --noiseless > /dev/null
+$CHECK layout expected.h5 --means
 
 # An existing file without --resume is refused and left as it was.
 echo "precious results" > keep.h5
@@ -150,8 +159,8 @@ if "$NLCS" acquire "$SCENE" -o bad-fits.h5 --replay lab-fits 2> err.txt; then fa
 one_line err.txt
 grep -q "lab-fits/manifest.csv:.*: column a0: 'oops' is not a finite number" err.txt
 
-# A manifest of 100 001 pokes on a 8192 x 8192 detector asks for a ~27 TB
-# poke file (preallocated): refused before it is made, in one line.
+# A manifest of 100 001 pokes on a 8192 x 8192 detector, whole frames kept,
+# may take a ~27 TB poke file: refused before it is made, in one line.
 mkdir -p big-fits
 cp lab-fits/poke0000.fits big-fits/frame.fits
 $PY - <<'PYEOF'
@@ -160,7 +169,7 @@ with open("big-fits/manifest.csv", "w") as m:
     m.write("# amplitude_m = 5e-8\nfile," + ",".join(f"a{k}" for k in range(32)) + "\n")
     m.write(f"frame.fits,{zeros}\n" * 100001)
 PYEOF
-if timeout 60 "$NLCS" acquire "$SCENE" -o huge.h5 --replay big-fits --set 'detector.size=[8192, 8192]' \
+if timeout 60 "$NLCS" acquire "$SCENE" -o huge.h5 --replay big-fits --full-frames --set 'detector.size=[8192, 8192]' \
   2> err.txt > /dev/null; then fail "a 27 TB poke file was started"; fi
 one_line err.txt
 grep -q "the poke file writes about .* TB (100001 pokes, detector.size = \[8192, 8192\]), the file system of huge.h5 has .* free" err.txt \

@@ -19,6 +19,7 @@
 #include "hw/simulated.h"
 #include "io/fits.h"
 #include "io/pokes.h"
+#include "scene/detector.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "sim/system.h"
@@ -201,9 +202,9 @@ TEST_CASE("poke journal: append faults reopen resume and complete") {
     PokeWriter w = PokeWriter::Create(path, h);
     CHECK(w.num_planned() == 4);
     CHECK(w.num_completed() == 0);
-    w.Append(std::vector<float>(pixels, 100.0f), h.commands.row(0).transpose(), "t0");
+    w.Append(std::vector<double>(pixels, 100.0), 1, h.commands.row(0).transpose(), "t0");
     w.RecordFault({1, 1, "timeout", "no frame", false});
-    w.Append(std::vector<float>(pixels, 101.0f), h.commands.row(1).transpose(), "t1");
+    w.Append(std::vector<double>(pixels, 101.0), 1, h.commands.row(1).transpose(), "t1");
     w.RecordFault({2, 1, "dm-refused", "refused", false});
   }
   {
@@ -231,8 +232,8 @@ TEST_CASE("poke journal: append faults reopen resume and complete") {
   {
     PokeWriter w = PokeWriter::Resume(path, h.commands);
     CHECK(w.num_completed() == 2);
-    w.Append(std::vector<float>(pixels, 102.0f), h.commands.row(2).transpose(), "t2");
-    w.Append(std::vector<float>(pixels, 103.0f), h.commands.row(3).transpose(), "t3");
+    w.Append(std::vector<double>(pixels, 102.0), 1, h.commands.row(2).transpose(), "t2");
+    w.Append(std::vector<double>(pixels, 103.0), 1, h.commands.row(3).transpose(), "t3");
   }
   const PokeReader r(path);
   CHECK(r.complete());
@@ -428,8 +429,8 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   constexpr int kPlanned = 5000;  // more than 25 rounds of at most 120 ms of appends can reach
   h.commands = Eigen::MatrixXd::Zero(kPlanned, 2);
   h.patterns = Eigen::MatrixXd::Zero(kPlanned, 2);
+  h.full_frames = true;  // the whole frame and the ROI: both compressed datasets
   { PokeWriter::Create(path, h); }
-  const auto file_size = fs::file_size(path);
   std::mt19937 rng(7);  // seeded: the same kill times on every run
   int previous = 0;
   // 25 kills at least, and more (up to 200) until 25 pokes got in: a loaded
@@ -442,7 +443,7 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
         PokeWriter w = PokeWriter::Resume(path, h.commands);  // every round resumes the file
         for (int p = w.num_completed(); p < kPlanned; ++p) {
           w.RecordFault({p, 1, "timeout", "no frame", false});
-          w.Append(std::vector<float>(256, static_cast<float>(p)), Eigen::Vector2d(p, -p), "t");
+          w.Append(std::vector<double>(256, static_cast<double>(p)), 1, Eigen::Vector2d(p, -p), "t");
         }
       } catch (...) {
         ::_exit(3);
@@ -468,11 +469,10 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   }
   CAPTURE(previous);
   CHECK(previous >= 25);  // the children did get pokes in between the kills
-  CHECK(fs::file_size(path) == file_size);  // everything was preallocated: no allocation after creation
   fs::remove(path);
 }
 
-TEST_CASE("Acquire: journal rules, its preallocated size, and the lock that keeps a second writer off") {
+TEST_CASE("Acquire: journal rules, its size bound, and the lock that keeps a second writer off") {
   const std::string path = Scratch("acquire.h5");
   const Scene scene = SmallScene();
   hw::AcquireRequest request;
@@ -488,11 +488,11 @@ TEST_CASE("Acquire: journal rules, its preallocated size, and the lock that keep
   CHECK(partial.num_completed() == 3);
   const double bytes = hw::PokeFileBytes(partial.header());
   const double size = static_cast<double>(fs::file_size(path));
-  // Every poke's frame and ROI images are allocated at creation (uncompressed):
-  // the estimate holds them plus a 1 MB allowance for the header and HDF5's
-  // own structures, which a 65-poke journal of a 320 x 80 detector does not use up.
+  // Chunks are allocated as pokes are stored, compressed: the estimate (every
+  // planned poke's ROIs uncompressed, and a 1 MB allowance for the header)
+  // bounds the file; 3 of 65 pokes take far less.
   CHECK(bytes >= size);
-  CHECK(bytes <= size + 1e6);
+  CHECK(size < 0.5 * bytes);
 
   // A new journal never replaces it without --force.
   simulated.faults.clear();
@@ -514,6 +514,126 @@ TEST_CASE("Acquire: journal rules, its preallocated size, and the lock that keep
   // An input is never the journal, --force or not.
   request.inputs = {path};
   CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("is also an input"), IoError);
+  fs::remove(path);
+}
+
+TEST_CASE("poke file v2: camera counts round-trip exactly as integer sums in the narrowest type") {
+  // A tiny journal: 16x16 detector, one 8-pixel ROI, 2 pokes.
+  const auto header = [](int frames, double max_adu) {
+    PokeHeader h;
+    h.scene_name = "tiny";
+    ChannelRecord c;
+    c.name = "c1";
+    c.regime = "fresnel";
+    c.abcd = {1, 0.1, 0, 1};
+    c.roi = {4, 4, 8};
+    c.pitch = 1e-5;
+    h.channels = {c};
+    h.detector_nx = h.detector_ny = 16;
+    h.pixel_pitch = 1e-5;
+    h.bias = 100;
+    h.gain = 2.5;
+    h.max_adu = max_adu;
+    h.frames_per_poke = frames;
+    h.pattern = "pushpull";
+    h.amplitude = 1e-8;
+    h.num_actuators = 2;
+    h.commands = Eigen::MatrixXd::Zero(2, 2);
+    h.patterns = Eigen::MatrixXd::Zero(2, 2);
+    return h;
+  };
+  std::mt19937 rng(11);  // seeded: the same counts on every run
+  struct Case {
+    int frames;
+    double max_adu;
+    h5::Type stored;
+  };
+  // 12-bit: one frame or the sum of 16 fit uint16; 16-bit: a sum of 2 needs uint32.
+  for (const Case k : {Case{1, 4095, h5::Type::kUint16}, Case{16, 4095, h5::Type::kUint16},
+                       Case{2, 65535, h5::Type::kUint32}}) {
+    CAPTURE(k.frames);
+    CAPTURE(k.max_adu);
+    const std::string path = Scratch("counts.h5");
+    fs::remove(path);
+    std::vector<std::vector<double>> sums;
+    {
+      PokeWriter w = PokeWriter::Create(path, header(k.frames, k.max_adu));
+      for (int p = 0; p < 2; ++p) {
+        std::vector<double> sum(256, 0.0);
+        for (double& v : sum)
+          for (int f = 0; f < k.frames; ++f) v += static_cast<double>(rng() % static_cast<unsigned>(k.max_adu + 1));
+        sums.push_back(sum);
+        w.Append(sum, k.frames, Eigen::Vector2d::Zero(), "t");
+      }
+    }
+    const PokeReader r(path);
+    CHECK(r.header().integer_counts);
+    CHECK_FALSE(r.has_full_frames());
+    for (int p = 0; p < 2; ++p) {
+      const RealArray<double> image = r.ChannelImage(0, p);
+      for (int i = 0; i < 8; ++i)
+        for (int j = 0; j < 8; ++j) {
+          // The reader's own arithmetic on the exact sum: bit for bit.
+          const double mean = sums[p][static_cast<size_t>(4 + i) * 16 + 4 + j] * (1.0 / k.frames);
+          CHECK(image(i, j) == AduToElectrons(mean, 100, 2.5));
+        }
+    }
+    const h5::File f = h5::File::OpenReadOnly(path);
+    const h5::Dataset d =
+        f.OpenGroup("entry").OpenGroup("channels").OpenGroup("c1").OpenDataset("data");
+    CHECK(d.ElementType() == k.stored);
+    CHECK(d.IntAttribute("frames_summed") == k.frames);
+    const std::vector<double> stored = d.ReadSlice<double>(1);
+    for (int i = 0; i < 8; ++i)
+      for (int j = 0; j < 8; ++j)
+        CHECK(stored[static_cast<size_t>(i) * 8 + j] == sums[1][static_cast<size_t>(4 + i) * 16 + 4 + j]);
+  }
+  // A frame that is not whole ADU is not a camera's count: refused, nothing stored.
+  const std::string path = Scratch("fraction.h5");
+  fs::remove(path);
+  PokeWriter w = PokeWriter::Create(path, header(1, 4095));
+  std::vector<double> frame(256, 200.0);
+  frame[9] = 200.25;
+  CHECK_THROWS_WITH_AS(w.Append(frame, 1, Eigen::Vector2d::Zero(), "t"),
+                       doctest::Contains("pixel 9 holds 200.25 ADU"), InvalidArgument);
+  CHECK(PokeReader(path).num_completed() == 0);
+  fs::remove(path);
+}
+
+TEST_CASE("Acquire stores whole detector frames only with full_frames") {
+  const std::string path = Scratch("frames.h5");
+  fs::remove(path);
+  const Scene scene = SmallScene();
+  hw::AcquireRequest request;
+  request.output = path;
+  request.settle_time = 0.0;
+  request.frames_per_poke = 2;
+  hw::SimulatedBackEndOptions simulated;
+  const hw::BackEndFactory simulate = [&](const Scene& s) { return hw::MakeSimulatedBackEnd(s, simulated); };
+  hw::Acquire(scene, request, simulate);
+  const PokeSet rois_only = LoadPokeSet(PokeReader(path));
+  {
+    const PokeReader r(path);
+    CHECK_FALSE(r.has_full_frames());
+    const h5::File f = h5::File::OpenReadOnly(path);
+    CHECK_FALSE(f.OpenGroup("entry").OpenGroup("pokes").Has("data"));
+  }
+  request.force = true;
+  request.full_frames = true;
+  hw::Acquire(scene, request, simulate);
+  const PokeReader r(path);
+  CHECK(r.has_full_frames());
+  const PokeSet with_frames = LoadPokeSet(r);
+  // The same seeded noise: the same ROIs either way, and the frame holds them.
+  REQUIRE(with_frames.images.size() == rois_only.images.size());
+  for (size_t p = 0; p < with_frames.images.size(); ++p)
+    for (size_t c = 0; c < with_frames.images[p].size(); ++c)
+      CHECK((with_frames.images[p][c] == rois_only.images[p][c]).all());
+  const std::vector<float> frame = r.MeanFrame(3);
+  const Roi roi = r.header().channels[0].roi;
+  const RealArray<double> image = r.ChannelImage(0, 3);
+  CHECK(AduToElectrons(frame[static_cast<size_t>(roi.y + 2) * r.header().detector_nx + roi.x + 5],
+                       r.header().bias, r.header().gain) == image(2, 5));
   fs::remove(path);
 }
 
