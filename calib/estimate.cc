@@ -20,7 +20,9 @@ ResourceEstimate EstimateInteractionMatrices(const Scene& scene, int num_pokes, 
       options.poke_algorithm.empty() ? scene.retrieval.algorithm : options.poke_algorithm;
   ResourceEstimate e = EstimateRetrieval(scene.retrieval.grid, num_planes, algorithm, "double");
   const double samples = static_cast<double>(scene.retrieval.grid) * scene.retrieval.grid;
-  e.memory_bytes += num_pokes * image_pixels * 8.0 + 2.0 * samples * 8.0;  // pokes, flat's solution
+  // One poke's images at a time (the poke file's samples, their ADU and
+  // electrons in double, as PokeReader reads them), the flat's solution.
+  e.memory_bytes += 3.0 * image_pixels * 8.0 + 2.0 * samples * 8.0;
   const auto space = [&](double measurements) {
     // Rows of every poke, the decoded matrix, thin U (and the SVD's copy), the control matrix.
     return 8.0 * measurements * (num_pokes + 4.0 * num_actuators);

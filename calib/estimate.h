@@ -11,12 +11,13 @@
 namespace nlcs {
 
 // MeasureInteractionMatrices (calib/imat.h) over `num_pokes` pokes of
-// `num_actuators` actuators with `scene`'s sensor: the poke images in
-// memory (double), one retrieval at a time (retrieval/estimate.h) with the
-// flat's solution kept, and per measured space the poke rows (num_pokes x M
-// doubles), the decoded matrix, its thin SVD and the control matrix
-// (M x actuators each), where M is up to the retrieval grid's samples
-// (phase) or planes x samples (intensity).
+// `num_actuators` actuators with `scene`'s sensor: one poke's images at a
+// time (the pokes are streamed from the file), one retrieval at a time
+// (retrieval/estimate.h) with the flat's solution kept, and per measured
+// space the poke rows (num_pokes x M doubles), the decoded matrix, its thin
+// SVD and the control matrix (M x actuators each), where M is up to the
+// retrieval grid's samples (phase) or planes x samples (intensity): an upper
+// bound, as the pupil and the beams' support cover part of the grid.
 ResourceEstimate EstimateInteractionMatrices(const Scene& scene, int num_pokes, int num_actuators,
                                              const ImatOptions& options);
 

@@ -32,9 +32,11 @@ Eigen::JacobiSVD<Eigen::MatrixXd> PatternSvd(const Eigen::MatrixXd& patterns, do
   }
   if (!patterns.allFinite()) throw InvalidArgument("pokes: the patterns hold NaN or infinite values");
   if (p < k + 1) {
+    // Not an artefact: the linear model has k + 1 unknowns per measurement sample.
     throw InvalidArgument(Concat("pokes: ", p, " pokes cannot determine ", k,
                                  " actuators and the flat (need at least ", k + 1,
-                                 "): the set is incomplete"));
+                                 "): the set is incomplete; finish the acquisition (nlcs acquire "
+                                 "--resume) so that every actuator is poked"));
   }
   Eigen::MatrixXd x(p, k + 1);
   x.col(0).setOnes();
@@ -62,7 +64,8 @@ Eigen::JacobiSVD<Eigen::MatrixXd> PatternSvd(const Eigen::MatrixXd& patterns, do
     throw InvalidArgument(Concat("pokes: the patterns leave actuator", undetermined.size() == 1 ? " " : "s ",
                                  ListOf(undetermined), " undetermined (rank ", rank, " of ", k + 1,
                                  " with the flat): the set is incomplete or its patterns are "
-                                 "linearly dependent"));
+                                 "linearly dependent; finish the acquisition (nlcs acquire "
+                                 "--resume) so that every actuator is poked"));
   }
   return svd;
 }
@@ -285,6 +288,16 @@ Eigen::VectorXd FlatteningCommand(const ImatRecord& record, const RealArray<doub
 
 ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
                                       const ImatOptions& options) {
+  const Eigen::Index p = static_cast<Eigen::Index>(pokes.images.size());
+  if (pokes.commands.rows() != p || pokes.patterns.rows() != p) {
+    throw InvalidArgument(Concat("pokes: ", p, " images but ", pokes.commands.rows(), " commands and ",
+                                 pokes.patterns.rows(), " pattern rows"));
+  }
+  return MeasureInteractionMatrices(PokeSetSource(pokes), scene, options);
+}
+
+ImatRecord MeasureInteractionMatrices(const PokeSource& pokes, const Scene& scene,
+                                      const ImatOptions& options) {
   const auto clock = std::chrono::steady_clock::now();
   options.Validate();
   if (!scene.dm.enabled) throw InvalidArgument("scene '" + scene.name + "' has no [dm]: pokes need one");
@@ -300,25 +313,25 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
   const DeformableMirror dm(scene.dm, grid, scene.relay.beam_diameter);
   const int k = dm.num_actuators();
 
-  // Everything about the input is checked before the first (slow) retrieval.
-  const Eigen::Index p = static_cast<Eigen::Index>(pokes.images.size());
-  if (pokes.commands.rows() != p || pokes.patterns.rows() != p) {
-    throw InvalidArgument(Concat("pokes: ", p, " images but ", pokes.commands.rows(), " commands and ",
-                                 pokes.patterns.rows(), " pattern rows"));
+  // Everything about the plan is checked before the first (slow) retrieval;
+  // each poke's images as they are read.
+  const Eigen::Index p = pokes.num_pokes();
+  if (pokes.patterns().rows() != p) {
+    throw InvalidArgument(Concat("pokes: ", p, " commands but ", pokes.patterns().rows(),
+                                 " pattern rows"));
   }
   if (p < 2) throw InvalidArgument(Concat("pokes: ", p, " pokes: need the flat and at least one poke"));
-  if (pokes.patterns.cols() != k || pokes.commands.cols() != k) {
-    throw InvalidArgument(Concat("pokes: patterns for ", pokes.patterns.cols(), " actuators and commands for ",
-                                 pokes.commands.cols(), ", but the scene's DM has ", k,
+  if (pokes.patterns().cols() != k || pokes.commands().cols() != k) {
+    throw InvalidArgument(Concat("pokes: patterns for ", pokes.patterns().cols(), " actuators and commands for ",
+                                 pokes.commands().cols(), ", but the scene's DM has ", k,
                                  " active actuators: use the scene the pokes were taken with"));
   }
-  if (pokes.patterns.row(0).cwiseAbs().maxCoeff() != 0.0) {
+  if (pokes.patterns().row(0).cwiseAbs().maxCoeff() != 0.0) {
     throw InvalidArgument("pokes: poke 0 must be the flat (its pattern row is not zero)");
   }
-  PatternSvd(pokes.patterns, pokes.amplitude, options.rank_tolerance);
+  PatternSvd(pokes.patterns(), pokes.amplitude(), options.rank_tolerance);
   const size_t num_channels = sensor.layout().channels.size();
-  for (Eigen::Index q = 0; q < p; ++q) {
-    const auto& images = pokes.images[static_cast<size_t>(q)];
+  const auto check_images = [&](Eigen::Index q, const std::vector<RealArray<double>>& images) {
     if (images.size() != num_channels) {
       throw InvalidArgument(Concat("pokes: poke ", q, " has ", images.size(), " channel images, the scene ",
                                    num_channels, " channels"));
@@ -331,13 +344,21 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
                                      " pixels, the scene's ROI ", size, "x", size));
       }
     }
+  };
+  // Images in memory cost nothing to look at: all checked now. A file's
+  // ROI sizes are its header's (PokeReader checks each poke against them),
+  // so its first poke stands for all.
+  if (const auto* memory = dynamic_cast<const PokeSetSource*>(&pokes)) {
+    for (Eigen::Index q = 0; q < p; ++q) check_images(q, memory->set().images[static_cast<size_t>(q)]);
+  } else {
+    check_images(0, pokes.Images(0));
   }
 
   ImatRecord r;
   r.scene_name = scene.name;
   r.scene_toml = SceneToToml(scene);
-  r.pattern = pokes.pattern;
-  r.amplitude = pokes.amplitude;
+  r.pattern = pokes.pattern();
+  r.amplitude = pokes.amplitude();
   r.num_pokes = static_cast<int>(p);
   r.num_actuators = k;
   r.actuator_positions = dm.actuator_positions();
@@ -355,10 +376,15 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
   RealArray<double> flat_start;
   for (Eigen::Index q = 0; q < p; ++q) {
     std::vector<Plane> planes;
-    try {
-      planes = sensor.Stretch(pokes.images[static_cast<size_t>(q)], q == 0 ? &r.warnings : nullptr);
-    } catch (const InvalidArgument& e) {
-      throw InvalidArgument(Concat("pokes: poke ", q, ": ", e.what()));
+    {
+      // Only this poke's images are in memory, and only until they are stretched.
+      const std::vector<RealArray<double>> images = pokes.Images(static_cast<int>(q));
+      check_images(q, images);
+      try {
+        planes = sensor.Stretch(images, q == 0 ? &r.warnings : nullptr);
+      } catch (const InvalidArgument& e) {
+        throw InvalidArgument(Concat("pokes: poke ", q, ": ", e.what()));
+      }
     }
     if (options.intensity) {
       if (q == 0) {
@@ -396,7 +422,7 @@ ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
     InteractionMatrix m;
     m.space = space;
     m.measurement_units = units;
-    m.matrix = DecodePatterns(rows, pokes.patterns, pokes.amplitude, options.rank_tolerance, &m.reference,
+    m.matrix = DecodePatterns(rows, pokes.patterns(), pokes.amplitude(), options.rank_tolerance, &m.reference,
                               &m.fit_residual_rms);
     try {
       InvertInteraction(&m, options.regularization);

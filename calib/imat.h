@@ -126,7 +126,15 @@ Eigen::VectorXd FlatteningCommand(const ImatRecord& record, const RealArray<doub
 // them under options.regularization. Throws InvalidArgument for pokes that do
 // not match the scene (no [dm], actuator count, channel count, ROI sizes, no
 // flat at row 0, a non-positive amplitude) or whose patterns leave an
-// actuator undetermined; the messages name the poke, channel or actuator.
+// actuator undetermined (the linear model needs every actuator in some
+// pattern and at least actuators + 1 pokes: a legitimate rank condition, so
+// an unfinished push-pull set is refused, naming the actuators it lacks);
+// the messages name the poke, channel or actuator.
+// Pokes are read one at a time (PokeSource::Images) and only their
+// measurement vectors are kept, so memory does not grow with the images.
+ImatRecord MeasureInteractionMatrices(const PokeSource& pokes, const Scene& scene,
+                                      const ImatOptions& options = {});
+// The same for a poke set in memory.
 ImatRecord MeasureInteractionMatrices(const PokeSet& pokes, const Scene& scene,
                                       const ImatOptions& options = {});
 

@@ -37,10 +37,18 @@ std::string Path() { return fuzz::ScratchDir("pokes") + "/pokes.h5"; }
 
 }  // namespace
 
+// Inputs edit the version-2 baseline; those starting with "v1:" edit the
+// version-1 one (files older nlcs wrote, still read) with the bytes after it.
+constexpr char kV1[] = "v1:";
+
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  fuzz::InitializeStructuredTarget(fuzz::PokeFileTreeV1, Path(), Read, "PokeReader (v1)");
   return fuzz::InitializeStructuredTarget(fuzz::PokeFileTree, Path(), Read, "PokeReader");
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size >= 3 && std::equal(kV1, kV1 + 3, data)) {
+    return fuzz::RunStructuredInput(data + 3, size - 3, fuzz::PokeFileTreeV1, Path(), Read);
+  }
   return fuzz::RunStructuredInput(data, size, fuzz::PokeFileTree, Path(), Read);
 }

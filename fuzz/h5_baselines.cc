@@ -3,6 +3,7 @@
 // that its reader accepts the unedited baseline, so a schema change that
 // is not mirrored here stops the fuzzer with a message instead of leaving it
 // to test only the first refusal.
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -110,7 +111,7 @@ Tree RunFileTree() {
   return t;
 }
 
-Tree PokeFileTree() {
+Tree PokeFileTreeV1() {
   constexpr int kNx = 24, kNy = 12, kPokes = 3, kActuators = 3, kCapacity = 64 + 4 * kPokes;
   Tree t;
   Root(t, "nlcs.pokes");
@@ -172,6 +173,23 @@ Tree PokeFileTree() {
   t.FixedStrings("/entry/faults/message", messages);
   t.Text("/entry/scene", kScene).Str("format", "toml");
   Provenance(t);
+  return t;
+}
+
+Tree PokeFileTree() {
+  // Version 2: the v1 layout with the frames as uint16 sums of one frame
+  // (whole frames kept), which is what nlcs acquire --full-frames writes.
+  Tree t = PokeFileTreeV1();
+  for (Attr& a : t.Root().attrs) {
+    if (a.name == "nlcs_schema_version") a.ints = {2};
+  }
+  t.Find("/entry")->Int("full_frames", 1);
+  for (const char* path : {"/entry/pokes/data", "/entry/channels/ch1/data", "/entry/channels/ch2/data"}) {
+    Node* d = t.Find(path);
+    d->kind = DataKind::kUint16;
+    for (double& v : d->values) v = std::floor(v);
+    d->Int("frames_summed", 1);
+  }
   return t;
 }
 

@@ -91,7 +91,8 @@ class Tree {
 
 // The baseline trees: what io/'s writers write for a small, valid file.
 Tree RunFileTree();   // nlcs.run: 2 frames, 2 channels, truth
-Tree PokeFileTree();  // nlcs.pokes: 3 pokes (all complete) of 3 actuators, 2 channels, 1 fault
+Tree PokeFileTree();  // nlcs.pokes v2: 3 pokes (all complete) of 3 actuators, 2 channels, 1 fault
+Tree PokeFileTreeV1();  // the same as schema version 1 wrote it (float32 means)
 Tree ImatFileTree();  // nlcs.imat: phase and intensity spaces, 3 actuators, 2 planes
 
 // The two libFuzzer entry points of a structure-aware HDF5 target: `baseline`

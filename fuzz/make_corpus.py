@@ -178,6 +178,9 @@ def hdf5():
                 put(target, "op%02d-%d" % (op, k), script)
         for k in range(8):
             put(target, "multi-%d" % k, bytes(rng.randrange(256) for _ in range(rng.randrange(8, 48))))
+    # fuzz_pokes edits the schema-2 baseline; "v1:" first edits the version-1 one (fuzz/fuzz_pokes.cc).
+    put("fuzz_pokes", "v1-baseline", b"v1:")
+    put("fuzz_pokes", "v1-multi", b"v1:" + bytes(rng.randrange(256) for _ in range(24)))
 
 
 if __name__ == "__main__":

@@ -108,8 +108,8 @@ int RunImat(const std::vector<std::string>& args) {
   const PokeReader reader(inputs[1]);
   CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, imat),
                  "the interaction matrices", "", force);
-  const PokeSet pokes = LoadPokeSet(reader, vm.count("allow-incomplete") > 0);
-  ProgressBar bar("pokes", static_cast<int>(pokes.images.size()));
+  const PokeFileSource pokes(reader, vm.count("allow-incomplete") > 0);  // read poke by poke
+  ProgressBar bar("pokes", pokes.num_pokes());
   imat.progress = [&](int done, int) { bar.Update(done); };
   ImatRecord record = MeasureInteractionMatrices(pokes, scene, imat);
   record.input_path = inputs[1];
