@@ -508,6 +508,10 @@ void Dataset::WriteSlice(std::uint64_t index, const T* frame) {
   CheckStatus(H5Dwrite(id_->id, NativeType(TypeOf<T>()), memory->id, file_space->id, H5P_DEFAULT,
                        frame),
               Where(), Concat("cannot write entry ", index));
+  // A chunk that fits HDF5's chunk cache is only cached by H5Dwrite and
+  // written when the dataset closes, where a failure (a full disk) cannot be
+  // reported: write it now, so the error is this call's.
+  CheckStatus(H5Dflush(id_->id), Where(), Concat("cannot write entry ", index));
 }
 
 void Dataset::WriteStringAt(std::uint64_t index, const std::string& text) {
