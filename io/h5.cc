@@ -508,10 +508,6 @@ void Dataset::WriteSlice(std::uint64_t index, const T* frame) {
   CheckStatus(H5Dwrite(id_->id, NativeType(TypeOf<T>()), memory->id, file_space->id, H5P_DEFAULT,
                        frame),
               Where(), Concat("cannot write entry ", index));
-  // A chunk that fits HDF5's chunk cache is only cached by H5Dwrite and
-  // written when the dataset closes, where a failure (a full disk) cannot be
-  // reported: write it now, so the error is this call's.
-  CheckStatus(H5Dflush(id_->id), Where(), Concat("cannot write entry ", index));
 }
 
 void Dataset::WriteStringAt(std::uint64_t index, const std::string& text) {
@@ -747,7 +743,21 @@ Dataset Group::OpenDataset(const std::string& name) const {
     throw IoError(Concat(file_, ":", path, ": dataset is missing (the file was not written by this "
                          "nlcs schema, or is damaged)"));
   }
-  return Dataset(Check(H5Dopen2(id_->id, name.c_str(), H5P_DEFAULT), file_ + ":" + path,
+  // In a file open for writing (the poke journal, edits), no chunk cache: a
+  // written chunk goes through the filters to the disk within H5Dwrite, so a
+  // full disk is that call's error. A cached chunk would be written when the
+  // dataset closes, where a failure cannot be reported. (H5Dflush would
+  // write it too, but also the chunk index ahead of the superblock, which a
+  // process killed in between leaves inconsistent.)
+  auto dapl = std::make_shared<Id>(H5Pcreate(H5P_DATASET_ACCESS));
+  const hid_t file = H5Iget_file_id(id_->id);
+  unsigned intent = H5F_ACC_RDONLY;
+  if (file >= 0) {
+    H5Fget_intent(file, &intent);
+    H5Fclose(file);  // the extra reference H5Iget_file_id took
+  }
+  if (intent & H5F_ACC_RDWR) H5Pset_chunk_cache(dapl->id, 0, 0, 1.0);
+  return Dataset(Check(H5Dopen2(id_->id, name.c_str(), dapl->id), file_ + ":" + path,
                        "cannot open dataset"),
                  file_, path);
 }
