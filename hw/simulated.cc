@@ -226,7 +226,8 @@ class SimulatedBackEnd : public BackEnd {
  public:
   // A plugin DM is opened (and checked) first: its failures cost no simulator.
   SimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options)
-      : plugin_dm_(scene.dm.driver == "plugin" ? OpenPluginDm(scene) : nullptr), sim_(scene, 1) {
+      : plugin_dm_(scene.dm.driver == "plugin" ? OpenPluginDm(scene) : nullptr), sim_(scene, 1),
+        noiseless_(options.noiseless) {
     SimulatedBenchOptions bench;
     bench.noise_seed = scene.simulation.noise_seed;
     bench.noiseless = options.noiseless;
@@ -246,10 +247,12 @@ class SimulatedBackEnd : public BackEnd {
   std::vector<std::pair<std::string, std::int64_t>> seeds() const override {
     return {{"simulation.noise_seed", static_cast<std::int64_t>(sim_.scene().simulation.noise_seed)}};
   }
+  bool integer_counts() const override { return !noiseless_; }  // noiseless: expected ADU
 
  private:
   std::unique_ptr<DmDevice> plugin_dm_;  // dm.driver = "plugin"
   SystemSimulator sim_;
+  bool noiseless_ = false;
   SimulatedBench bench_;  // without a DM when plugin_dm_ drives the mirror
 };
 

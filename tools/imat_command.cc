@@ -108,7 +108,7 @@ int RunImat(const std::vector<std::string>& args) {
   const PokeReader reader(inputs[1]);
   CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, imat),
                  "the interaction matrices", "", force);
-  const PokeSet pokes = LoadPokeSet(reader, vm.count("allow-incomplete") > 0);
+  const PokeFileSource pokes(reader, vm.count("allow-incomplete") > 0);  // read poke by poke
   ProgressDisplay progress;
   imat.progress = progress.Sink();
   ImatRecord record = MeasureInteractionMatrices(pokes, scene, imat);
