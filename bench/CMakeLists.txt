@@ -23,3 +23,8 @@ target_compile_definitions(bench_calibrate PRIVATE NLCS_SOURCE_DIR="${PROJECT_SO
 add_executable(bench_realtime realtime_bench.cc)
 target_link_libraries(bench_realtime PRIVATE nlcs::sensor nlcs::sim)
 target_compile_definitions(bench_realtime PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The simulated camera on the lab scene: seconds per poke (a plain timed program).
+add_executable(bench_acquire acquire_bench.cc)
+target_link_libraries(bench_acquire PRIVATE nlcs::hw_simulated)
+target_compile_definitions(bench_acquire PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

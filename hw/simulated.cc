@@ -72,7 +72,8 @@ int FaultInjector::Fired(const std::string& kind, int poke) const {
 SimulatedDm::SimulatedDm(const SystemSimulator& sim, std::shared_ptr<FaultInjector> faults)
     : sim_(sim), faults_(std::move(faults)) {
   if (sim.dm() == nullptr) {
-    throw InvalidArgument(Concat("scene ", sim.scene().name, " has no [dm]: an acquisition pokes a "
+    throw InvalidArgument(Concat("scene ", sim.scene().name,
+                                 " has no [dm]: an acquisition pokes a "
                                  "deformable mirror, add a [dm] table"));
   }
   state_ = Eigen::VectorXd::Zero(sim.dm()->num_actuators());
@@ -114,7 +115,8 @@ SimulatedCamera::SimulatedCamera(const SystemSimulator& sim, const SimulatedDm& 
 
 std::string SimulatedCamera::Describe() const {
   return Concat("simulated camera ", sensor_nx(), "x", sensor_ny(), " (scene ", sim_.scene().name,
-                options_.noiseless ? ", noiseless" : Concat(", noise seed ", options_.noise_seed), ")");
+                options_.noiseless ? ", noiseless" : Concat(", noise seed ", options_.noise_seed),
+                ")");
 }
 int SimulatedCamera::sensor_nx() const { return sim_.scene().detector.nx; }
 int SimulatedCamera::sensor_ny() const { return sim_.scene().detector.ny; }
@@ -138,55 +140,59 @@ Frame SimulatedCamera::Acquire(double timeout) {
   }
   const Eigen::VectorXd command = dm_.ReadBack();
   if (cached_command_.size() != command.size() || cached_command_ != command) {
-    cached_electrons_ = sim_.DetectorElectrons(sim_.ChannelElectrons(sim_.DmPhaseOf(command)));
+    cached_channels_ = sim_.ChannelElectrons(sim_.DmPhaseOf(command));
     cached_command_ = command;
   }
+  // What a camera's ROI readout does: only the window's pixels are made (the
+  // whole sensor without one); off the channel ROIs they hold no light.
+  const Window& w = settings_.window;
+  const int x = w.width == 0 ? 0 : w.x, y = w.width == 0 ? 0 : w.y;
+  const int width = w.width == 0 ? sensor_nx() : w.width;
+  const int height = w.width == 0 ? sensor_ny() : w.height;
   // Photo-electrons grow with the exposure; the scene's flux is per its exposure.
-  const RealArray<double> electrons =
-      cached_electrons_ * (settings_.exposure / sim_.scene().detector.exposure);
+  const RealArray<double> electrons = sim_.WindowElectrons(cached_channels_, x, y, width, height) *
+                                      (settings_.exposure / sim_.scene().detector.exposure);
 
+  // The noise of each pixel is keyed by (seed, poke, frame) and its place on
+  // the sensor: a window reads exactly the pixels of the whole frame.
   const std::uint64_t seed = options_.noise_seed;
   const std::uint64_t untagged = tag_.poke < 0 ? untagged_++ : 0;
   std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
-                    static_cast<std::uint32_t>(poke + 1), static_cast<std::uint32_t>(tag_.frame + 1),
+                    static_cast<std::uint32_t>(poke + 1),
+                    static_cast<std::uint32_t>(tag_.frame + 1),
                     static_cast<std::uint32_t>(untagged)};
-  std::mt19937_64 rng(seq);
+  const std::uint64_t key = std::mt19937_64(seq)();
 
   Frame frame;
-  std::vector<float> full;
+  frame.width = width;
+  frame.height = height;
   if (options_.noiseless) {
-    full = detector_->ExposeNoiseless(electrons);
+    frame.adu = detector_->ExposeNoiselessWindow(electrons, x, y);
   } else {
-    const std::vector<std::uint16_t> adu = detector_->Expose(electrons, rng);
-    full.assign(adu.begin(), adu.end());
-  }
-  const Window& w = settings_.window;
-  if (w.width == 0) {
-    frame.width = sensor_nx();
-    frame.height = sensor_ny();
-    frame.adu = std::move(full);
-  } else {
-    frame.width = w.width;
-    frame.height = w.height;
-    frame.adu.resize(static_cast<size_t>(w.width) * w.height);
-    for (int i = 0; i < w.height; ++i)
-      for (int j = 0; j < w.width; ++j)
-        frame.adu[static_cast<size_t>(i) * w.width + j] =
-            full[static_cast<size_t>(w.y + i) * sensor_nx() + w.x + j];
+    const std::vector<std::uint16_t> adu = detector_->ExposeWindow(electrons, x, y, key);
+    frame.adu.assign(adu.begin(), adu.end());
   }
   sequence_ += (faults_ && faults_->Fire("dropped", poke)) ? 2 : 1;
   frame.sequence = sequence_;
   if (faults_ && faults_->Fire("corrupted", poke)) {
     switch ((faults_->Fired("corrupted", poke) - 1) % 3) {
-      case 0: frame.adu[frame.adu.size() / 2] = std::numeric_limits<float>::quiet_NaN(); break;
-      case 1: std::fill(frame.adu.begin(), frame.adu.end(), 0.0f); break;
-      default: frame.adu.resize(frame.adu.size() / 2); frame.height /= 2; break;
+      case 0:
+        frame.adu[frame.adu.size() / 2] = std::numeric_limits<float>::quiet_NaN();
+        break;
+      case 1:
+        std::fill(frame.adu.begin(), frame.adu.end(), 0.0f);
+        break;
+      default:
+        frame.adu.resize(frame.adu.size() / 2);
+        frame.height /= 2;
+        break;
     }
   }
   return frame;
 }
 
-SimulatedBench MakeSimulatedBench(const SystemSimulator& sim, const SimulatedBenchOptions& options) {
+SimulatedBench MakeSimulatedBench(const SystemSimulator& sim,
+                                  const SimulatedBenchOptions& options) {
   SimulatedBench bench;
   bench.faults = std::make_shared<FaultInjector>(options.faults);
   bench.dm = std::make_unique<SimulatedDm>(sim, bench.faults);
@@ -208,13 +214,15 @@ PlanDm PlanDmOf(const DeformableMirror& dm) {
   return plan;
 }
 
-AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base, const PlanOptions& options) {
+AcquisitionPlan MakePlan(const DeformableMirror& dm, const Eigen::VectorXd& base,
+                         const PlanOptions& options) {
   return MakePlan(PlanDmOf(dm), base, options);
 }
 
 int SceneDmActuators(const Scene& scene) {
   if (!scene.dm.enabled) return 0;
-  const DeformableMirror dm(scene.dm, PupilGrid(scene.relay.beam_diameter, scene.simulation.pupil_samples),
+  const DeformableMirror dm(scene.dm,
+                            PupilGrid(scene.relay.beam_diameter, scene.simulation.pupil_samples),
                             scene.relay.beam_diameter);
   return dm.num_actuators();
 }
@@ -236,7 +244,8 @@ class SimulatedBackEnd : public BackEnd {
     return MakePlan(*sim_.dm(), sim_.BaseCommand(), options);
   }
   std::vector<std::pair<std::string, std::int64_t>> seeds() const override {
-    return {{"simulation.noise_seed", static_cast<std::int64_t>(sim_.scene().simulation.noise_seed)}};
+    return {
+        {"simulation.noise_seed", static_cast<std::int64_t>(sim_.scene().simulation.noise_seed)}};
   }
 
  private:
@@ -246,9 +255,12 @@ class SimulatedBackEnd : public BackEnd {
 
 }  // namespace
 
-std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene, const SimulatedBackEndOptions& options) {
-  if (!scene.dm.enabled) throw InvalidArgument("the scene has no [dm]: a calibration acquisition needs one");
-  CheckResources(EstimateSimulation(scene, DeriveLayout(scene)), "the simulated bench", "", options.force);
+std::unique_ptr<BackEnd> MakeSimulatedBackEnd(const Scene& scene,
+                                              const SimulatedBackEndOptions& options) {
+  if (!scene.dm.enabled)
+    throw InvalidArgument("the scene has no [dm]: a calibration acquisition needs one");
+  CheckResources(EstimateSimulation(scene, DeriveLayout(scene)), "the simulated bench", "",
+                 options.force);
   return std::make_unique<SimulatedBackEnd>(scene, options);
 }
 

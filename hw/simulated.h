@@ -4,9 +4,13 @@
 // The camera images the pupil phase of the DM command the simulated DM holds
 // (SystemSimulator::DmPhaseOf; turbulence is not used: calibration runs
 // without it) through every channel onto the detector, and adds the scene
-// detector's noise. The noise of frame f of poke p comes from a generator
-// seeded with (noise_seed, p, f) alone, so an acquisition that is retried,
-// interrupted or resumed gives exactly the frames of an uninterrupted one.
+// detector's noise. The noise of frame f of poke p comes from generators
+// seeded with (noise_seed, p, f) and each pixel's place on the sensor alone
+// (Detector::ExposeWindow), so an acquisition that is retried, interrupted or
+// resumed gives exactly the frames of an uninterrupted one, and a readout
+// window (CameraSettings::window) exactly those pixels of the whole frame.
+// Only the window's pixels are made: the optics of the channel ROIs once per
+// DM command, the noise of each pixel read.
 #pragma once
 
 #include <cstdint>
@@ -109,9 +113,9 @@ class SimulatedCamera : public Camera {
   AcquisitionTag tag_;
   std::uint64_t sequence_ = 0;
   std::uint64_t untagged_ = 0;  // frames acquired without a tag
-  // Expected electrons for the last command seen (the optics are the cost).
+  // Each channel's expected electrons for the last command seen (the optics are the cost).
   Eigen::VectorXd cached_command_;
-  RealArray<double> cached_electrons_;
+  std::vector<RealArray<double>> cached_channels_;
 };
 
 // A simulated camera and DM sharing one fault injector.

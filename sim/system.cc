@@ -1,6 +1,7 @@
 #include "sim/system.h"
 
 #include <cmath>
+#include <exception>
 
 #include "core/error.h"
 #include "optics/resample.h"
@@ -45,8 +46,7 @@ SystemSimulator::SystemSimulator(const Scene& scene, int num_frames)
     window.outer_scale = scene.turbulence.outer_scale;
     turbulence_ = std::make_unique<FrozenFlow>(window, scene.turbulence.wind_speed,
                                                scene.turbulence.wind_direction,
-                                               scene.turbulence.frame_rate,
-                                               scene.turbulence.seed);
+                                               scene.turbulence.frame_rate, scene.turbulence.seed);
   }
 
   // One Collins operator per channel onto its ROI at pixel_oversample^2
@@ -107,42 +107,73 @@ std::vector<RealArray<double>> SystemSimulator::ChannelElectrons(
   };
   const FieldF field = make_field(amplitude_, pupil_phase);
   const int m = scene_.simulation.pixel_oversample;
-  std::vector<RealArray<double>> out;
-  for (size_t c = 0; c < operators_.size(); ++c) {
-    // A detector rotated by theta about the channel's axis sees the pupil
-    // rotated by -theta (the lens and gaps are rotationally symmetric).
-    const double rotation = CalibrationConfig::At(scene_.calibration.rotation, c, 0.0);
-    const RealArray<double> fine =
-        (rotation == 0.0 ? operators_[c]->Forward(field)
-                         : operators_[c]->Forward(make_field(
-                               rotated(amplitude_, -rotation).max(0.0),
-                               rotated(pupil_phase, -rotation))))
-            .data.abs2()
-            .cast<double>();
-    const int size = layout_.channels[c].roi.size;
-    RealArray<double> pixels(size, size);
-    for (int i = 0; i < size; ++i) {
-      for (int j = 0; j < size; ++j) {
-        pixels(i, j) = fine.block(i * m, j * m, m, m).mean();
+  // One channel per thread: each channel's arithmetic is the same on any number of threads.
+  const int channels = static_cast<int>(operators_.size());
+  std::vector<RealArray<double>> out(operators_.size());
+  std::vector<std::exception_ptr> failed(operators_.size());  // no exception may leave the region
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int c = 0; c < channels; ++c) {
+    try {
+      // A detector rotated by theta about the channel's axis sees the pupil
+      // rotated by -theta (the lens and gaps are rotationally symmetric).
+      const double rotation = CalibrationConfig::At(scene_.calibration.rotation, c, 0.0);
+      const RealArray<double> fine =
+          (rotation == 0.0
+               ? operators_[c]->Forward(field)
+               : operators_[c]->Forward(make_field(rotated(amplitude_, -rotation).max(0.0),
+                                                   rotated(pupil_phase, -rotation))))
+              .data.abs2()
+              .cast<double>();
+      const int size = layout_.channels[c].roi.size;
+      RealArray<double> pixels(size, size);
+      for (int i = 0; i < size; ++i) {
+        for (int j = 0; j < size; ++j) {
+          pixels(i, j) = fine.block(i * m, j * m, m, m).mean();
+        }
       }
+      // Intensity x pixel area / pupil power = the fraction of the channel's light in each pixel.
+      const double pixel_area = std::pow(operators_[c]->output_grid().dx * m, 2);
+      out[c] = pixels * (pixel_area / pupil_power_ * electrons_per_channel_[c]);
+    } catch (...) {
+      failed[c] = std::current_exception();
     }
-    // Intensity x pixel area / pupil power = the fraction of the channel's light in each pixel.
-    const double pixel_area = std::pow(operators_[c]->output_grid().dx * m, 2);
-    out.push_back(pixels * (pixel_area / pupil_power_ * electrons_per_channel_[c]));
+  }
+  for (const std::exception_ptr& e : failed) {
+    if (e) std::rethrow_exception(e);
   }
   return out;
 }
 
 RealArray<double> SystemSimulator::DetectorElectrons(
     const std::vector<RealArray<double>>& channels) const {
-  RealArray<double> frame = RealArray<double>::Zero(scene_.detector.ny, scene_.detector.nx);
+  return WindowElectrons(channels, 0, 0, scene_.detector.nx, scene_.detector.ny);
+}
+
+RealArray<double> SystemSimulator::WindowElectrons(const std::vector<RealArray<double>>& channels,
+                                                   int x, int y, int width, int height) const {
+  NLCS_CHECK(width >= 1 && height >= 1 && x >= 0 && y >= 0 && x + width <= scene_.detector.nx &&
+                 y + height <= scene_.detector.ny,
+             "window on the detector");
+  RealArray<double> frame = RealArray<double>::Zero(height, width);
   NLCS_CHECK(channels.size() == layout_.channels.size(), "one image per channel");
-  for (size_t c = 0; c < channels.size(); ++c) PasteRoi(channels[c], layout_.channels[c].roi, &frame);
+  for (size_t c = 0; c < channels.size(); ++c) {
+    const Roi& roi = layout_.channels[c].roi;
+    // Pixels off the detector are dropped, as in the whole frame.
+    RealArray<double> on_chip = channels[c];
+    for (int i = 0; i < roi.size; ++i) {
+      for (int j = 0; j < roi.size; ++j) {
+        const int row = roi.y + i, col = roi.x + j;
+        if (row < 0 || row >= scene_.detector.ny || col < 0 || col >= scene_.detector.nx)
+          on_chip(i, j) = 0.0;
+      }
+    }
+    PasteRoi(on_chip, Roi{roi.x - x, roi.y - y, roi.size}, &frame);
+  }
   return frame;
 }
 
-std::vector<RealArray<double>> SystemSimulator::ExposeChannels(const std::vector<RealArray<double>>& channels,
-                                                              std::mt19937_64& rng) const {
+std::vector<RealArray<double>> SystemSimulator::ExposeChannels(
+    const std::vector<RealArray<double>>& channels, std::mt19937_64& rng) const {
   const std::vector<std::uint16_t> adu = detector_.Expose(DetectorElectrons(channels), rng);
   const DetectorConfig& det = scene_.detector;
   RealArray<double> electrons(det.ny, det.nx);

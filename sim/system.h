@@ -57,10 +57,16 @@ class SystemSimulator {
   RealArray<double> DmPhaseOf(const Eigen::VectorXd& command) const;
   // Truth: the pupil phase (rad) of frame k, turbulence plus DM.
   RealArray<double> PupilPhase(int k) const;
-  // Expected photo-electrons per pixel of each channel's ROI (size x size) for a pupil phase.
+  // Expected photo-electrons per pixel of each channel's ROI (size x size) for
+  // a pupil phase. The channels run in parallel (OpenMP), each on one thread,
+  // so the result is the same on any number of threads.
   std::vector<RealArray<double>> ChannelElectrons(const RealArray<double>& pupil_phase) const;
   // The whole detector's expected photo-electrons (ROIs placed, zero elsewhere).
   RealArray<double> DetectorElectrons(const std::vector<RealArray<double>>& channels) const;
+  // The same for the window of `height` rows from row y and `width` columns
+  // from column x: exactly those pixels of DetectorElectrons.
+  RealArray<double> WindowElectrons(const std::vector<RealArray<double>>& channels, int x, int y,
+                                    int width, int height) const;
   // Each channel's ROI as the camera reads it, in electrons above bias: the
   // expected `channels` exposed with detector noise (rng drawn from),
   // quantised to ADU and converted back (ROI pixels off the detector are 0).

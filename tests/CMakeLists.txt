@@ -58,7 +58,9 @@ nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::c
 nlcs_add_test(realtime_tests LABEL physics SOURCES physics/realtime_test.cc LIBS nlcs::sensor nlcs::sim)
 
 # Hardware layer and crash-safe acquisition (issue 6, item 4).
-nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw_simulated)
+# OpenMP: the test runs the simulated camera on 1, 2 and 3 threads.
+find_package(OpenMP REQUIRED)
+nlcs_add_test(hw_unit_tests LABEL unit SOURCES unit/hw_test.cc LIBS nlcs::hw_simulated OpenMP::OpenMP_CXX)
 nlcs_add_test(hw_badinput_tests LABEL badinput SOURCES badinput/hw_input_test.cc LIBS nlcs::hw_simulated)
 # Damaged files: checksums, ADC ranges, NaN truth, plan vs read-back (issue 16).
 find_package(ZLIB REQUIRED)

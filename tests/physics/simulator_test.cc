@@ -114,6 +114,43 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
   CHECK(saturated[0] == doctest::Approx(400.0f));
 }
 
+// The camera's window readout (per-pixel noise streams, Detector::ExposeWindow)
+// has the same noise model as Expose: Poisson + read noise, gain, bias.
+TEST_CASE("window readout noise: Poisson plus read noise, and any window is the frame's pixels") {
+  DetectorConfig config;
+  config.pixel_pitch = 3.45e-6;
+  config.nx = config.ny = 512;
+  config.read_noise = 5.0;
+  config.gain = 2.0;
+  config.bias = 100.0;
+  config.full_well = 1e5;
+  config.bit_depth = 16;
+  const Detector detector(config);
+  const RealArray<double> flat = RealArray<double>::Constant(512, 512, 400.0);
+  const std::vector<std::uint16_t> frame = detector.ExposeWindow(flat, 0, 0, 17);
+  double sum = 0, sum2 = 0;
+  for (std::uint16_t v : frame) {
+    sum += v;
+    sum2 += double(v) * v;
+  }
+  const double m = sum / frame.size(), var = sum2 / frame.size() - m * m;
+  // 262144 pixels: the mean's scatter is 1e-4 of it, the variance's sqrt(2/N) = 0.3 %.
+  CHECK(m == doctest::Approx(100.0 + 200.0).epsilon(0.001));
+  CHECK(var == doctest::Approx((400.0 + 25.0) / 4.0).epsilon(0.03));
+  // Neighbouring pixels are independent: their correlation is within 4 / sqrt(N) of 0.
+  double cross = 0;
+  for (size_t k = 0; k + 1 < frame.size(); ++k) cross += (frame[k] - m) * (frame[k + 1] - m);
+  CHECK(std::abs(cross / (frame.size() - 1) / var) < 4.0 / std::sqrt(double(frame.size())));
+  // Another key, other noise; a window, the same pixels.
+  CHECK(detector.ExposeWindow(flat, 0, 0, 18) != frame);
+  const std::vector<std::uint16_t> window = detector.ExposeWindow(flat.block(100, 37, 50, 70), 37, 100, 17);
+  bool same = true;
+  for (int i = 0; i < 50; ++i)
+    for (int j = 0; j < 70; ++j) same = same && window[i * 70 + j] == frame[(100 + i) * 512 + 37 + j];
+  CHECK(same);
+  CHECK_THROWS_AS(detector.ExposeWindow(flat.block(0, 0, 10, 10), 505, 0, 17), InvalidArgument);
+}
+
 // A run's turbulence depends on the scene and its seed, not on how many
 // frames the run takes: frame 5 of a 6-frame run is frame 5 of a 400-frame
 // run (which crosses the screen's period: 1.2 pupil samples a frame), and the

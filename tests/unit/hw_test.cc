@@ -1,6 +1,7 @@
 // The hardware layer and the poke journal: plans, the simulated back ends and
 // their injected faults, retries, resume, replay.
 #include <doctest/doctest.h>
+#include <omp.h>
 
 #include <signal.h>
 #include <sys/wait.h>
@@ -8,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <thread>
@@ -188,6 +190,71 @@ TEST_CASE("simulated noise depends on seed poke and frame only") {
   CHECK(f0.adu == f0_again.adu);
   CHECK(f0.adu != f1.adu);
   CHECK(f1.sequence == f0.sequence + 1);
+}
+
+// What a camera's ROI readout does: a window reads exactly those pixels of
+// the whole frame (same seed, poke and frame), noisy or noiseless.
+TEST_CASE("a camera window holds exactly the whole frame's pixels there") {
+  for (bool noiseless : {false, true}) {
+    const Scene scene = SmallScene();
+    const SystemSimulator sim(scene, 1);
+    hw::SimulatedBenchOptions o;
+    o.noise_seed = 5;
+    o.noiseless = noiseless;
+    hw::SimulatedBench bench = hw::MakeSimulatedBench(sim, o);
+    const hw::AcquisitionPlan plan = hw::MakePlan(*sim.dm(), sim.BaseCommand(), {});
+    bench.dm->Apply(plan.commands.row(3).transpose());
+    hw::Camera& cam = *bench.camera;
+    cam.SetTag({3, 1, 1});
+    const hw::Frame full = cam.Acquire(1.0);
+    REQUIRE(full.width == cam.sensor_nx());
+    std::vector<hw::Window> windows;
+    for (const ChannelLayout& ch : sim.layout().channels) windows.push_back({ch.roi.x, ch.roi.y, ch.roi.size, ch.roi.size});
+    windows.push_back({1, 2, cam.sensor_nx() - 3, 5});  // across every ROI's columns
+    for (const hw::Window& w : windows) {
+      hw::CameraSettings settings = cam.settings();
+      settings.window = w;
+      cam.Configure(settings);
+      cam.SetTag({3, 1, 2});  // a retry: the same frame
+      const hw::Frame part = cam.Acquire(1.0);
+      REQUIRE(part.width == w.width);
+      REQUIRE(part.height == w.height);
+      int differ = 0;
+      for (int i = 0; i < w.height; ++i)
+        for (int j = 0; j < w.width; ++j)
+          differ += part.adu[static_cast<size_t>(i) * w.width + j] !=
+                    full.adu[static_cast<size_t>(w.y + i) * full.width + w.x + j];
+      CHECK(differ == 0);
+    }
+    // The ROIs hold the light: each channel's window has signal above the bias.
+    if (noiseless) CHECK(*std::max_element(full.adu.begin(), full.adu.end()) > cam.bias_adu() + 10);
+  }
+}
+
+// Channels and pixel rows run in parallel; the numbers must not depend on how many threads.
+TEST_CASE("channel images and camera frames are the same on 1, 2 and 3 threads") {
+  const Scene scene = SmallScene();
+  const SystemSimulator sim(scene, 1);
+  const hw::AcquisitionPlan plan = hw::MakePlan(*sim.dm(), sim.BaseCommand(), {});
+  const RealArray<double> phase = sim.DmPhaseOf(plan.commands.row(5).transpose());
+  std::vector<std::vector<RealArray<double>>> images;
+  std::vector<std::vector<float>> frames;
+  const int threads_before = omp_get_max_threads();
+  for (int threads : {1, 2, 3}) {
+    omp_set_num_threads(threads);
+    images.push_back(sim.ChannelElectrons(phase));
+    hw::SimulatedBenchOptions o;
+    o.noise_seed = 9;
+    hw::SimulatedBench bench = hw::MakeSimulatedBench(sim, o);
+    bench.dm->Apply(plan.commands.row(5).transpose());
+    bench.camera->SetTag({5, 0, 1});
+    frames.push_back(bench.camera->Acquire(1.0).adu);
+  }
+  omp_set_num_threads(threads_before);
+  for (size_t t = 1; t < images.size(); ++t) {
+    for (size_t c = 0; c < images[0].size(); ++c) CHECK((images[t][c] == images[0][c]).all());
+    CHECK(frames[t] == frames[0]);
+  }
 }
 
 TEST_CASE("poke journal: append faults reopen resume and complete") {
