@@ -26,5 +26,6 @@ target_compile_definitions(bench_realtime PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOU
 
 # The simulated camera on the lab scene: seconds per poke (a plain timed program).
 add_executable(bench_acquire acquire_bench.cc)
-target_link_libraries(bench_acquire PRIVATE nlcs::hw_simulated)
+find_package(OpenMP REQUIRED)
+target_link_libraries(bench_acquire PRIVATE nlcs::hw_simulated OpenMP::OpenMP_CXX)
 target_compile_definitions(bench_acquire PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

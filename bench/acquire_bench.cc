@@ -11,16 +11,19 @@
 // each with its ratio to the baseline. Measures, never asserts.
 //
 //   bench_acquire [POKES]   (default 8; 281 plays the whole plan)
+#include <omp.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <string>
 
 #include "hw/acquire.h"
 #include "hw/simulated.h"
+#include "optics/collins_kernel.h"
 #include "scene/parse.h"
 #include "sim/system.h"
 
@@ -32,6 +35,10 @@ using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
 }
+
+// Processor seconds of every thread of this process (a loaded machine's wall
+// clock says little; on an idle one, wall = CPU / threads in the parallel parts).
+double CpuSeconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 
 // The simulated back end with its plan cut to the first `pokes` pokes.
 class FirstPokes : public hw::BackEnd {
@@ -75,13 +82,16 @@ int main(int argc, char** argv) {
   const RealArray<double> phase = sim.DmPhaseOf(plan.commands.row(1).transpose());
   sim.ChannelElectrons(phase);  // warm
   start = Clock::now();
+  double cpu = CpuSeconds();
   const int repeats = 3;
   for (int r = 0; r < repeats; ++r) sim.ChannelElectrons(phase);
   const double optics = Seconds(start) / repeats;
+  const double optics_cpu = (CpuSeconds() - cpu) / repeats;
 
   // The camera alone: a new command, then one full frame, per poke.
   const int n = std::min<int>(pokes, static_cast<int>(plan.commands.rows()));
   start = Clock::now();
+  cpu = CpuSeconds();
   for (int p = 0; p < n; ++p) {
     dm.SetTag({p, -1, 1});
     dm.Apply(plan.commands.row(p).transpose());
@@ -89,12 +99,14 @@ int main(int argc, char** argv) {
     camera.Acquire(1.0);
   }
   const double full = Seconds(start) / n;
+  const double full_cpu = (CpuSeconds() - cpu) / n;
   // A window on the first channel's ROI (the optics is cached: new commands again).
   const Roi roi = sim.layout().channels[0].roi;
   hw::CameraSettings window = camera.settings();
   window.window = {roi.x, roi.y, roi.size, roi.size};
   camera.Configure(window);
   start = Clock::now();
+  cpu = CpuSeconds();
   for (int p = n; p < 2 * n && p < plan.commands.rows(); ++p) {
     dm.SetTag({p, -1, 1});
     dm.Apply(plan.commands.row(p).transpose());
@@ -102,6 +114,7 @@ int main(int argc, char** argv) {
     camera.Acquire(1.0);
   }
   const double windowed = Seconds(start) / n;
+  const double windowed_cpu = (CpuSeconds() - cpu) / n;
 
   // nlcs acquire's path: the sequencer into a poke file.
   const std::filesystem::path dir =
@@ -111,30 +124,35 @@ int main(int argc, char** argv) {
   request.output = (dir / "pokes.h5").string();
   request.force = true;  // the disk check: a bench measures, the journal is removed below
   start = Clock::now();
+  cpu = CpuSeconds();
   const hw::AcquireOutcome outcome = hw::Acquire(scene, request, [&](const Scene& s) {
     return std::make_unique<FirstPokes>(hw::MakeSimulatedBackEnd(s, {}), pokes);
   });
   const double acquire = Seconds(start);
+  const double acquire_cpu = CpuSeconds() - cpu;
   const double file_bytes = static_cast<double>(std::filesystem::file_size(request.output));
   std::filesystem::remove_all(dir);
 
   std::printf(
       "lab-f500: %d ROIs of %d px on a %dx%d detector, %d-sample pupil, %dx oversampling, "
-      "%d threads\n",
+      "%d OpenMP threads, %s Collins products\n",
       static_cast<int>(sim.layout().channels.size()), roi.size, scene.detector.nx,
       scene.detector.ny, scene.simulation.pupil_samples, scene.simulation.pixel_oversample,
-      Eigen::nbThreads());
+      omp_get_max_threads(), collins_kernel::InstructionSet());
   std::printf("set-up: simulated back end %.2f s, simulator %.2f s\n", setup, simulator_setup);
-  std::printf("baseline: the optics of one poke (4 channels) %.3f s\n", optics);
-  std::printf("camera, new command + full frame: %.3f s per poke (%.2f x baseline)\n", full,
-              full / optics);
-  std::printf("camera, new command + %dx%d window: %.3f s per poke (%.2f x baseline)\n", roi.size,
-              roi.size, windowed, windowed / optics);
+  std::printf("baseline: the optics of one poke (4 channels) %.3f s wall, %.3f s CPU\n", optics,
+              optics_cpu);
+  const auto line = [&](const char* what, double wall, double cpu_s) {
+    std::printf("%s: per poke %.3f s wall (%.2f x baseline), %.3f s CPU (%.2f x)\n", what, wall,
+                wall / optics, cpu_s, cpu_s / optics_cpu);
+  };
+  line("camera, new command + full frame", full, full_cpu);
+  line(("camera, new command + " + std::to_string(roi.size) + "^2 window").c_str(), windowed,
+       windowed_cpu);
   const int done = outcome.summary.completed;
   std::printf(
-      "acquire (sequencer + poke file), %d pokes: %.2f s total incl. set-up, %.3f s per "
-      "poke (%.2f x baseline); file %.2f GB (preallocated for these pokes)\n",
-      done, acquire, (acquire - setup) / done, (acquire - setup) / done / optics, file_bytes / 1e9);
-  std::printf("summary (sequencer's own clock): %.3f s per poke\n", outcome.summary.seconds / done);
+      "acquire (sequencer + poke file): %d pokes, %.2f s wall in all with set-up, file %.2f GB\n",
+      done, acquire, file_bytes / 1e9);
+  line("acquire", outcome.summary.seconds / done, acquire_cpu / done);
   return 0;
 }

@@ -1,7 +1,9 @@
 #include <cmath>
 #include <numbers>
+#include <type_traits>
 
 #include "core/error.h"
+#include "optics/collins_kernel.h"
 #include "optics/fft.h"
 #include "optics/propagator.h"
 
@@ -16,8 +18,9 @@ double Frequency(int k, int n, double d) { return FftFrequency(k, n) / (n * d); 
 void RequireNonZeroDistance(double z, const char* what) {
   RequireFinite(z, Concat(what, ": distance z (m)"));
   if (z == 0.0) {
-    throw InvalidArgument(Concat(what, ": distance z = 0 m: nothing to propagate (use the field "
-                                       "as it is)"));
+    throw InvalidArgument(Concat(what,
+                                 ": distance z = 0 m: nothing to propagate (use the field "
+                                 "as it is)"));
   }
 }
 
@@ -74,9 +77,10 @@ BasicField<T> Propagator<T>::Backward(const BasicField<T>& out) const {
 
 // --------------------------------------------------- Fresnel transfer function
 
-std::vector<std::complex<double>> FresnelTransferAxis(int n, double pitch, double wavelength, double z,
-                                                      double scale) {
-  if (n < 1) throw InvalidArgument(Concat("Fresnel transfer function: ", n, " samples: must be >= 1"));
+std::vector<std::complex<double>> FresnelTransferAxis(int n, double pitch, double wavelength,
+                                                      double z, double scale) {
+  if (n < 1)
+    throw InvalidArgument(Concat("Fresnel transfer function: ", n, " samples: must be >= 1"));
   RequirePositive(pitch, "Fresnel transfer function: pitch (m)");
   RequirePositive(wavelength, "Fresnel transfer function: wavelength (m)");
   RequireFinite(z, "Fresnel transfer function: distance z (m)");
@@ -95,8 +99,8 @@ FresnelTransferFunction<T>::FresnelTransferFunction(const Grid& grid, double wav
   RequireNonZeroDistance(z, "Fresnel transfer function");
   auto h = std::make_shared<ComplexArray<T>>(grid.ny, grid.nx);
   // H / N, the inverse FFT's normalisation carried by the y factor.
-  const std::vector<std::complex<double>> hy =
-      FresnelTransferAxis(grid.ny, grid.dy, wavelength, z, 1.0 / static_cast<double>(grid.NumSamples()));
+  const std::vector<std::complex<double>> hy = FresnelTransferAxis(
+      grid.ny, grid.dy, wavelength, z, 1.0 / static_cast<double>(grid.NumSamples()));
   const std::vector<std::complex<double>> hx = FresnelTransferAxis(grid.nx, grid.dx, wavelength, z);
   for (int i = 0; i < grid.ny; ++i) {
     for (int j = 0; j < grid.nx; ++j) (*h)(i, j) = std::complex<T>(hy[i] * hx[j]);
@@ -132,8 +136,8 @@ AngularSpectrum<T>::AngularSpectrum(const Grid& grid, double wavelength, double 
     : Propagator<T>(grid, grid, wavelength, z), options_(options) {
   RequireNonZeroDistance(z, "angular spectrum");
   if (options.pad_factor != 1 && options.pad_factor != 2) {
-    throw InvalidArgument(Concat("angular spectrum: pad_factor = ", options.pad_factor,
-                                 ": must be 1 or 2"));
+    throw InvalidArgument(
+        Concat("angular spectrum: pad_factor = ", options.pad_factor, ": must be 1 or 2"));
   }
   const int nx = grid.nx * options.pad_factor;
   const int ny = grid.ny * options.pad_factor;
@@ -228,7 +232,8 @@ std::shared_ptr<const ComplexArray<T>> Chirp(const Grid& grid, double curvature,
     const double y = grid.Y(i);
     for (int j = 0; j < grid.nx; ++j) {
       const double x = grid.X(j);
-      (*chirp)(i, j) = std::complex<T>(prefactor * std::polar(1.0, kPi * curvature * (x * x + y * y)));
+      (*chirp)(i, j) =
+          std::complex<T>(prefactor * std::polar(1.0, kPi * curvature * (x * x + y * y)));
     }
   }
   return chirp;
@@ -245,8 +250,7 @@ FftCollins<T>::FftCollins(const Grid& grid, double wavelength, const Abcd& syste
       system_(system) {
   const double lb = wavelength * system.b;
   input_chirp_ = Chirp<T>(grid, system.a / lb, 1.0);
-  const std::complex<double> prefactor =
-      grid.CellArea() / (std::complex<double>(0.0, 1.0) * lb);
+  const std::complex<double> prefactor = grid.CellArea() / (std::complex<double>(0.0, 1.0) * lb);
   output_chirp_ = Chirp<T>(this->output_grid(), system.d / lb, prefactor);
 }
 
@@ -317,9 +321,8 @@ typename MatrixCollins<T>::Matrix MatrixCollins<T>::Kernel(int n_out, double pit
 }
 
 template <typename T>
-MatrixCollins<T>::MatrixCollins(const Grid& input_grid, const Grid& output_grid,
-                                double wavelength, const Abcd& system, double physical_length,
-                                SampleOffset offset)
+MatrixCollins<T>::MatrixCollins(const Grid& input_grid, const Grid& output_grid, double wavelength,
+                                const Abcd& system, double physical_length, SampleOffset offset)
     : Propagator<T>(input_grid, output_grid, wavelength, physical_length), system_(system) {
   RequireFinite(offset.x, "matrix Collins output offset x (m)");
   RequireFinite(offset.y, "matrix Collins output offset y (m)");
@@ -345,7 +348,15 @@ MatrixCollins<T>::MatrixCollins(const Grid& input_grid, const Grid& output_grid,
 template <typename T>
 void MatrixCollins<T>::ForwardInPlace(BasicField<T>& field) const {
   this->CheckField(field, this->input_grid(), "forward");
-  Matrix out = ey_ * field.data.matrix() * ex_.transpose();
+  Matrix out(ey_.rows(), ex_.rows());
+  if constexpr (std::is_same_v<T, float>) {
+    // The simulator's cost: on the machine's widest SIMD (optics/collins_kernel.h).
+    collins_kernel::Product(ey_.data(), static_cast<int>(ey_.rows()), static_cast<int>(ey_.cols()),
+                            field.data.data(), static_cast<int>(field.data.cols()), ex_.data(),
+                            static_cast<int>(ex_.rows()), out.data());
+  } else {
+    out = ey_ * field.data.matrix() * ex_.transpose();
+  }
   field.data = out.array();
   field.grid = this->output_grid();
   field.z += this->distance();
