@@ -57,8 +57,8 @@ TEST_CASE("noiseless channel images match the explicit-lens route within 2 %") {
 
 TEST_CASE("flux per channel follows the split ratios and the photon budget") {
   const Scene scene = LoadScene(Source("scenes/compact-2in.toml"),
-                                {"splitter.split_ratios=[0.5, 0.5, 0.5]",
-                                 "turbulence.enabled=false", "simulation.pupil_samples=128"});
+                                {"splitter.split_ratios=[0.5, 0.5, 0.5]", "turbulence.enabled=false",
+                                 "simulation.pupil_samples=128"});
   const SystemSimulator sim(scene, 1);
   const std::vector<RealArray<double>> images = sim.ChannelElectrons(sim.PupilPhase(0));
   const double expected[] = {0.5, 0.25, 0.125, 0.125};
@@ -101,8 +101,7 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
   config.gain = 2.0;
   config.full_well = 800.0;
   const Detector noisy(config);
-  const std::vector<std::uint16_t> frame =
-      noisy.Expose(RealArray<double>::Constant(512, 512, 400.0), rng);
+  const std::vector<std::uint16_t> frame = noisy.Expose(RealArray<double>::Constant(512, 512, 400.0), rng);
   double sum = 0, sum2 = 0;
   for (std::uint16_t v : frame) {
     sum += v;
@@ -111,8 +110,7 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
   const double m = sum / frame.size(), var = sum2 / frame.size() - m * m;
   CHECK(m == doctest::Approx(200.0).epsilon(0.01));
   CHECK(var == doctest::Approx((400.0 + 25.0) / 4.0).epsilon(0.03));
-  const std::vector<float> saturated =
-      noisy.ExposeNoiseless(RealArray<double>::Constant(512, 512, 5000.0));
+  const std::vector<float> saturated = noisy.ExposeNoiseless(RealArray<double>::Constant(512, 512, 5000.0));
   CHECK(saturated[0] == doctest::Approx(400.0f));
 }
 
@@ -145,12 +143,10 @@ TEST_CASE("window readout noise: Poisson plus read noise, and any window is the 
   CHECK(std::abs(cross / (frame.size() - 1) / var) < 4.0 / std::sqrt(double(frame.size())));
   // Another key, other noise; a window, the same pixels.
   CHECK(detector.ExposeWindow(flat, 0, 0, 18) != frame);
-  const std::vector<std::uint16_t> window =
-      detector.ExposeWindow(flat.block(100, 37, 50, 70), 37, 100, 17);
+  const std::vector<std::uint16_t> window = detector.ExposeWindow(flat.block(100, 37, 50, 70), 37, 100, 17);
   bool same = true;
   for (int i = 0; i < 50; ++i)
-    for (int j = 0; j < 70; ++j)
-      same = same && window[i * 70 + j] == frame[(100 + i) * 512 + 37 + j];
+    for (int j = 0; j < 70; ++j) same = same && window[i * 70 + j] == frame[(100 + i) * 512 + 37 + j];
   CHECK(same);
   CHECK_THROWS_AS(detector.ExposeWindow(flat.block(0, 0, 10, 10), 505, 0, 17), InvalidArgument);
 }

@@ -2,13 +2,14 @@
 // their injected faults, retries, resume, replay.
 #include <doctest/doctest.h>
 #include <omp.h>
+
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <thread>
@@ -30,8 +31,7 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string Scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("nlcs-hw-test-" + std::to_string(::getpid()) + "-" + name);
+  const fs::path p = fs::temp_directory_path() / ("nlcs-hw-test-" + std::to_string(::getpid()) + "-" + name);
   fs::remove(p);
   return p.string();
 }
@@ -59,8 +59,7 @@ PokeHeader HeaderFor(const Scene& scene, const hw::Camera& camera, const hw::DmD
   h.num_actuators = dm.num_actuators();
   h.commands = plan.commands;
   h.patterns = plan.patterns;
-  h.provenance = {
-      "test", "none", "hw_test", "2026-01-01T00:00:00Z", {{"simulation.noise_seed", 1}}};
+  h.provenance = {"test", "none", "hw_test", "2026-01-01T00:00:00Z", {{"simulation.noise_seed", 1}}};
   return h;
 }
 
@@ -70,8 +69,7 @@ struct Bench {
   SystemSimulator sim{scene, 1};
   hw::SimulatedBench devices;
   hw::AcquisitionPlan plan;
-  explicit Bench(std::vector<hw::FaultSpec> faults = {},
-                 hw::PatternKind pattern = hw::PatternKind::kPushPull) {
+  explicit Bench(std::vector<hw::FaultSpec> faults = {}, hw::PatternKind pattern = hw::PatternKind::kPushPull) {
     hw::SimulatedBenchOptions o;
     o.noise_seed = 3;
     o.faults = std::move(faults);
@@ -80,9 +78,7 @@ struct Bench {
     p.pattern = pattern;
     plan = hw::MakePlan(*sim.dm(), sim.BaseCommand(), p);
   }
-  PokeHeader Header(int frames) const {
-    return HeaderFor(scene, *devices.camera, *devices.dm, plan, frames);
-  }
+  PokeHeader Header(int frames) const { return HeaderFor(scene, *devices.camera, *devices.dm, plan, frames); }
 };
 
 hw::SequencerOptions Fast(int frames = 2) {
@@ -119,8 +115,7 @@ TEST_CASE("push-pull plan: the flat then each actuator pushed and pulled") {
   CHECK(b.plan.patterns.row(1).cwiseAbs().sum() == 1.0);
   // Commands are base + amplitude x pattern exactly as planned (one rounding of a product).
   const Eigen::MatrixXd base = b.plan.commands.row(0).replicate(b.plan.commands.rows(), 1);
-  CHECK((b.plan.commands - base - b.plan.amplitude * b.plan.patterns).cwiseAbs().maxCoeff() <
-        1e-20);
+  CHECK((b.plan.commands - base - b.plan.amplitude * b.plan.patterns).cwiseAbs().maxCoeff() < 1e-20);
 }
 
 TEST_CASE("Hadamard plan: orthogonal +-1 patterns in push-pull pairs") {
@@ -131,9 +126,7 @@ TEST_CASE("Hadamard plan: orthogonal +-1 patterns in push-pull pairs") {
   for (int i = 0; i < 32; ++i) pushes.row(i) = b.plan.patterns.row(1 + 2 * i);
   CHECK(pushes.cwiseAbs().minCoeff() == 1.0);
   // Sums of +-1 integers: exact.
-  CHECK((pushes * pushes.transpose() - 32.0 * Eigen::MatrixXd::Identity(32, 32))
-            .cwiseAbs()
-            .maxCoeff() == 0.0);
+  CHECK((pushes * pushes.transpose() - 32.0 * Eigen::MatrixXd::Identity(32, 32)).cwiseAbs().maxCoeff() == 0.0);
 }
 
 TEST_CASE("Zernike plan: each mode's DM surface has about the amplitude RMS") {
@@ -147,8 +140,7 @@ TEST_CASE("Zernike plan: each mode's DM surface has about the amplitude RMS") {
   REQUIRE(plan.commands.rows() == 11);
   const RealArray<double>& mask = sim.dm()->pupil_mask();
   for (int m = 0; m < 5; ++m) {
-    const RealArray<double> s =
-        sim.dm()->SurfaceOf(plan.patterns.row(1 + 2 * m).transpose() * o.amplitude);
+    const RealArray<double> s = sim.dm()->SurfaceOf(plan.patterns.row(1 + 2 * m).transpose() * o.amplitude);
     const double rms = std::sqrt((s * s * mask).sum() / mask.sum());
     // A 6x6 DM fits tip/tilt/focus/astigmatism to a few per cent; 15 % allows
     // for the edge actuators' fit residual and the regularisation.
@@ -178,10 +170,8 @@ TEST_CASE("frame checks catch NaN all-zero and wrong-size frames") {
   CHECK_THROWS_AS(hw::CheckFrame(nan, 3, 2, 10), hw::DeviceFault);
   hw::Frame zero = f;
   std::fill(zero.adu.begin(), zero.adu.end(), 0.0f);
-  CHECK_THROWS_WITH_AS(hw::CheckFrame(zero, 3, 2, 10), doctest::Contains("all zero"),
-                       hw::DeviceFault);
-  CHECK_THROWS_WITH_AS(hw::CheckFrame(f, 2, 3, 10), doctest::Contains("expected 2x3"),
-                       hw::DeviceFault);
+  CHECK_THROWS_WITH_AS(hw::CheckFrame(zero, 3, 2, 10), doctest::Contains("all zero"), hw::DeviceFault);
+  CHECK_THROWS_WITH_AS(hw::CheckFrame(f, 2, 3, 10), doctest::Contains("expected 2x3"), hw::DeviceFault);
   hw::Frame big = f;
   big.adu[0] = 11;
   CHECK_THROWS_AS(hw::CheckFrame(big, 3, 2, 10), hw::DeviceFault);
@@ -219,8 +209,7 @@ TEST_CASE("a camera window holds exactly the whole frame's pixels there") {
     const hw::Frame full = cam.Acquire(1.0);
     REQUIRE(full.width == cam.sensor_nx());
     std::vector<hw::Window> windows;
-    for (const ChannelLayout& ch : sim.layout().channels)
-      windows.push_back({ch.roi.x, ch.roi.y, ch.roi.size, ch.roi.size});
+    for (const ChannelLayout& ch : sim.layout().channels) windows.push_back({ch.roi.x, ch.roi.y, ch.roi.size, ch.roi.size});
     windows.push_back({1, 2, cam.sensor_nx() - 3, 5});  // across every ROI's columns
     for (const hw::Window& w : windows) {
       hw::CameraSettings settings = cam.settings();
@@ -295,15 +284,14 @@ TEST_CASE("poke journal: append faults reopen resume and complete") {
     CHECK(r.ChannelImage(0, 1)(0, 0) == (101.0 - h.bias) * h.gain);
     const std::vector<PokeFault> faults = r.Faults();
     REQUIRE(faults.size() == 2);
-    CHECK(faults[0].recovered);        // poke 1 completed after it
-    CHECK_FALSE(faults[1].recovered);  // poke 2 not (yet)
+    CHECK(faults[0].recovered);       // poke 1 completed after it
+    CHECK_FALSE(faults[1].recovered); // poke 2 not (yet)
     CHECK(faults[1].kind == "dm-refused");
     CHECK_THROWS_WITH_AS(LoadPokeSet(r), doctest::Contains("--resume"), IoError);
     CHECK(LoadPokeSet(r, true).images.size() == 2);
     CHECK_THROWS_AS(r.ChannelImage(0, 2), IoError);
   }
-  CHECK_THROWS_WITH_AS(PokeWriter::Resume(path, b.plan.commands),
-                       doctest::Contains("plans 4 pokes"), IoError);
+  CHECK_THROWS_WITH_AS(PokeWriter::Resume(path, b.plan.commands), doctest::Contains("plans 4 pokes"), IoError);
   Eigen::MatrixXd other = h.commands;
   other(3, 0) += 1e-9;
   CHECK_THROWS_WITH_AS(PokeWriter::Resume(path, other), doctest::Contains("differ"), IoError);
@@ -319,8 +307,7 @@ TEST_CASE("poke journal: append faults reopen resume and complete") {
   const PokeSet set = LoadPokeSet(r);
   CHECK(set.images.size() == 4);
   CHECK(set.images[3].size() == h.channels.size());
-  CHECK_THROWS_WITH_AS(PokeWriter::Resume(path, h.commands), doctest::Contains("already complete"),
-                       IoError);
+  CHECK_THROWS_WITH_AS(PokeWriter::Resume(path, h.commands), doctest::Contains("already complete"), IoError);
   fs::remove(path);
 }
 
@@ -332,14 +319,10 @@ TEST_CASE("injected timeouts dropped and corrupted frames are retried to the sam
     hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast());
   }
   {
-    Bench b({{"timeout", 3, 2},
-             {"dropped", 5, 1},
-             {"corrupted", 6, 2},
-             {"dm-refused", 8, 1},
+    Bench b({{"timeout", 3, 2}, {"dropped", 5, 1}, {"corrupted", 6, 2}, {"dm-refused", 8, 1},
              {"stuck-actuator", 9, 1}});
     PokeWriter w = PokeWriter::Create(faulty, b.Header(2));
-    const hw::AcquisitionSummary s =
-        hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast());
+    const hw::AcquisitionSummary s = hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast());
     CHECK(s.faults == 7);
     CHECK(s.completed == s.planned);
   }
@@ -363,8 +346,7 @@ TEST_CASE("a fault beyond the retries is reported with the poke index and keeps 
   {
     PokeWriter w = PokeWriter::Create(path, b.Header(1));
     CHECK_THROWS_WITH_AS(hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(1)),
-                         doctest::Contains("poke 4 of 65 failed 3 time(s), last: timeout"),
-                         HardwareError);
+                         doctest::Contains("poke 4 of 65 failed 3 time(s), last: timeout"), HardwareError);
   }
   const PokeReader r(path);
   CHECK(r.num_completed() == 4);
@@ -378,8 +360,7 @@ TEST_CASE("a stuck actuator that stays stuck names the actuator") {
   Bench b({{"stuck-actuator", 3, 10}});
   PokeWriter w = PokeWriter::Create(path, b.Header(1));
   CHECK_THROWS_WITH_AS(hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(1)),
-                       doctest::Contains("poke 3 of 65 failed 3 time(s), last: stuck-actuator: "
-                                         "actuator 0 reads back -50 nm, commanded 0 nm"),
+                       doctest::Contains("poke 3 of 65 failed 3 time(s), last: stuck-actuator: actuator 0 reads back -50 nm, commanded 0 nm"),
                        HardwareError);
   fs::remove(path);
 }
@@ -394,15 +375,13 @@ TEST_CASE("resume after a fatal fault equals an uninterrupted run") {
   {
     Bench b({{"dm-refused", 20, 5}});
     PokeWriter w = PokeWriter::Create(parts, b.Header(3));
-    CHECK_THROWS_AS(hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(3)),
-                    HardwareError);
+    CHECK_THROWS_AS(hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(3)), HardwareError);
   }
   CHECK(PokeReader(parts).num_completed() == 20);
   {
     Bench b;  // a new session: fresh devices, the same seed
     PokeWriter w = PokeWriter::Resume(parts, b.plan.commands);
-    const hw::AcquisitionSummary s =
-        hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(3));
+    const hw::AcquisitionSummary s = hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(3));
     CHECK(s.already_done == 20);
     CHECK(s.completed == 65);
   }
@@ -423,8 +402,7 @@ TEST_CASE("replay of an HDF5 poke file reproduces its poke set") {
   auto recording = std::make_shared<hw::Recording>(hw::LoadPokeFileRecording(original));
   hw::ReplayCamera camera(recording);
   hw::ReplayDm dm(recording, b.scene.dm.stroke);
-  hw::AcquisitionPlan plan{recording->pattern, recording->amplitude, recording->commands,
-                           recording->patterns};
+  hw::AcquisitionPlan plan{recording->pattern, recording->amplitude, recording->commands, recording->patterns};
   PokeHeader h = HeaderFor(b.scene, camera, dm, plan, recording->frames_per_poke);
   {
     PokeWriter w = PokeWriter::Create(replayed, h);
@@ -437,8 +415,7 @@ TEST_CASE("replay of an HDF5 poke file reproduces its poke set") {
   CHECK(a.patterns == c.patterns);
   REQUIRE(a.images.size() == c.images.size());
   for (size_t p = 0; p < a.images.size(); ++p)
-    for (size_t ch = 0; ch < a.images[p].size(); ++ch)
-      CHECK((a.images[p][ch] == c.images[p][ch]).all());
+    for (size_t ch = 0; ch < a.images[p].size(); ++ch) CHECK((a.images[p][ch] == c.images[p][ch]).all());
   CHECK(Read(original).applied == Read(replayed).applied);
   CHECK(PokeReader(replayed).header().frames_per_poke == 2);
   fs::remove(original);
@@ -452,16 +429,14 @@ TEST_CASE("replay of a FITS folder reproduces the poke set") {
   fs::create_directories(folder);
   Bench b;
   {
-    PokeWriter w =
-        PokeWriter::Create(original, b.Header(1));  // one frame: whole ADU, exact in BITPIX 16
+    PokeWriter w = PokeWriter::Create(original, b.Header(1));  // one frame: whole ADU, exact in BITPIX 16
     hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast(1));
   }
   // The folder a lab would hand over: 16-bit FITS frames and manifest.csv (docs/hardware.md).
   const PokeReader reader(original);
   std::ofstream manifest(folder / "manifest.csv");
   manifest.precision(17);
-  manifest << "# from the lab\n# pattern = pushpull\n# amplitude_m = " << b.plan.amplitude
-           << "\nfile";
+  manifest << "# from the lab\n# pattern = pushpull\n# amplitude_m = " << b.plan.amplitude << "\nfile";
   for (int k = 0; k < b.plan.commands.cols(); ++k) manifest << ",a" << k;
   manifest << "\n";
   for (int p = 0; p < reader.num_completed(); ++p) {
@@ -475,14 +450,12 @@ TEST_CASE("replay of a FITS folder reproduces the poke set") {
     manifest << "\n";
   }
   manifest.close();
-  auto recording = std::make_shared<hw::Recording>(
-      hw::LoadFitsFolderRecording(folder.string(), b.scene.detector));
+  auto recording = std::make_shared<hw::Recording>(hw::LoadFitsFolderRecording(folder.string(), b.scene.detector));
   CHECK(recording->num_pokes() == 65);
   CHECK(recording->bias == b.scene.detector.bias);
   hw::ReplayCamera camera(recording);
   hw::ReplayDm dm(recording, b.scene.dm.stroke);
-  hw::AcquisitionPlan plan{recording->pattern, recording->amplitude, recording->commands,
-                           recording->patterns};
+  hw::AcquisitionPlan plan{recording->pattern, recording->amplitude, recording->commands, recording->patterns};
   {
     PokeWriter w = PokeWriter::Create(replayed, HeaderFor(b.scene, camera, dm, plan, 1));
     hw::RunAcquisition(camera, dm, w, plan, Fast(1));
@@ -495,8 +468,7 @@ TEST_CASE("replay of a FITS folder reproduces the poke set") {
   CHECK((a.patterns - c.patterns).cwiseAbs().maxCoeff() < 1e-14);
   REQUIRE(a.images.size() == c.images.size());
   for (size_t p = 0; p < a.images.size(); ++p)
-    for (size_t ch = 0; ch < a.images[p].size(); ++ch)
-      CHECK((a.images[p][ch] == c.images[p][ch]).all());
+    for (size_t ch = 0; ch < a.images[p].size(); ++ch) CHECK((a.images[p][ch] == c.images[p][ch]).all());
   fs::remove_all(folder);
   fs::remove(original);
   fs::remove(replayed);
@@ -563,22 +535,18 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   }
   CAPTURE(previous);
   CHECK(previous >= 25);  // the children did get pokes in between the kills
-  CHECK(fs::file_size(path) ==
-        file_size);  // everything was preallocated: no allocation after creation
+  CHECK(fs::file_size(path) == file_size);  // everything was preallocated: no allocation after creation
   fs::remove(path);
 }
 
-TEST_CASE(
-    "Acquire: journal rules, its preallocated size, and the lock that keeps a second writer off") {
+TEST_CASE("Acquire: journal rules, its preallocated size, and the lock that keeps a second writer off") {
   const std::string path = Scratch("acquire.h5");
   const Scene scene = SmallScene();
   hw::AcquireRequest request;
   request.output = path;
   request.settle_time = 0.0;
   hw::SimulatedBackEndOptions simulated;
-  const hw::BackEndFactory simulate = [&](const Scene& s) {
-    return hw::MakeSimulatedBackEnd(s, simulated);
-  };
+  const hw::BackEndFactory simulate = [&](const Scene& s) { return hw::MakeSimulatedBackEnd(s, simulated); };
 
   // A plan that stops at poke 3 leaves an unfinished journal of the full preallocated size.
   simulated.faults = {{"timeout", 3, 3}};
@@ -595,8 +563,7 @@ TEST_CASE(
 
   // A new journal never replaces it without --force.
   simulated.faults.clear();
-  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("already exists"),
-                       IoError);
+  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("already exists"), IoError);
   // While another holder has it locked, a resume is refused with one line.
   {
     const FileLock other(path, "poke file");
@@ -613,8 +580,7 @@ TEST_CASE(
   CHECK(hw::Acquire(scene, request, simulate).summary.already_done == 0);
   // An input is never the journal, --force or not.
   request.inputs = {path};
-  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("is also an input"),
-                       IoError);
+  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("is also an input"), IoError);
   fs::remove(path);
 }
 
@@ -624,8 +590,8 @@ TEST_CASE("MakePlan: a DM without a model cannot plan Zernike patterns") {
   dm.stroke = 1e-6;
   hw::PlanOptions o;
   o.pattern = hw::PatternKind::kZernike;
-  CHECK_THROWS_WITH_AS(hw::MakePlan(dm, Eigen::VectorXd::Zero(4), o),
-                       doctest::Contains("needs a model"), InvalidArgument);
+  CHECK_THROWS_WITH_AS(hw::MakePlan(dm, Eigen::VectorXd::Zero(4), o), doctest::Contains("needs a model"),
+                       InvalidArgument);
   o.pattern = hw::PatternKind::kHadamard;
   CHECK(hw::MakePlan(dm, Eigen::VectorXd::Zero(4), o).commands.rows() == 9);  // flat + 4 rows x 2
 }
