@@ -14,4 +14,5 @@ target_link_libraries(nlcs_optics
 # The matrix Collins products for CPUs with AVX-512 or AVX2 + FMA, chosen at run time
 # (optics/collins_kernel.h); the rest of the library stays baseline x86-64.
 set_source_files_properties(collins_kernel_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(collins_kernel_avx512.cc PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mfma")
+set_source_files_properties(collins_kernel_avx512.cc PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mfma;-Wno-maybe-uninitialized")
+# (GCC 12 reports its own _mm512_undefined_ps as maybe uninitialised there.)

@@ -157,17 +157,9 @@ RealArray<double> SystemSimulator::WindowElectrons(const std::vector<RealArray<d
   RealArray<double> frame = RealArray<double>::Zero(height, width);
   NLCS_CHECK(channels.size() == layout_.channels.size(), "one image per channel");
   for (size_t c = 0; c < channels.size(); ++c) {
+    // The window lies on the detector: ROI pixels off it fall outside the window too.
     const Roi& roi = layout_.channels[c].roi;
-    // Pixels off the detector are dropped, as in the whole frame.
-    RealArray<double> on_chip = channels[c];
-    for (int i = 0; i < roi.size; ++i) {
-      for (int j = 0; j < roi.size; ++j) {
-        const int row = roi.y + i, col = roi.x + j;
-        if (row < 0 || row >= scene_.detector.ny || col < 0 || col >= scene_.detector.nx)
-          on_chip(i, j) = 0.0;
-      }
-    }
-    PasteRoi(on_chip, Roi{roi.x - x, roi.y - y, roi.size}, &frame);
+    PasteRoi(channels[c], Roi{roi.x - x, roi.y - y, roi.size}, &frame);
   }
   return frame;
 }
