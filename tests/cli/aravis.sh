@@ -107,12 +107,12 @@ one_line err.txt
 grep -q "holds 8 bits, detector.bit_depth = 16" err.txt || { cat err.txt; fail "Mono8 for 16 bits"; }
 
 # A whole push-pull set (65 pokes of a 32-actuator DM): size, format, count.
-"$NLCS" acquire scene.toml -o clean.h5 --settle 0 > clean.log
+"$NLCS" acquire scene.toml -o clean.h5 --full-frames --settle 0 > clean.log
 grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 1 frame(s) each)" clean.log || { cat clean.log; fail "clean run"; }
 $CHECK frames clean.h5 320 80 16 "Aravis camera Aravis Fake GV01 (320x80 at (16, 8), Mono16)"
 $CHECK faults clean.h5 none 0
 # Mono8 for an 8-bit detector.
-"$NLCS" acquire scene.toml -o mono8.h5 --settle 0 --set camera.pixel_format='"Mono8"' \
+"$NLCS" acquire scene.toml -o mono8.h5 --full-frames --settle 0 --set camera.pixel_format='"Mono8"' \
   --set detector.bit_depth=8 --set detector.bias=10 --set detector.gain=100 > /dev/null
 $CHECK frames mono8.h5 320 80 8 "Mono8)"
 stop_fake
@@ -122,7 +122,7 @@ stop_fake
 # "timeout" when the frame's last packet was the one lost), retried; 20 attempts per poke make a failed poke (0.3^20) practically
 # impossible while 65 pokes without any fault (0.7^65) are too.
 start_fake -r 10
-"$NLCS" acquire scene.toml -o lossy.h5 --settle 0 --max-attempts 20 > lossy.log
+"$NLCS" acquire scene.toml -o lossy.h5 --full-frames --settle 0 --max-attempts 20 > lossy.log
 grep -q "wrote lossy.h5: 65 pokes" lossy.log || { cat lossy.log; fail "lossy run"; }
 grep -q "fault(s) retried" lossy.log || { cat lossy.log; fail "no fault reported"; }
 $CHECK frames lossy.h5 320 80 16 "Mono16)"
@@ -133,7 +133,7 @@ stop_fake
 # the poke; the completed pokes stay.
 start_fake
 set +e
-"$NLCS" acquire scene.toml -o killed.h5 --settle 50ms --max-attempts 2 > killed.log 2> err.txt &
+"$NLCS" acquire scene.toml -o killed.h5 --full-frames --settle 50ms --max-attempts 2 > killed.log 2> err.txt &
 ACQ_PID=$!
 sleep 2
 stop_fake

@@ -10,14 +10,15 @@ PY=/usr/bin/python3
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
 small=(--set simulation.pupil_samples=96 --set simulation.pixel_oversample=1)
 grid=(--set retrieval.grid=128 --set retrieval.pitch=32um)
+long=(--set retrieval.grid=256 --set retrieval.pitch=32um)  # stages long enough for intermediate lines
 scene="$SRC/scenes/paper-sim-f300.toml"
 
 # Off a terminal, a line at most every 0.3 s (the default is 5 s; the test
 # shortens it to stay quick) and one as each stage ends.
 NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" simulate "$scene" -o sim.h5 --frames 2 "${small[@]}" > /dev/null 2> simulate.txt
 grep -q "^simulate: frames 2/2, done in " simulate.txt || { cat simulate.txt; echo "no final simulate line"; exit 1; }
-# The retrieval: four L-BFGS stages of up to 300 evaluations, about 1 s each here.
-NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" retrieve sim.h5 -o lbfgs.h5 --iterations 300 "${grid[@]}" > /dev/null 2> plain.txt
+# The retrieval: four L-BFGS stages of up to 300 evaluations on 256^2, 0.5-1.5 s each on an idle 2-core machine.
+NLCS_PROGRESS_INTERVAL=0.3 "$NLCS" retrieve sim.h5 -o lbfgs.h5 --iterations 300 "${long[@]}" > /dev/null 2> plain.txt
 $PY - simulate.txt plain.txt <<'PYEOF'
 import re, sys
 line = re.compile(r"^(simulate: frames|retrieve: lbfgs stage \d/4) (\d+)/(\d+)(?:, [a-z ]+[0-9.e+-]+)?, "
