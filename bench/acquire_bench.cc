@@ -5,9 +5,10 @@
 //  * the baseline, timed in this process: the optics of one poke, i.e. the
 //    four channels' matrix Collins products (SystemSimulator::ChannelElectrons);
 //  * the camera (hw/simulated.h) per poke: a new DM command then one frame of
-//    the whole sensor, and one frame of a window on the first channel's ROI;
+//    the whole sensor, one frame of a window on the first channel's ROI, and
+//    one frame read as the four channel ROIs (Camera::AcquireRegions);
 //  * `nlcs acquire`'s own path (hw::Acquire into a poke file in a temporary
-//    folder) over the first POKES pokes of the plan;
+//    folder, ROIs only) over the first POKES pokes of the plan;
 // each with its ratio to the baseline. Measures, never asserts.
 //
 //   bench_acquire [POKES]   (default 8; 281 plays the whole plan)
@@ -115,6 +116,21 @@ int main(int argc, char** argv) {
   }
   const double windowed = Seconds(start) / n;
   const double windowed_cpu = (CpuSeconds() - cpu) / n;
+  // The four channel ROIs as readout regions (what the sequencer reads without full frames).
+  camera.Configure(hw::CameraSettings{{}, window.exposure, window.gain});
+  std::vector<Roi> regions;
+  for (const ChannelLayout& ch : sim.layout().channels) regions.push_back(ch.roi);
+  start = Clock::now();
+  cpu = CpuSeconds();
+  int read = 0;  // new commands again: pokes 2n.. (from 1 if the plan is shorter)
+  for (int p = 2 * n < plan.commands.rows() ? 2 * n : 1; read < n && p < plan.commands.rows(); ++p, ++read) {
+    dm.SetTag({p, -1, 1});
+    dm.Apply(plan.commands.row(p).transpose());
+    camera.SetTag({p, 0, 1});
+    camera.AcquireRegions(regions, 1.0);
+  }
+  const double in_regions = Seconds(start) / read;
+  const double in_regions_cpu = (CpuSeconds() - cpu) / read;
 
   // nlcs acquire's path: the sequencer into a poke file.
   const std::filesystem::path dir =
@@ -149,6 +165,7 @@ int main(int argc, char** argv) {
   line("camera, new command + full frame", full, full_cpu);
   line(("camera, new command + " + std::to_string(roi.size) + "^2 window").c_str(), windowed,
        windowed_cpu);
+  line("camera, new command + the 4 ROIs as regions", in_regions, in_regions_cpu);
   const int done = outcome.summary.completed;
   std::printf(
       "acquire (sequencer + poke file): %d pokes, %.2f s wall in all with set-up, file %.2f GB\n",

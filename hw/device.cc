@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "scene/detector.h"
+
 namespace nlcs::hw {
 
 void CameraSettings::Validate(int sensor_nx, int sensor_ny) const {
@@ -19,6 +21,47 @@ void CameraSettings::Validate(int sensor_nx, int sensor_ny) const {
   }
   if (!(gain > 0.0) || !std::isfinite(gain)) {
     throw InvalidArgument(Concat("camera.gain = ", gain, " e/ADU: must be finite and > 0"));
+  }
+}
+
+std::vector<Frame> Camera::AcquireRegions(const std::vector<Roi>& regions, double timeout) {
+  Frame whole = Acquire(timeout);
+  const Window& w = settings().window;
+  const int x0 = w.width > 0 ? w.x : 0, y0 = w.width > 0 ? w.y : 0;
+  const int nx = w.width > 0 ? w.width : sensor_nx(), ny = w.width > 0 ? w.height : sensor_ny();
+  // A frame that fails its checks anywhere, in the regions or not, is not cut.
+  bool sound = true;
+  try {
+    CheckFrame(whole, nx, ny, max_adu());
+  } catch (const DeviceFault&) {
+    sound = false;
+  }
+  if (!sound) {
+    std::vector<Frame> uncut;
+    uncut.push_back(std::move(whole));
+    return uncut;
+  }
+  std::vector<Frame> frames(regions.size());
+  for (size_t r = 0; r < regions.size(); ++r) {
+    const Roi on_frame{regions[r].x - x0, regions[r].y - y0, regions[r].size};
+    Frame& f = frames[r];
+    f.width = f.height = on_frame.size;
+    f.sequence = whole.sequence;
+    f.adu.resize(static_cast<size_t>(on_frame.size) * on_frame.size);
+    CutRoi(whole.adu.data(), nx, ny, on_frame, f.adu.data());
+  }
+  return frames;
+}
+
+void CheckRegions(const std::vector<Frame>& frames, const std::vector<Roi>& regions, int frame_width,
+                  int frame_height, double max_adu) {
+  if (frames.size() != regions.size()) {
+    if (frames.size() == 1) CheckFrame(frames.front(), frame_width, frame_height, max_adu);
+    throw DeviceFault("corrupted", Concat("the camera returned ", frames.size(), " region(s) of a frame, ",
+                                          regions.size(), " were asked for"));
+  }
+  for (size_t r = 0; r < frames.size(); ++r) {
+    CheckFrame(frames[r], regions[r].size, regions[r].size, max_adu);
   }
 }
 

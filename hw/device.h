@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "scene/layout.h"
 
 namespace nlcs::hw {
 
@@ -80,6 +81,15 @@ class Camera {
   // ("timeout") if none arrives. The frame is returned as the camera sent it:
   // the caller checks it (CheckFrame).
   virtual Frame Acquire(double timeout) = 0;
+  // Reads only `regions` (squares in sensor pixels, on the current window)
+  // of the next frame, as a camera with several readout regions does: one
+  // Frame per region, region.size x region.size, row-major, each carrying
+  // the frame's counter. The base reads the whole frame (Acquire) and cuts
+  // the regions (scene/detector.h CutRoi); a whole frame that fails
+  // CheckFrame (anywhere: the wrong size, a NaN off the regions) comes back
+  // as it was sent, alone, for CheckRegions to refuse. Cameras that can read regions override it (hw/simulated.h).
+  // Unchecked like Acquire: the caller checks what it gets (CheckRegions).
+  virtual std::vector<Frame> AcquireRegions(const std::vector<Roi>& regions, double timeout);
 };
 
 class DmDevice {
@@ -106,5 +116,11 @@ void CheckCommand(const DmDevice& dm, const Eigen::VectorXd& command, const std:
 // Checks a frame the camera returned: its size, every value finite and in
 // [0, max_adu], not all zero. Throws DeviceFault("corrupted") saying which.
 void CheckFrame(const Frame& frame, int expected_width, int expected_height, double max_adu);
+// Checks what Camera::AcquireRegions returned for `regions` of a frame of
+// frame_width x frame_height: one Frame per region (a lone frame of another
+// count is checked as the whole frame), each by CheckFrame for its
+// region's size. Throws DeviceFault("corrupted").
+void CheckRegions(const std::vector<Frame>& frames, const std::vector<Roi>& regions, int frame_width,
+                  int frame_height, double max_adu);
 
 }  // namespace nlcs::hw

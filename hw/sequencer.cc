@@ -131,11 +131,13 @@ AcquisitionPlan MakePlan(const PlanDm& dm, const Eigen::VectorXd& base, const Pl
 
 namespace {
 
-// One attempt at poke p: returns the sum of its frames and the read-back.
-// Throws DeviceFault on any failure.
-std::pair<std::vector<double>, Eigen::VectorXd> AttemptPoke(
+// One attempt at poke p: returns the sums of its frames (the whole frame, or
+// each of `regions` when not empty) and the read-back. Throws DeviceFault on
+// any failure.
+std::pair<std::vector<std::vector<double>>, Eigen::VectorXd> AttemptPoke(
     Camera& camera, DmDevice& dm, const Eigen::VectorXd& command, int poke, int attempt,
-    const SequencerOptions& options, std::optional<std::uint64_t>* last_sequence) {
+    const std::vector<Roi>& regions, const SequencerOptions& options,
+    std::optional<std::uint64_t>* last_sequence) {
   AcquisitionTag tag{poke, -1, attempt};
   dm.SetTag(tag);
   dm.Apply(command);
@@ -162,23 +164,43 @@ std::pair<std::vector<double>, Eigen::VectorXd> AttemptPoke(
   }
   const int nx = camera.settings().window.width > 0 ? camera.settings().window.width : camera.sensor_nx();
   const int ny = camera.settings().window.height > 0 ? camera.settings().window.height : camera.sensor_ny();
-  std::vector<double> sum(static_cast<size_t>(nx) * ny, 0.0);
+  std::vector<std::vector<double>> sums;
+  if (regions.empty()) {
+    sums.emplace_back(static_cast<size_t>(nx) * ny, 0.0);
+  } else {
+    for (const Roi& r : regions) sums.emplace_back(static_cast<size_t>(r.size) * r.size, 0.0);
+  }
   for (int f = 0; f < options.frames_per_poke; ++f) {
     tag.frame = f;
     camera.SetTag(tag);
-    const Frame frame = camera.Acquire(options.frame_timeout);
-    if (*last_sequence && frame.sequence != **last_sequence + 1) {
+    std::vector<Frame> frames;
+    if (regions.empty()) {
+      frames.push_back(camera.Acquire(options.frame_timeout));
+    } else {
+      frames = camera.AcquireRegions(regions, options.frame_timeout);
+    }
+    // Every region of one read carries its frame's counter.
+    const std::uint64_t sequence = frames.empty() ? 0 : frames.front().sequence;
+    if (*last_sequence && sequence != **last_sequence + 1) {
       const std::uint64_t previous = **last_sequence;
-      *last_sequence = frame.sequence;
+      *last_sequence = sequence;
       throw DeviceFault("dropped", Concat("the frame counter jumped from ", previous, " to ",
-                                          frame.sequence, ": ", frame.sequence - previous - 1,
+                                          sequence, ": ", sequence - previous - 1,
                                           " frame(s) lost"));
     }
-    *last_sequence = frame.sequence;
-    CheckFrame(frame, nx, ny, camera.max_adu());
-    for (size_t i = 0; i < sum.size(); ++i) sum[i] += frame.adu[i];
+    *last_sequence = sequence;
+    if (regions.empty()) {
+      CheckFrame(frames.front(), nx, ny, camera.max_adu());
+    } else {
+      CheckRegions(frames, regions, nx, ny, camera.max_adu());
+    }
+    for (size_t r = 0; r < sums.size(); ++r) {
+      std::vector<double>& sum = sums[r];
+      const std::vector<float>& adu = frames[r].adu;
+      for (size_t i = 0; i < sum.size(); ++i) sum[i] += adu[i];
+    }
   }
-  return {std::move(sum), read};
+  return {std::move(sums), read};
 }
 
 }  // namespace
@@ -202,13 +224,19 @@ AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writ
     throw InvalidArgument("acquire: the camera must read the whole sensor (the channel ROIs are "
                           "placed on the full detector); reset its window to 0 x 0");
   }
+  // Without full frames only the channel ROIs are read (and stored).
+  const std::vector<Roi> regions = writer.full_frames() ? std::vector<Roi>() : writer.rois();
   std::optional<std::uint64_t> last_sequence;
   for (int p = writer.num_completed(); p < summary.planned; ++p) {
     const Eigen::VectorXd command = plan.commands.row(p).transpose();
     for (int attempt = 1;; ++attempt) {
       try {
-        auto [sum, read] = AttemptPoke(camera, dm, command, p, attempt, options, &last_sequence);
-        writer.Append(sum, options.frames_per_poke, read, UtcNow());
+        auto [sums, read] = AttemptPoke(camera, dm, command, p, attempt, regions, options, &last_sequence);
+        if (regions.empty()) {
+          writer.Append(sums.front(), options.frames_per_poke, read, UtcNow());
+        } else {
+          writer.AppendRois(sums, options.frames_per_poke, read, UtcNow());
+        }
         break;
       } catch (const DeviceFault& fault) {
         ++summary.faults;

@@ -86,8 +86,12 @@ struct AcquisitionSummary {
 // writer.RecordFault and the poke retried from the start; after max_attempts
 // failures it throws HardwareError naming the poke, the last fault and what to
 // do (every completed poke stays in the file). `progress` hears stage
-// "acquire: pokes" (done of planned, faults retried) after each poke. The camera must read its whole sensor (window 0 x 0):
-// the journal's frames and channel ROIs are on the full detector.
+// "acquire: pokes" (done of planned, faults retried) after each poke.
+// A journal without full frames (writer.full_frames() false) reads only the
+// channel ROIs (Camera::AcquireRegions, checked by CheckRegions) and stores
+// them (AppendRois): the same values as a whole frame read and cut. The
+// camera must read its whole sensor (window 0 x 0): the journal's frames
+// and channel ROIs are on the full detector.
 AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writer,
                                   const AcquisitionPlan& plan, const SequencerOptions& options,
                                   const ProgressSink& progress = {});

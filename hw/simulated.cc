@@ -135,25 +135,30 @@ void SimulatedCamera::Configure(const CameraSettings& settings) {
 }
 
 Frame SimulatedCamera::Acquire(double timeout) {
+  // What a camera's ROI readout does: only the window's pixels are made (the
+  // whole sensor without one); off the channel ROIs they hold no light.
+  const Window& w = settings_.window;
+  const Window read = w.width == 0 ? Window{0, 0, sensor_nx(), sensor_ny()} : w;
+  return std::move(Read({read}, timeout).front());
+}
+
+std::vector<Frame> SimulatedCamera::AcquireRegions(const std::vector<Roi>& regions, double timeout) {
+  std::vector<Window> windows;
+  for (const Roi& r : regions) windows.push_back({r.x, r.y, r.size, r.size});
+  return Read(windows, timeout);
+}
+
+std::vector<Frame> SimulatedCamera::Read(const std::vector<Window>& windows, double timeout) {
   const int poke = tag_.poke;
   if (faults_ && faults_->Fire("timeout", poke)) {
     throw DeviceFault("timeout", Concat("no frame within ", timeout, " s (injected fault)"));
   }
+  NLCS_CHECK(!windows.empty(), "a frame read as no window");
   const Eigen::VectorXd command = dm_.ReadBack();
   if (cached_command_.size() != command.size() || cached_command_ != command) {
     cached_channels_ = sim_.ChannelElectrons(sim_.DmPhaseOf(command));
     cached_command_ = command;
   }
-  // What a camera's ROI readout does: only the window's pixels are made (the
-  // whole sensor without one); off the channel ROIs they hold no light.
-  const Window& w = settings_.window;
-  const int x = w.width == 0 ? 0 : w.x, y = w.width == 0 ? 0 : w.y;
-  const int width = w.width == 0 ? sensor_nx() : w.width;
-  const int height = w.width == 0 ? sensor_ny() : w.height;
-  // Photo-electrons grow with the exposure; the scene's flux is per its exposure.
-  const RealArray<double> electrons = sim_.WindowElectrons(cached_channels_, x, y, width, height) *
-                                      (settings_.exposure / sim_.scene().detector.exposure);
-
   // The noise of each pixel is keyed by (seed, poke, frame) and its place on
   // the sensor: a window reads exactly the pixels of the whole frame.
   const std::uint64_t seed = options_.noise_seed;
@@ -163,19 +168,31 @@ Frame SimulatedCamera::Acquire(double timeout) {
                     static_cast<std::uint32_t>(tag_.frame + 1),
                     static_cast<std::uint32_t>(untagged)};
   const std::uint64_t key = std::mt19937_64(seq)();
-
-  Frame frame;
-  frame.width = width;
-  frame.height = height;
-  if (options_.noiseless) {
-    frame.adu = detector_->ExposeNoiselessWindow(electrons, x, y);
-  } else {
-    const std::vector<std::uint16_t> adu = detector_->ExposeWindow(electrons, x, y, key);
-    frame.adu.assign(adu.begin(), adu.end());
-  }
   sequence_ += (faults_ && faults_->Fire("dropped", poke)) ? 2 : 1;
-  frame.sequence = sequence_;
+
+  std::vector<Frame> frames(windows.size());
+  for (size_t r = 0; r < windows.size(); ++r) {
+    const Window& w = windows[r];
+    NLCS_CHECK(w.x >= 0 && w.y >= 0 && w.width > 0 && w.height > 0 && w.x + w.width <= sensor_nx() &&
+                   w.y + w.height <= sensor_ny(),
+               "region (", w.x, ", ", w.y, ", ", w.width, "x", w.height, ") off the sensor");
+    // Photo-electrons grow with the exposure; the scene's flux is per its exposure.
+    const RealArray<double> electrons =
+        sim_.WindowElectrons(cached_channels_, w.x, w.y, w.width, w.height) *
+        (settings_.exposure / sim_.scene().detector.exposure);
+    Frame& frame = frames[r];
+    frame.width = w.width;
+    frame.height = w.height;
+    if (options_.noiseless) {
+      frame.adu = detector_->ExposeNoiselessWindow(electrons, w.x, w.y);
+    } else {
+      const std::vector<std::uint16_t> adu = detector_->ExposeWindow(electrons, w.x, w.y, key);
+      frame.adu.assign(adu.begin(), adu.end());
+    }
+    frame.sequence = sequence_;
+  }
   if (faults_ && faults_->Fire("corrupted", poke)) {
+    Frame& frame = frames.front();
     switch ((faults_->Fired("corrupted", poke) - 1) % 3) {
       case 0:
         frame.adu[frame.adu.size() / 2] = std::numeric_limits<float>::quiet_NaN();
@@ -189,7 +206,7 @@ Frame SimulatedCamera::Acquire(double timeout) {
         break;
     }
   }
-  return frame;
+  return frames;
 }
 
 SimulatedBench MakeSimulatedBench(const SystemSimulator& sim,

@@ -103,8 +103,14 @@ class SimulatedCamera : public Camera {
   void Configure(const CameraSettings& settings) override;
   void SetTag(const AcquisitionTag& tag) override { tag_ = tag; }
   Frame Acquire(double timeout) override;
+  // Makes only the regions' pixels: exactly those pixels of Acquire's whole
+  // frame (the same noise streams), faults injected alike.
+  std::vector<Frame> AcquireRegions(const std::vector<Roi>& regions, double timeout) override;
 
  private:
+  // The frame at tag_ read as the windows (x, y, width, height) `windows`:
+  // both Acquire and AcquireRegions. Injected corruption hits the first.
+  std::vector<Frame> Read(const std::vector<Window>& windows, double timeout);
   const SystemSimulator& sim_;
   const DmDevice& dm_;
   SimulatedBenchOptions options_;

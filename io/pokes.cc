@@ -360,6 +360,10 @@ PokeWriter PokeWriter::Create(const OutputTarget& target, const PokeHeader& head
   w.max_adu_ = h.max_adu;
   w.frames_per_poke_ = h.frames_per_poke;
   w.storage_ = PokeStorageType(h);
+  w.full_frames_ = h.full_frames;
+  w.detector_nx_ = h.detector_nx;
+  w.detector_ny_ = h.detector_ny;
+  for (const ChannelRecord& c : h.channels) w.rois_.push_back(c.roi);
   return w;
 }
 
@@ -394,6 +398,10 @@ PokeWriter PokeWriter::Resume(const std::string& path, const Eigen::MatrixXd& ex
   w.completed_ = reader.num_completed();
   w.max_adu_ = reader.header().max_adu;
   w.frames_per_poke_ = reader.header().frames_per_poke;
+  w.full_frames_ = reader.header().full_frames;
+  w.detector_nx_ = reader.header().detector_nx;
+  w.detector_ny_ = reader.header().detector_ny;
+  for (const ChannelRecord& c : reader.header().channels) w.rois_.push_back(c.roi);
   const h5::File f = OpenJournal(path, false);
   const h5::Dataset d = f.OpenGroup("entry")
                             .OpenGroup("channels")
@@ -408,6 +416,40 @@ int PokeWriter::num_completed() const { return completed_; }
 
 void PokeWriter::Append(const std::vector<double>& sum_adu, int num_frames,
                         const Eigen::VectorXd& applied_command, const std::string& utc_time) {
+  NLCS_CHECK(sum_adu.size() == static_cast<size_t>(detector_nx_) * detector_ny_, "frame of ",
+             sum_adu.size(), " pixels for a ", detector_nx_, "x", detector_ny_, " detector");
+  std::vector<std::vector<double>> rois(rois_.size());
+  for (size_t c = 0; c < rois_.size(); ++c) {
+    rois[c].resize(static_cast<size_t>(rois_[c].size) * rois_[c].size);
+    CutRoi(sum_adu.data(), detector_nx_, detector_ny_, rois_[c], rois[c].data());
+  }
+  Store(&sum_adu, rois, num_frames, applied_command, utc_time);
+}
+
+void PokeWriter::AppendRois(const std::vector<std::vector<double>>& roi_sums, int num_frames,
+                            const Eigen::VectorXd& applied_command, const std::string& utc_time) {
+  NLCS_CHECK(!full_frames_, "AppendRois to a journal of full frames");
+  NLCS_CHECK(roi_sums.size() == rois_.size(), roi_sums.size(), " ROIs for ", rois_.size(), " channels");
+  for (size_t c = 0; c < rois_.size(); ++c) {
+    NLCS_CHECK(roi_sums[c].size() == static_cast<size_t>(rois_[c].size) * rois_[c].size, "ROI ", c,
+               " of ", roi_sums[c].size(), " pixels, its side is ", rois_[c].size);
+  }
+  Store(nullptr, roi_sums, num_frames, applied_command, utc_time);
+}
+
+namespace {
+
+// A poke's pixels as stored: float32 means or integer sums (narrowed later).
+struct StoredPixels {
+  std::vector<float> mean;
+  std::vector<std::uint32_t> sum;
+};
+
+}  // namespace
+
+void PokeWriter::Store(const std::vector<double>* frame, const std::vector<std::vector<double>>& rois,
+                       int num_frames, const Eigen::VectorXd& applied_command,
+                       const std::string& utc_time) {
   NLCS_CHECK(completed_ < planned_, "Append beyond the plan: ", completed_, " of ", planned_);
   NLCS_CHECK(num_frames >= 1, "Append of ", num_frames, " frames");
   const int p = completed_;
@@ -418,49 +460,73 @@ void PokeWriter::Append(const std::vector<double>& sum_adu, int num_frames,
   const double limit =
       max_adu_ > 0.0 ? stored_frames * max_adu_
                      : (means ? std::numeric_limits<double>::max() : stored_frames * 65535.0);
-  std::vector<float> mean(means ? sum_adu.size() : 0);
-  std::vector<std::uint32_t> sum(sum_adu.size());
-  for (size_t i = 0; i < sum_adu.size(); ++i) {
-    const double v = sum_adu[i] * scale;
-    if (!std::isfinite(v)) {
-      throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds a non-finite value; "
-                                   "it was not stored"));
-    }
-    if (v < 0.0 || v > limit) {
-      throw InvalidArgument(
-          Concat(path_, ": poke ", p, ": the frame holds ", v / stored_frames, " ADU (pixel ", i,
-                 "), outside the detector's range [0, ", limit / stored_frames,
-                 "] (the scene's "
-                 "detector.bit_depth); it was not stored: check the camera or the scene"));
-    }
+  // `where`: "" for the whole frame, else the channel's ROI.
+  const auto convert = [&](const std::vector<double>& sum_adu, const std::string& where) {
+    StoredPixels out;
     if (means) {
-      mean[i] = static_cast<float>(v);
-      continue;
+      out.mean.resize(sum_adu.size());
+    } else {
+      out.sum.resize(sum_adu.size());
     }
-    // A recorded frame is a float mean: its sum is whole to float rounding
-    // (2^-24 relative); anything further off is not a camera's counts.
-    const double whole = std::round(v);
-    if (std::abs(v - whole) > 1e-3 + 0x1p-23 * v) {
-      throw InvalidArgument(Concat(
-          path_, ": poke ", p, ": pixel ", i, " holds ", v / frames_per_poke_, " ADU, whose sum over ",
-          frames_per_poke_, " frame(s) (", v,
-          ") is not a whole number of ADU; the poke file stores the camera's integer counts: "
-          "give the frames as the camera read them (not dark-subtracted or rescaled)"));
+    for (size_t i = 0; i < sum_adu.size(); ++i) {
+      const double v = sum_adu[i] * scale;
+      if (!std::isfinite(v)) {
+        throw InvalidArgument(Concat(path_, ": poke ", p, ": the frame holds a non-finite value; "
+                                     "it was not stored"));
+      }
+      if (v < 0.0 || v > limit) {
+        throw InvalidArgument(
+            Concat(path_, ": poke ", p, ": the frame holds ", v / stored_frames, " ADU (", where,
+                   "pixel ", i, "), outside the detector's range [0, ", limit / stored_frames,
+                   "] (the scene's "
+                   "detector.bit_depth); it was not stored: check the camera or the scene"));
+      }
+      if (means) {
+        out.mean[i] = static_cast<float>(v);
+        continue;
+      }
+      // A recorded frame is a float mean: its sum is whole to float rounding
+      // (2^-24 relative); anything further off is not a camera's counts.
+      const double whole = std::round(v);
+      if (std::abs(v - whole) > 1e-3 + 0x1p-23 * v) {
+        throw InvalidArgument(Concat(
+            path_, ": poke ", p, ": ", where, "pixel ", i, " holds ", v / frames_per_poke_,
+            " ADU, whose sum over ", frames_per_poke_, " frame(s) (", v,
+            ") is not a whole number of ADU; the poke file stores the camera's integer counts: "
+            "give the frames as the camera read them (not dark-subtracted or rescaled)"));
+      }
+      out.sum[i] = static_cast<std::uint32_t>(whole);
     }
-    sum[i] = static_cast<std::uint32_t>(whole);
-  }
+    return out;
+  };
+  // A whole frame is checked whole (every pixel, stored or not), the ROIs as given.
+  std::optional<StoredPixels> whole;
+  if (frame != nullptr) whole = convert(*frame, "");
+  std::vector<StoredPixels> cut;
+  for (size_t c = 0; c < rois.size(); ++c) cut.push_back(convert(rois[c], Concat("ROI ", c, " ")));
   if (!applied_command.allFinite()) {
     throw InvalidArgument(Concat(path_, ": poke ", p, ": the DM command holds a non-finite value"));
   }
+  const bool keep_frame = frame != nullptr && full_frames_;
   try {
     h5::File f = OpenJournal(path_, true);
     if (means) {
-      StorePoke(f, p, mean, applied_command, utc_time);
+      std::vector<std::vector<float>> r;
+      for (StoredPixels& c : cut) r.push_back(std::move(c.mean));
+      StorePoke(f, p, keep_frame ? &whole->mean : nullptr, r, applied_command, utc_time);
     } else if (storage_ == h5::Type::kUint32) {
-      StorePoke(f, p, sum, applied_command, utc_time);
+      std::vector<std::vector<std::uint32_t>> r;
+      for (StoredPixels& c : cut) r.push_back(std::move(c.sum));
+      StorePoke(f, p, keep_frame ? &whole->sum : nullptr, r, applied_command, utc_time);
     } else {
-      const std::vector<std::uint16_t> narrow(sum.begin(), sum.end());  // <= 65535: checked above
-      StorePoke(f, p, narrow, applied_command, utc_time);
+      // <= 65535: checked above
+      const auto narrow = [](const std::vector<std::uint32_t>& v) {
+        return std::vector<std::uint16_t>(v.begin(), v.end());
+      };
+      std::vector<std::vector<std::uint16_t>> r;
+      for (const StoredPixels& c : cut) r.push_back(narrow(c.sum));
+      const std::vector<std::uint16_t> narrow_frame = keep_frame ? narrow(whole->sum) : std::vector<std::uint16_t>();
+      StorePoke(f, p, keep_frame ? &narrow_frame : nullptr, r, applied_command, utc_time);
     }
     f.Close();  // every byte on disk, or an IoError (a full disk)
   } catch (const IoError& e) {
@@ -473,40 +539,33 @@ void PokeWriter::Append(const std::vector<double>& sum_adu, int num_frames,
 }
 
 template <typename T>
-void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<T>& sum,
+void PokeWriter::StorePoke(const h5::File& f, int p, const std::vector<T>* frame,
+                           const std::vector<std::vector<T>>& rois,
                            const Eigen::VectorXd& applied_command,
                            const std::string& utc_time) const {
   const h5::Group entry = f.OpenGroup("entry");
   const h5::Group pokes = entry.OpenGroup("pokes");
-  const std::vector<double> size = entry.OpenGroup("detector").DoublesAttribute("size");
-  NLCS_CHECK(size.size() == 2 && sum.size() == static_cast<size_t>(size[0] * size[1]),
-             "frame of ", sum.size(), " pixels for a ", size.size() == 2 ? size[0] : 0, "x",
-             size.size() == 2 ? size[1] : 0, " detector");
-  const int nx = static_cast<int>(size[0]);
   h5::Dataset applied = pokes.OpenDataset("applied_command");
   NLCS_CHECK(applied.Shape().size() == 2 && applied.Shape()[1] == static_cast<std::uint64_t>(applied_command.size()),
              "applied command of ", applied_command.size(), " actuators");
   const std::uint64_t index = static_cast<std::uint64_t>(p);
   std::vector<std::int64_t> crc = {-1};
-  if (pokes.Has("data")) {
-    pokes.OpenDataset("data").WriteSlice(index, sum.data());
-    crc[0] = Crc32(sum.data(), sum.size());
+  NLCS_CHECK(pokes.Has("data") == (frame != nullptr), "a journal ",
+             pokes.Has("data") ? "of full frames given none" : "of ROIs given a full frame");
+  if (frame != nullptr) {
+    pokes.OpenDataset("data").WriteSlice(index, frame->data());
+    crc[0] = Crc32(frame->data(), frame->size());
   }
   applied.WriteSlice(index, applied_command.data());
   pokes.OpenDataset("utc_time").WriteStringAt(index, utc_time);
 
   const h5::Group channels = entry.OpenGroup("channels");
-  for (const std::string& name : channels.StringsAttribute("order")) {
-    h5::Dataset d = channels.OpenGroup(name).OpenDataset("data");
-    const std::vector<double> roi_attr = d.DoublesAttribute("roi");
-    const int x0 = static_cast<int>(roi_attr[0]), y0 = static_cast<int>(roi_attr[1]),
-              side = static_cast<int>(roi_attr[2]);
-    std::vector<T> roi(static_cast<size_t>(side) * side);
-    for (int i = 0; i < side; ++i)
-      for (int j = 0; j < side; ++j)
-        roi[static_cast<size_t>(i) * side + j] = sum[static_cast<size_t>(y0 + i) * nx + x0 + j];
-    d.WriteSlice(index, roi.data());
-    crc.push_back(Crc32(roi.data(), roi.size()));
+  const std::vector<std::string> order = channels.StringsAttribute("order");
+  NLCS_CHECK(order.size() == rois.size(), rois.size(), " ROIs for ", order.size(), " channels");
+  for (size_t c = 0; c < order.size(); ++c) {
+    h5::Dataset d = channels.OpenGroup(order[c]).OpenDataset("data");
+    d.WriteSlice(index, rois[c].data());
+    crc.push_back(Crc32(rois[c].data(), rois[c].size()));
   }
   // Files written before the checksums were added have no table.
   if (pokes.Has("crc32")) pokes.OpenDataset("crc32").WriteSlice(index, crc.data());

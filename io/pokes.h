@@ -120,20 +120,39 @@ class PokeWriter {
   // `completed`, and `complete` after the last one.
   void Append(const std::vector<double>& sum_adu, int num_frames,
               const Eigen::VectorXd& applied_command, const std::string& utc_time);
+  // The same from the channel ROIs alone, for a journal without full frames
+  // (full_frames() false): roi_sums[c] is the sum over `num_frames` frames
+  // of rois()[c] (roi.size^2 ADU, row-major), what Append stores from a
+  // whole frame cut by CutRoi (scene/detector.h), so the file is the same.
+  void AppendRois(const std::vector<std::vector<double>>& roi_sums, int num_frames,
+                  const Eigen::VectorXd& applied_command, const std::string& utc_time);
+  // Whether the journal stores whole detector frames (PokeHeader::full_frames).
+  bool full_frames() const { return full_frames_; }
+  // The channels' ROIs on the detector, in the header's channel order.
+  const std::vector<Roi>& rois() const { return rois_; }
   // Records a fault in /entry/faults (kept even if the poke later succeeds).
   void RecordFault(const PokeFault& fault);
 
  private:
   explicit PokeWriter(std::string path);
+  // Checks and converts `frame` (when the journal holds full frames: a
+  // whole detector frame, else null) and `rois` (sums of num_frames frames)
+  // to the stored type, then stores poke completed_.
+  void Store(const std::vector<double>* frame, const std::vector<std::vector<double>>& rois,
+             int num_frames, const Eigen::VectorXd& applied_command, const std::string& utc_time);
   template <typename T>
-  void StorePoke(const h5::File& f, int p, const std::vector<T>& sum,
-                 const Eigen::VectorXd& applied_command, const std::string& utc_time) const;
+  void StorePoke(const h5::File& f, int p, const std::vector<T>* frame,
+                 const std::vector<std::vector<T>>& rois, const Eigen::VectorXd& applied_command,
+                 const std::string& utc_time) const;
   std::string path_;
   int planned_ = 0;
   int completed_ = 0;
   double max_adu_ = 0.0;  // 0: unknown (only finiteness is checked)
   int frames_per_poke_ = 1;
   h5::Type storage_ = h5::Type::kUint16;  // uint16 or uint32 sums, or float32 means
+  bool full_frames_ = false;
+  int detector_nx_ = 0, detector_ny_ = 0;
+  std::vector<Roi> rois_;
 };
 
 // The element type of a v2 file's integer sums of `frames_per_poke` frames

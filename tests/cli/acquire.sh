@@ -24,7 +24,8 @@ grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 2 frame(s) each)" clean.log
 $CHECK valid clean.h5 --complete
 h5dump -H clean.h5 > /dev/null
 # Schema 2: the ROIs' integer sums (12-bit, 2 frames: uint16), shuffled and
-# deflated per poke; whole frames only with --full-frames (the same ROIs);
+# deflated per poke; whole frames only with --full-frames (the same ROIs, bit
+# for bit: without it the camera reads only the ROIs, with it whole frames);
 # a noiseless camera's expected ADU as float32 means.
 $CHECK layout clean.h5
 "$NLCS" acquire "$SCENE" -o full.h5 --frames 2 --settle 0 --full-frames > /dev/null

@@ -104,6 +104,38 @@ Contents Read(const std::string& path) {
   return c;
 }
 
+// A camera that reads whole frames only, as the Aravis camera does: it
+// forwards everything to `inner` but AcquireRegions, which stays the base's
+// (read the whole frame, cut the regions).
+class WholeFrameCamera : public hw::Camera {
+ public:
+  explicit WholeFrameCamera(hw::Camera& inner) : inner_(inner) {}
+  std::string Describe() const override { return inner_.Describe(); }
+  int sensor_nx() const override { return inner_.sensor_nx(); }
+  int sensor_ny() const override { return inner_.sensor_ny(); }
+  double pixel_pitch() const override { return inner_.pixel_pitch(); }
+  double bias_adu() const override { return inner_.bias_adu(); }
+  double max_adu() const override { return inner_.max_adu(); }
+  hw::CameraSettings settings() const override { return inner_.settings(); }
+  void Configure(const hw::CameraSettings& settings) override { inner_.Configure(settings); }
+  void SetTag(const hw::AcquisitionTag& tag) override { inner_.SetTag(tag); }
+  hw::Frame Acquire(double timeout) override { return inner_.Acquire(timeout); }
+
+ private:
+  hw::Camera& inner_;
+};
+
+// Every channel's stored ROI of every completed poke, as the file holds it.
+std::vector<std::vector<double>> StoredRois(const std::string& path) {
+  const h5::File f = h5::File::OpenReadOnly(path);
+  const h5::Group channels = f.OpenGroup("entry").OpenGroup("channels");
+  std::vector<std::vector<double>> out;
+  for (const std::string& name : channels.StringsAttribute("order")) {
+    out.push_back(channels.OpenGroup(name).OpenDataset("data").Read<double>());
+  }
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("push-pull plan: the flat then each actuator pushed and pulled") {
@@ -232,6 +264,58 @@ TEST_CASE("a camera window holds exactly the whole frame's pixels there") {
   }
 }
 
+// A camera's several readout regions: the simulated camera makes only
+// their pixels, the base cuts them from the whole frame; both are exactly
+// those pixels of the whole frame (same seed, poke and frame).
+TEST_CASE("camera regions hold exactly the whole frame's pixels, made or cut") {
+  const Scene scene = SmallScene();
+  const SystemSimulator sim(scene, 1);
+  hw::SimulatedBenchOptions o;
+  o.noise_seed = 5;
+  hw::SimulatedBench bench = hw::MakeSimulatedBench(sim, o);
+  const hw::AcquisitionPlan plan = hw::MakePlan(*sim.dm(), sim.BaseCommand(), {});
+  bench.dm->Apply(plan.commands.row(3).transpose());
+  hw::Camera& cam = *bench.camera;
+  WholeFrameCamera whole_only(cam);
+  cam.SetTag({3, 1, 1});
+  const hw::Frame full = cam.Acquire(1.0);
+  std::vector<Roi> regions;
+  for (const ChannelLayout& ch : sim.layout().channels) regions.push_back(ch.roi);
+  regions.push_back({0, 0, 7});  // a corner, off every ROI
+  for (hw::Camera* reader : {static_cast<hw::Camera*>(&cam), static_cast<hw::Camera*>(&whole_only)}) {
+    cam.SetTag({3, 1, 2});  // a retry: the same frame
+    const std::vector<hw::Frame> parts = reader->AcquireRegions(regions, 1.0);
+    CHECK_NOTHROW(hw::CheckRegions(parts, regions, full.width, full.height, cam.max_adu()));
+    REQUIRE(parts.size() == regions.size());
+    for (size_t r = 0; r < regions.size(); ++r) {
+      std::vector<float> cut(static_cast<size_t>(regions[r].size) * regions[r].size);
+      CutRoi(full.adu.data(), full.width, full.height, regions[r], cut.data());
+      CHECK(parts[r].adu == cut);
+      CHECK(parts[r].sequence == parts[0].sequence);
+    }
+  }
+  // What CheckRegions refuses: a region short of rows, a missing region, an
+  // uncut frame of the wrong size (the base's answer to one), a NaN.
+  cam.SetTag({3, 1, 3});
+  std::vector<hw::Frame> parts = cam.AcquireRegions(regions, 1.0);
+  std::vector<hw::Frame> short_rows = parts;
+  short_rows[1].height -= 1;
+  short_rows[1].adu.resize(short_rows[1].adu.size() - static_cast<size_t>(regions[1].size));
+  CHECK_THROWS_WITH_AS(hw::CheckRegions(short_rows, regions, full.width, full.height, cam.max_adu()),
+                       doctest::Contains("expected"), hw::DeviceFault);
+  std::vector<hw::Frame> missing(parts.begin(), parts.end() - 1);
+  CHECK_THROWS_WITH_AS(hw::CheckRegions(missing, regions, full.width, full.height, cam.max_adu()),
+                       doctest::Contains("region(s)"), hw::DeviceFault);
+  hw::Frame half = full;
+  half.height /= 2;
+  half.adu.resize(static_cast<size_t>(half.height) * half.width);
+  const std::string whole_size = Concat("expected ", full.width, "x", full.height);
+  CHECK_THROWS_WITH_AS(hw::CheckRegions({half}, regions, full.width, full.height, cam.max_adu()),
+                       doctest::Contains(whole_size.c_str()), hw::DeviceFault);
+  parts[2].adu[5] = std::nanf("");
+  CHECK_THROWS_AS(hw::CheckRegions(parts, regions, full.width, full.height, cam.max_adu()), hw::DeviceFault);
+}
+
 // Channels and pixel rows run in parallel; the numbers must not depend on how many threads.
 TEST_CASE("channel images and camera frames are the same on 1, 2 and 3 threads") {
   const Scene scene = SmallScene();
@@ -339,6 +423,43 @@ TEST_CASE("injected timeouts dropped and corrupted frames are retried to the sam
   for (const PokeFault& f : faults) CHECK(f.recovered);
   fs::remove(clean);
   fs::remove(faulty);
+}
+
+// A journal of ROIs read as regions is the journal of whole frames read and
+// cut: the simulated camera's own regions and the base's cut of its whole
+// frames (an Aravis camera's path) store the same bits, through the same
+// injected faults and retries, and equal the ROIs of a full-frame journal.
+TEST_CASE("ROIs read as regions store the bits of whole frames read and cut") {
+  const std::vector<hw::FaultSpec> faults = {{"timeout", 2, 1}, {"dropped", 3, 1}, {"corrupted", 4, 3}};
+  const std::string regions = Scratch("regions.h5"), cut = Scratch("cut.h5"), full = Scratch("full.h5");
+  int faults_met = 0;
+  for (const std::string& path : {regions, cut, full}) {
+    Bench b(faults);
+    PokeHeader h = b.Header(2);
+    h.full_frames = path == full;
+    PokeWriter w = PokeWriter::Create(path, h);
+    WholeFrameCamera whole_only(*b.devices.camera);
+    hw::Camera& camera = path == cut ? static_cast<hw::Camera&>(whole_only) : *b.devices.camera;
+    hw::SequencerOptions options = Fast();
+    options.max_attempts = 4;  // the third corruption (the wrong size) is retried too
+    const hw::AcquisitionSummary s = hw::RunAcquisition(camera, *b.devices.dm, w, b.plan, options);
+    CHECK(s.completed == s.planned);
+    if (path == regions) faults_met = s.faults;
+    CHECK(s.faults == faults_met);
+  }
+  CHECK(faults_met == 5);
+  CHECK_FALSE(PokeReader(regions).has_full_frames());
+  CHECK(PokeReader(full).has_full_frames());
+  CHECK(StoredRois(regions) == StoredRois(cut));
+  CHECK(StoredRois(regions) == StoredRois(full));
+  const std::vector<PokeFault> met = PokeReader(regions).Faults();
+  const std::vector<PokeFault> met_cut = PokeReader(cut).Faults();
+  REQUIRE(met.size() == met_cut.size());
+  for (size_t i = 0; i < met.size(); ++i) {
+    CHECK(met[i].kind == met_cut[i].kind);
+    CHECK(met[i].poke == met_cut[i].poke);
+  }
+  for (const std::string& path : {regions, cut, full}) fs::remove(path);
 }
 
 TEST_CASE("a fault beyond the retries is reported with the poke index and keeps earlier pokes") {
