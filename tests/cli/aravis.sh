@@ -106,8 +106,9 @@ set -e
 one_line err.txt
 grep -q "holds 8 bits, detector.bit_depth = 16" err.txt || { cat err.txt; fail "Mono8 for 16 bits"; }
 
-# A whole push-pull set (65 pokes of a 32-actuator DM): size, format, count.
-"$NLCS" acquire scene.toml -o clean.h5 --settle 0 > clean.log
+# A whole push-pull set (65 pokes of a 32-actuator DM): size, format, count,
+# of whole frames (--full-frames); the other sets keep the ROIs cut from them.
+"$NLCS" acquire scene.toml -o clean.h5 --settle 0 --full-frames > clean.log
 grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 1 frame(s) each)" clean.log || { cat clean.log; fail "clean run"; }
 $CHECK frames clean.h5 320 80 16 "Aravis camera Aravis Fake GV01 (320x80 at (16, 8), Mono16)"
 $CHECK faults clean.h5 none 0

@@ -1,8 +1,10 @@
 """Checks poke files taken from Aravis's GigE Vision simulator; run by tests/cli/aravis.sh.
 
-usage: check_aravis.py frames POKES.h5 NX NY BITS SOURCE   complete; every frame NY x NX of
-                                                           integers in [0, 2^BITS - 1], not flat;
-                                                           the source names SOURCE
+usage: check_aravis.py frames POKES.h5 NX NY BITS SOURCE   complete; an NX x NY detector; every
+                                                           stored frame (NY x NX, with
+                                                           --full-frames, not flat) and ROI of
+                                                           integers in [0, 2^BITS - 1]; the
+                                                           source names SOURCE
        check_aravis.py faults POKES.h5 KINDS MIN [--open]  at least MIN faults of the first of
                                                            KINDS (comma-separated), none of
                                                            another; all recovered unless --open
@@ -22,14 +24,20 @@ def frames(path, nx, ny, bits, source):
     src = e.attrs["source"]
     src = src.decode() if isinstance(src, bytes) else str(src)
     assert source in src, f"{path}: source {src!r} does not name {source!r}"
-    d = e["pokes/data"]
-    assert d.shape[1:] == (ny, nx), f"{path}: frames {d.shape[1:]}, expected {(ny, nx)}"
+    assert tuple(e["detector"].attrs["size"]) == (nx, ny), f"{path}: detector {e['detector'].attrs['size']}"
+    # Whole frames (--full-frames), else the channel ROIs the camera's frames were cut to.
+    stored = [e["pokes/data"]] if "data" in e["pokes"] else []
+    stored += [e["channels/" + c + "/data"] for c in e["channels"].attrs["order"]]
+    if "data" in e["pokes"]:
+        assert stored[0].shape[1:] == (ny, nx), f"{path}: frames {stored[0].shape[1:]}, expected {(ny, nx)}"
     top = 2 ** bits - 1
-    for p in range(done):
-        f = d[p].astype(np.float64)
-        assert np.isfinite(f).all() and (f == np.round(f)).all(), f"poke {p}: not integer ADU"
-        assert f.min() >= 0 and f.max() <= top, f"poke {p}: values {f.min()}..{f.max()} beyond 0..{top}"
-        assert f.max() > f.min(), f"poke {p}: a flat frame"
+    for d in stored:
+        for p in range(done):
+            f = d[p].astype(np.float64)
+            assert np.isfinite(f).all() and (f == np.round(f)).all(), f"{d.name} poke {p}: not integer ADU"
+            assert f.min() >= 0 and f.max() <= top, f"{d.name} poke {p}: values {f.min()}..{f.max()} beyond 0..{top}"
+            # The simulator's test pattern has flat stretches an ROI may fall on; a whole frame never is.
+            assert f.max() > f.min() or d.name != "/entry/pokes/data", f"poke {p}: a flat frame"
     return done
 
 
@@ -48,7 +56,8 @@ def partial(path):
     e = h5py.File(path, "r")["entry"]
     planned, done = int(e.attrs["num_planned"]), int(e.attrs["completed"])
     assert 1 <= done < planned and not bool(e.attrs["complete"]), (done, planned)
-    assert np.isfinite(e["pokes/data"][:done].astype(np.float64)).all()
+    for c in e["channels"].attrs["order"]:
+        assert np.isfinite(e["channels/" + c + "/data"][:done].astype(np.float64)).all()
 
 
 cmd = sys.argv[1]
