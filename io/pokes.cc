@@ -176,16 +176,20 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
 
   const h5::Type storage = PokeStorageType(h);
   // Integer sums of frames_per_poke frames (or float32 means of expected
-  // values), one shuffled, deflated and checksummed chunk per poke,
-  // allocated as the poke is stored.
+  // values), one chunk per poke, all allocated at creation and never
+  // filled: storing a poke rewrites its own bytes and never the file's
+  // structure, so a run killed mid-poke cannot damage the pokes before it.
+  // (Deflated chunks were tried: each is allocated as it is written, and
+  // HDF5 without SWMR does not order those metadata writes, so a kill left
+  // chunk addresses past the file's recorded end; see docs/hdf5-schema.md.)
+  // Unchecksummed by HDF5 (a filter would write every chunk at creation);
+  // /entry/pokes/crc32 holds each poke's CRC-32.
   const auto frames = [&](const h5::Group& g, std::uint64_t ny, std::uint64_t nx) {
     const h5::Dims shape = {np, ny, nx};
     h5::Dataset d =
-        storage == h5::Type::kUint32
-            ? g.CreateCompressedEntries<std::uint32_t>("data", shape, kPokeDeflateLevel)
-        : storage == h5::Type::kUint16
-            ? g.CreateCompressedEntries<std::uint16_t>("data", shape, kPokeDeflateLevel)
-            : g.CreateCompressedEntries<float>("data", shape, kPokeDeflateLevel);
+        storage == h5::Type::kUint32 ? g.CreatePreallocated<std::uint32_t>("data", shape, 0, false)
+        : storage == h5::Type::kUint16 ? g.CreatePreallocated<std::uint16_t>("data", shape, 0, false)
+                                       : g.CreatePreallocated<float>("data", shape, 0.0f, false);
     if (h.integer_counts) d.SetAttribute("frames_summed", h.frames_per_poke);
     d.SetAttribute(
         "description",

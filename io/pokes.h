@@ -35,9 +35,6 @@ namespace nlcs {
 
 inline constexpr const char* kPokeSchema = "nlcs.pokes";
 inline constexpr std::int64_t kPokeSchemaVersion = 2;
-// The deflate level of the v2 frames: level 1 keeps most of the gain of
-// shuffle + deflate at a fraction of level 9's time (docs/hdf5-schema.md).
-inline constexpr int kPokeDeflateLevel = 1;
 
 // One fault met during acquisition and what became of it.
 struct PokeFault {

@@ -466,11 +466,13 @@ TEST_CASE("a version-1 poke file (float32 means) is still read, and a v2 journal
   CHECK(LoadPokeSet(old_file).images.size() == 3);
   CHECK(CheckFileData(v1).problems.empty());
   CHECK(CheckFileData(v2).problems.empty());
-  // Stored as uint16 (a 12-bit camera, one frame per poke), shuffled and deflated.
+  // Stored as uint16 (a 12-bit camera, one frame per poke), unfiltered: the
+  // poke's CRC-32 (/entry/pokes/crc32) checks it, not HDF5's Fletcher-32.
   const h5::File f = h5::File::OpenReadOnly(v2);
   const h5::Dataset d = f.OpenGroup("entry").OpenGroup("channels").OpenGroup("c1").OpenDataset("data");
   CHECK(d.ElementType() == h5::Type::kUint16);
-  CHECK(d.HasChecksum());
+  CHECK_FALSE(d.HasChecksum());
+  CHECK(f.OpenGroup("entry").OpenGroup("pokes").Has("crc32"));
   CHECK(d.ReadSlice<std::uint16_t>(2) == PokeRoi(2));
   CHECK_FALSE(f.OpenGroup("entry").OpenGroup("pokes").Has("data"));
   // A v1 journal is read, never extended.

@@ -23,8 +23,8 @@ one_line() { [ "$(wc -l < "$1")" -eq 1 ] || { cat "$1"; fail "expected one line 
 grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 2 frame(s) each)" clean.log
 $CHECK valid clean.h5 --complete
 h5dump -H clean.h5 > /dev/null
-# Schema 2: the ROIs' integer sums (12-bit, 2 frames: uint16), shuffled and
-# deflated per poke; whole frames only with --full-frames (the same ROIs, bit
+# Schema 2: the ROIs' integer sums (12-bit, 2 frames: uint16), one chunk per
+# poke allocated at creation; whole frames only with --full-frames (the same ROIs, bit
 # for bit: without it the camera reads only the ROIs, with it whole frames);
 # a noiseless camera's expected ADU as float32 means.
 $CHECK layout clean.h5

@@ -7,7 +7,7 @@ usage: check_pokes.py valid POKES.h5 [--complete] [--min-completed N]
        check_pokes.py fits POKES.h5 DIR       write POKES.h5 as a lab's FITS folder (docs/hardware.md)
        check_pokes.py layout POKES.h5 [--full-frames] [--means]
                                               schema 2 storage: integer sums (or float32 means)
-                                              of the ROIs, one shuffled + deflated chunk per
+                                              of the ROIs, one chunk (allocated at creation) per
                                               poke; whole frames only with --full-frames
 Exit status 0 if the check holds; an assertion names what failed.
 """
@@ -140,7 +140,9 @@ def layout(path, full_frames=False, means=False):
         want = np.float32 if means else (np.uint16 if frames * max_adu <= 65535 else np.uint32)
         assert d.dtype == want, (name, d.dtype, want)
         assert d.chunks == (1,) + d.shape[1:], (name, d.chunks)
-        assert d.shuffle and d.compression == "gzip" and d.fletcher32, (name, d.compression)
+        # Unfiltered and allocated at creation: storing a poke never changes the file's structure.
+        assert not d.shuffle and d.compression is None and not d.fletcher32, (name, d.compression)
+        assert d.id.get_storage_size() == d.size * d.dtype.itemsize, (name, d.id.get_storage_size())
         x = d[:n]
         assert (x >= 0).all() and (x <= (1 if means else frames) * max_adu).all(), name
         if not means:

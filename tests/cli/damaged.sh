@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Damaged files end to end (issue 16): a dataset and a poke file, damaged the
-# way disks and copies damage them (bytes flipped inside a deflated chunk,
+# way disks and copies damage them (bytes flipped inside a poke's chunk,
 # the file cut short) or holding values no run produces (NaN truth, ADU a
 # 12-bit camera cannot give, written through h5py so HDF5's checksums stay
 # valid). nlcs info lists each problem with its HDF5 path and exits 1; the
@@ -86,7 +86,7 @@ import h5py
 with h5py.File("flipped-pokes.h5", "r") as f:
     info = f["entry/channels/z200/data"].id.get_chunk_info(7)
 with open("flipped-pokes.h5", "r+b") as out:
-    at = info.byte_offset + info.size // 2  # inside the deflated chunk
+    at = info.byte_offset + info.size // 2  # inside the poke's chunk
     out.seek(at)
     b = out.read(1)
     out.seek(at)
@@ -97,10 +97,10 @@ with h5py.File("readback.h5", "r+") as f:
     row[4] = row[4] * 1.22 + 1e-7  # the DM 'read back' a command 0.1 um off
     d[9] = row
 PY
-refused imat-flipped "flipped-pokes.h5:/entry/channels/z200/data: cannot read entry 7 (checksum mismatch" \
+refused imat-flipped "flipped-pokes.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
   "$NLCS" imat "$SCENE" flipped-pokes.h5 -o imat.h5 --poke-iterations 2
 [ ! -e imat.h5 ] || fail "an interaction matrix was written from a damaged poke"
-refused info-flipped-pokes "flipped-pokes.h5:/entry/channels/z200/data: cannot read entry 7 (checksum mismatch" \
+refused info-flipped-pokes "flipped-pokes.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
   "$NLCS" info flipped-pokes.h5
 refused imat-readback "readback.h5:/entry/pokes/applied_command: poke 9, actuator 4: the DM read back" \
   "$NLCS" imat "$SCENE" readback.h5 -o imat.h5 --poke-iterations 2

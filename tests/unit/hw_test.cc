@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <algorithm>
@@ -619,6 +620,7 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   h.patterns = Eigen::MatrixXd::Zero(kPlanned, 2);
   h.full_frames = true;  // the whole frame and the ROI: both compressed datasets
   { PokeWriter::Create(path, h); }
+  const auto file_size = fs::file_size(path);
   std::mt19937 rng(7);  // seeded: the same kill times on every run
   int previous = 0;
   // 25 kills. Each child tells the parent (a pipe) when its first poke is in,
@@ -642,7 +644,8 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
             ready[1] = -1;
           }
         }
-      } catch (...) {
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "child: %s\n", e.what());  // the parent's REQUIRE below then fails
         ::_exit(3);
       }
       ::_exit(0);
@@ -671,6 +674,7 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   }
   CAPTURE(previous);
   CHECK(previous >= 25);  // every child got at least its first poke in before its kill
+  CHECK(fs::file_size(path) == file_size);  // everything was allocated at creation: no allocation after it
   fs::remove(path);
 }
 
@@ -690,11 +694,12 @@ TEST_CASE("Acquire: journal rules, its size bound, and the lock that keeps a sec
   CHECK(partial.num_completed() == 3);
   const double bytes = hw::PokeFileBytes(partial.header());
   const double size = static_cast<double>(fs::file_size(path));
-  // Chunks are allocated as pokes are stored, compressed: the estimate (every
-  // planned poke's ROIs uncompressed, and a 1 MB allowance for the header)
-  // bounds the file; 3 of 65 pokes take far less.
+  // Every planned poke's chunks are allocated at creation (so storing a poke
+  // never changes the file's structure): the estimate (the ROIs of every
+  // planned poke, and a 1 MB allowance for the header) bounds the file, and
+  // the file is most of it whatever the number of pokes stored.
   CHECK(bytes >= size);
-  CHECK(size < 0.5 * bytes);
+  CHECK(size > 0.5 * bytes);
 
   // A new journal never replaces it without --force.
   simulated.faults.clear();
