@@ -11,6 +11,10 @@
 //
 //   bench_imat [--roi-margin M] [POKE_ITERATIONS [POKE_ALGORITHM]]
 // (default: the scene's ROI margin, retrieval.iterations and algorithm).
+//   bench_imat --check IMAT.h5 [SCENE.toml]
+// only measures an interaction matrix `nlcs imat` wrote (the phase space)
+// against the DM model of SCENE.toml (default: the lab scene, which is the
+// simulated camera's truth): the lab workflow's accuracy (docs/calibration.md).
 // --roi-margin 1.4 gives the scene's earlier ROIs, which lost 10-14 % of the
 // light its coma throws outwards (docs/calibration.md).
 #include <algorithm>
@@ -23,6 +27,7 @@
 
 #include "calib/imat.h"
 #include "calib/simulated_pokes.h"
+#include "io/imat.h"
 #include "optics/resample.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
@@ -36,10 +41,70 @@ double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// Correlation of each phase-space column of `imat` with the DM model's
+// phase per unit poke (inside the pupil, piston removed), sorted ascending
+// after printing the lowest twelve with their radii.
+std::vector<double> ModelCorrelations(const ImatRecord& imat, const SystemSimulator& sim, const Scene& scene) {
+  const int k = sim.dm()->num_actuators();
+  std::vector<double> correlation;
+  for (int a = 0; a < k; ++a) {
+    Image model(sim.pupil_grid());
+    model.data = sim.DmPhaseOf(Eigen::VectorXd::Unit(k, a));
+    Eigen::VectorXd m = PhaseMeasurement(imat, SampleScaled(model, imat.grid, 1.0));
+    Eigen::VectorXd r = imat.phase->matrix.col(a);
+    r.array() -= r.mean();
+    correlation.push_back(m.dot(r) / (m.norm() * r.norm()));
+  }
+  // Where the worst columns are: each actuator's radius in pupil radii.
+  std::vector<int> order(k);
+  for (int a = 0; a < k; ++a) order[a] = a;
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return correlation[a] < correlation[b]; });
+  std::printf("lowest correlations (actuator: correlation, radius / pupil radius):");
+  for (int i = 0; i < std::min(k, 12); ++i) {
+    const auto [x, y] = imat.actuator_positions[order[i]];
+    std::printf(" %d: %.4f, %.2f;", order[i], correlation[order[i]],
+                std::hypot(x, y) / (0.5 * scene.relay.beam_diameter));
+  }
+  std::printf("\n");
+  std::sort(correlation.begin(), correlation.end());
+  return correlation;
+}
+
+void PrintCorrelations(const std::vector<double>& correlation) {
+  std::printf("correlation with the DM model per actuator: min %.5f, 10th percentile %.5f, median %.5f; "
+              "%d of %zu above 0.99\n",
+              correlation.front(), correlation[correlation.size() / 10], correlation[correlation.size() / 2],
+              static_cast<int>(std::count_if(correlation.begin(), correlation.end(), [](double c) { return c > 0.99; })),
+              correlation.size());
+}
+
+int Check(const std::string& imat_path, const std::string& scene_path) {
+  const ImatRecord imat = ReadImat(imat_path);
+  if (!imat.phase) {
+    std::fprintf(stderr, "%s: holds no phase-space matrix (nlcs imat --space phase or both)\n", imat_path.c_str());
+    return 1;
+  }
+  const Scene scene = LoadScene(scene_path);
+  const SystemSimulator sim(scene, 1);
+  if (sim.dm()->num_actuators() != imat.phase->matrix.cols()) {
+    std::fprintf(stderr, "%s: %lld actuators, the scene %s has %d\n", imat_path.c_str(),
+                 static_cast<long long>(imat.phase->matrix.cols()), scene_path.c_str(), sim.dm()->num_actuators());
+    return 1;
+  }
+  std::printf("%s against the DM model of %s: %lld x %lld, condition number %.4g, %d modes kept\n",
+              imat_path.c_str(), scene_path.c_str(), static_cast<long long>(imat.phase->matrix.rows()),
+              static_cast<long long>(imat.phase->matrix.cols()), imat.phase->condition_number,
+              imat.phase->modes_kept);
+  PrintCorrelations(ModelCorrelations(imat, sim, scene));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
+  const std::string lab = std::string(NLCS_SOURCE_DIR) + "/scenes/lab-f500.toml";
+  if (args.size() >= 2 && args[0] == "--check") return Check(args[1], args.size() > 2 ? args[2] : lab);
   double roi_margin = 0.0;
   if (args.size() >= 2 && args[0] == "--roi-margin") {
     roi_margin = std::atof(args[1].c_str());
@@ -47,7 +112,7 @@ int main(int argc, char** argv) {
   }
   const int poke_iterations = args.size() > 0 ? std::atoi(args[0].c_str()) : 0;
   const std::string poke_algorithm = args.size() > 1 ? args[1] : "";
-  Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/scenes/lab-f500.toml");
+  Scene scene = LoadScene(lab);
   if (roi_margin > 0) {
     scene.detector.roi_margin = roi_margin;
     std::printf("lab-f500 with --roi-margin %g: four %d-pixel ROIs\n", roi_margin,
@@ -105,29 +170,7 @@ int main(int argc, char** argv) {
   const double both_s = Now() - t;
 
   // How well the phase-space matrix reproduces the DM model.
-  std::vector<double> correlation;
-  for (int a = 0; a < k; ++a) {
-    Image model(sim.pupil_grid());
-    model.data = sim.DmPhaseOf(Eigen::VectorXd::Unit(k, a));
-    Eigen::VectorXd m = PhaseMeasurement(both, SampleScaled(model, both.grid, 1.0));
-    Eigen::VectorXd r = both.phase->matrix.col(a);
-    r.array() -= r.mean();
-    correlation.push_back(m.dot(r) / (m.norm() * r.norm()));
-  }
-  {
-    // Where the worst columns are: each actuator's radius in pupil radii.
-    std::vector<int> order(k);
-    for (int a = 0; a < k; ++a) order[a] = a;
-    std::sort(order.begin(), order.end(), [&](int a, int b) { return correlation[a] < correlation[b]; });
-    std::printf("lowest correlations (actuator: correlation, radius / pupil radius):");
-    for (int i = 0; i < std::min(k, 12); ++i) {
-      const auto [x, y] = both.actuator_positions[order[i]];
-      std::printf(" %d: %.4f, %.2f;", order[i], correlation[order[i]],
-                  std::hypot(x, y) / (0.5 * scene.relay.beam_diameter));
-    }
-    std::printf("\n");
-  }
-  std::sort(correlation.begin(), correlation.end());
+  const std::vector<double> correlation = ModelCorrelations(both, sim, scene);
   const double pokes_n = static_cast<double>(pokes.patterns.rows());
 
   std::printf("\n| what | time | ratio |\n|---|---:|---:|\n");
@@ -150,11 +193,7 @@ int main(int argc, char** argv) {
               both.phase->modes_kept, both.phase->regularization_value,
               static_cast<long long>(both.intensity->matrix.rows()), k, both.intensity->condition_number,
               both.intensity->modes_kept);
-  std::printf("correlation with the DM model per actuator: min %.5f, 10th percentile %.5f, median %.5f; "
-              "%d of %d above 0.99\n",
-              correlation.front(), correlation[correlation.size() / 10], correlation[correlation.size() / 2],
-              static_cast<int>(std::count_if(correlation.begin(), correlation.end(), [](double c) { return c > 0.99; })),
-              k);
+  PrintCorrelations(correlation);
   std::printf("poke retrievals: up to %d evaluations, worst final cost %.3g (flat %.3g)\n",
               both.poke_iterations, both.worst_poke_cost, both.flat_cost);
   return 0;

@@ -25,11 +25,6 @@ namespace {
 // the fit's eight pokes 0.2 GB.
 PokeSet LoadFittedPokes(const PokeReader& reader, const Scene& scene,
                         const CalibrationFitOptions& fit, bool allow_incomplete) {
-  if (!reader.complete() && !allow_incomplete) {
-    throw IoError(Concat(reader.path(), ": holds ", reader.num_completed(), " of ",
-                         reader.num_planned(), " planned pokes (an unfinished acquisition); "
-                         "finish it with nlcs acquire --resume"));
-  }
   if (reader.num_completed() < 1) {
     throw IoError(Concat(reader.path(), ": holds no completed poke, not even the flat; acquire it "
                          "with nlcs acquire"));
@@ -38,22 +33,7 @@ PokeSet LoadFittedPokes(const PokeReader& reader, const Scene& scene,
   for (int p : CalibrationPokes(scene, reader.header().patterns.topRows(reader.num_completed()), fit)) {
     rows.push_back(p);
   }
-  const PokeHeader& h = reader.header();
-  PokeSet set;
-  set.pattern = h.pattern;
-  set.amplitude = h.amplitude;
-  set.commands.resize(static_cast<Eigen::Index>(rows.size()), h.commands.cols());
-  set.patterns.resize(static_cast<Eigen::Index>(rows.size()), h.patterns.cols());
-  for (size_t i = 0; i < rows.size(); ++i) {
-    const int p = rows[i];
-    set.commands.row(static_cast<Eigen::Index>(i)) = h.commands.row(p);
-    set.patterns.row(static_cast<Eigen::Index>(i)) = h.patterns.row(p);
-    reader.AppliedCommand(p);  // the DM did what the plan says
-    std::vector<RealArray<double>> images;
-    for (int c = 0; c < static_cast<int>(h.channels.size()); ++c) images.push_back(reader.ChannelImage(c, p));
-    set.images.push_back(std::move(images));
-  }
-  return set;
+  return LoadPokeSet(reader, allow_incomplete, rows);
 }
 
 }  // namespace

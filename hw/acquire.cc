@@ -6,6 +6,8 @@
 
 #include "core/error.h"
 #include "core/files.h"
+#include "core/log.h"
+#include "core/resources.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
 
@@ -114,6 +116,22 @@ double PokeFileBytes(const PokeHeader& header) {
   return pokes * per_poke + kHeader;
 }
 
+namespace {
+
+// Compresses the complete journal `path` into `outcome`; a failure leaves
+// the journal as it was, complete, and is warned about.
+void Compress(const std::string& path, const ProgressSink& progress, AcquireOutcome* outcome) {
+  try {
+    outcome->compression = CompressPokeFile(path, progress);
+  } catch (const IoError& e) {
+    outcome->compression_error = e.what();
+    Warn(Concat(path, ": complete, but not compressed (", e.what(),
+                "); it is usable as it is; nlcs acquire --resume compresses it later"));
+  }
+}
+
+}  // namespace
+
 AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
                        const BackEndFactory& make_back_end) {
   request.Validate();
@@ -130,9 +148,21 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
     CheckOutput(OutputTarget{path, true, request.inputs, "poke file"});
     lock.emplace(path, "poke file");
     previous.emplace(path);
-    if (previous->complete()) {
+    if (previous->complete() && (previous->header().compressed || !request.compress ||
+                                 previous->header().schema_version != kPokeSchemaVersion)) {
       throw IoError(Concat(path, ": already complete (", previous->num_planned(),
                            " pokes); nothing to resume"));
+    }
+    if (previous->complete()) {  // killed while compressing, or --no-compress before
+      AcquireOutcome outcome;
+      outcome.pattern = previous->header().pattern;
+      outcome.amplitude = previous->header().amplitude;
+      outcome.frames_per_poke = previous->header().frames_per_poke;
+      outcome.summary.planned = outcome.summary.already_done = outcome.summary.completed =
+          previous->num_planned();
+      previous.reset();
+      Compress(path, request.progress, &outcome);
+      return outcome;
     }
   } else {
     if (Exists(path) && !request.force) {
@@ -224,6 +254,8 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
   outcome.frames_per_poke = header.frames_per_poke;
   if (request.progress) request.progress({"acquire: pokes", writer->num_completed(), writer->num_planned(), ""});
   outcome.summary = RunAcquisition(camera, dm, *writer, plan, seq, request.progress);
+  if (request.compress && writer->num_completed() == writer->num_planned())
+    Compress(path, request.progress, &outcome);
   return outcome;
 }
 

@@ -76,6 +76,9 @@ struct AcquireRequest {
   // Store whole detector frames beside the channel ROIs (--full-frames); a
   // resume keeps the journal's choice.
   bool full_frames = false;
+  // Rewrite the journal compressed once it is complete (CompressPokeFile;
+  // --no-compress keeps the journal's layout).
+  bool compress = true;
   int num_modes = 0;                   // zernike: 0 = min(actuators - 1, 35)
   double frame_timeout = 1.0;          // s
   int max_attempts = 3;                // per poke
@@ -90,6 +93,11 @@ struct AcquireRequest {
 
 struct AcquireOutcome {
   AcquisitionSummary summary;
+  // The compression of the complete journal; nullopt when not attempted.
+  std::optional<PokeCompression> compression;
+  // Why compressing failed (the journal is then complete and usable as it
+  // is, and warned about); empty otherwise.
+  std::string compression_error;
   std::string pattern;
   double amplitude = 0.0;  // m
   int frames_per_poke = 1;
@@ -104,17 +112,22 @@ struct AcquireOutcome {
 // The back end's DM then takes the plan's flat and reads it back, before
 // the journal is made or reopened: a DM that fails it throws HardwareError
 // and no file is written. Throws IoError / InvalidArgument / HardwareError
-// with one line; every completed poke stays in the journal.
+// with one line; every completed poke stays in the journal. Once the last
+// poke is in, the journal is compressed (request.compress); a resume of a
+// complete journal not yet compressed (a run killed while compressing, or
+// acquired with --no-compress) only compresses it. A compression that fails
+// leaves the complete journal, warns and reports it in the outcome.
 AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
                        const BackEndFactory& make_back_end);
 
 // At most the bytes a new journal for `header` takes on disk once complete:
 // every planned poke's ROI images (and detector frame, with full_frames)
 // uncompressed, in the sum type io/pokes.h chooses (uint16 or uint32), the
-// commands and patterns in double. The journal grows poke by poke (nothing
-// is preallocated) and shuffle + deflate usually keep it well below this
-// (docs/hdf5-schema.md gives the lab figure), but noise does not compress,
-// so no smaller bound holds for every camera.
+// commands and patterns in double: the journal's size, allocated at
+// creation. Compressing the complete journal writes a copy beside it, at
+// most this size again and usually far less (docs/hdf5-schema.md gives the
+// lab figure), but noise does not compress, so no smaller bound holds for
+// every camera.
 double PokeFileBytes(const PokeHeader& header);
 
 }  // namespace nlcs::hw

@@ -696,6 +696,33 @@ Dataset Group::CreatePreallocated(const std::string& name, const Dims& shape, T 
   return Dataset(id, file_, Join(path_, name));
 }
 
+template <typename T>
+Dataset Group::CreateCompressedEntries(const std::string& name, const Dims& shape,
+                                       int deflate_level) const {
+  const std::string where = file_ + ":" + Join(path_, name);
+  NLCS_CHECK(!shape.empty(), where, ": a dataset of entries needs an axis 0");
+  NLCS_CHECK(deflate_level >= 1 && deflate_level <= 9, where, ": deflate level ", deflate_level);
+  auto space = Space(shape);
+  auto plist = std::make_shared<Id>(H5Pcreate(H5P_DATASET_CREATE));
+  H5Pset_obj_track_times(plist->id, 0);
+  std::vector<hsize_t> chunk(shape.begin(), shape.end());
+  for (hsize_t& c : chunk) c = std::max<hsize_t>(c, 1);
+  chunk[0] = 1;
+  H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
+  // Shuffle puts the bytes of equal significance together (the high bytes of
+  // detector counts are nearly constant), then deflate; the checksum last,
+  // so it covers the bytes on disk.
+  H5Pset_shuffle(plist->id);
+  H5Pset_deflate(plist->id, static_cast<unsigned>(deflate_level));
+  H5Pset_fletcher32(plist->id);
+  H5Pset_alloc_time(plist->id, H5D_ALLOC_TIME_INCR);
+  H5Pset_fill_time(plist->id, H5D_FILL_TIME_NEVER);
+  auto id = Check(H5Dcreate2(id_->id, name.c_str(), NativeType(TypeOf<T>()), space->id, H5P_DEFAULT,
+                             plist->id, H5P_DEFAULT),
+                  where, "cannot create dataset");
+  return Dataset(id, file_, Join(path_, name));
+}
+
 Dataset Group::CreateFixedStrings(const std::string& name, std::uint64_t count,
                                   std::uint64_t width) const {
   const std::string where = file_ + ":" + Join(path_, name);
@@ -882,6 +909,9 @@ template std::vector<std::uint32_t> Dataset::Read(const Dims*) const;
 template std::vector<std::uint32_t> Dataset::ReadSlice(std::uint64_t) const;
 template void Dataset::WriteSlice(std::uint64_t, const std::uint16_t*);
 template void Dataset::WriteSlice(std::uint64_t, const std::uint32_t*);
+template Dataset Group::CreateCompressedEntries<std::uint16_t>(const std::string&, const Dims&, int) const;
+template Dataset Group::CreateCompressedEntries<std::uint32_t>(const std::string&, const Dims&, int) const;
+template Dataset Group::CreateCompressedEntries<float>(const std::string&, const Dims&, int) const;
 template std::vector<std::uint16_t> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<std::int64_t> Dataset::ReadSlice(std::uint64_t) const;
 template std::vector<float> Dataset::ReadSlice(std::uint64_t) const;

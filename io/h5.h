@@ -12,7 +12,8 @@
 // write_fill = false): HDF5 writes filtered chunks in full at allocation,
 // which would cost a lab-sized poke journal its size in writes at creation,
 // so such datasets are unfiltered: the poke journal checks each poke with a
-// CRC-32 of its own (io/pokes.h).
+// CRC-32 of its own (io/pokes.h), and is rewritten compressed once complete
+// (CreateCompressedEntries).
 //
 // Closing. A file is written completely only if its last flush and close
 // succeed: writers call File::Close() (or use WriteAtomically) and report its
@@ -161,6 +162,16 @@ class Group : public Object {
   template <typename T>
   Dataset CreatePreallocated(const std::string& name, const Dims& shape, T fill,
                              bool write_fill = true, bool one_chunk_per_entry = true) const;
+  // A fixed-size array stored one chunk per entry of axis 0, each chunk
+  // shuffled, deflated (`deflate_level` 1..9) and Fletcher-32 checksummed,
+  // allocated as it is written (Dataset::WriteSlice) and never filled. For
+  // files written in one go under a temporary name (h5::WriteAtomically):
+  // without SWMR, HDF5 does not order a chunk's allocation against the
+  // file's other metadata, so a process killed while such a dataset grows
+  // can leave the file unreadable (a journal uses CreatePreallocated).
+  template <typename T>
+  Dataset CreateCompressedEntries(const std::string& name, const Dims& shape,
+                                  int deflate_level) const;
   // The same for `count` fixed-width (`width` bytes, UTF-8, NUL-padded)
   // strings, stored contiguously.
   Dataset CreateFixedStrings(const std::string& name, std::uint64_t count, std::uint64_t width) const;
@@ -223,6 +234,12 @@ extern template std::vector<std::uint32_t> Dataset::Read(const Dims*) const;
 extern template std::vector<std::uint32_t> Dataset::ReadSlice(std::uint64_t) const;
 extern template void Dataset::WriteSlice(std::uint64_t, const std::uint16_t*);
 extern template void Dataset::WriteSlice(std::uint64_t, const std::uint32_t*);
+extern template Dataset Group::CreateCompressedEntries<std::uint16_t>(const std::string&, const Dims&,
+                                                                      int) const;
+extern template Dataset Group::CreateCompressedEntries<std::uint32_t>(const std::string&, const Dims&,
+                                                                      int) const;
+extern template Dataset Group::CreateCompressedEntries<float>(const std::string&, const Dims&,
+                                                              int) const;
 extern template std::vector<std::uint16_t> Dataset::ReadSlice(std::uint64_t) const;
 extern template std::vector<std::int64_t> Dataset::ReadSlice(std::uint64_t) const;
 extern template std::vector<float> Dataset::ReadSlice(std::uint64_t) const;

@@ -32,6 +32,12 @@ constexpr double kPlanTolerance = 1e-9;
 // Room for faults: enough for every poke to fail a few times.
 std::int64_t FaultCapacity(std::int64_t planned) { return 64 + 4 * planned; }
 
+// Deflate level of a compressed poke file. On the lab set's shuffled uint16
+// ROIs level 1 keeps 0.269 of the bytes, level 4 0.260 at 0.77x the speed,
+// level 6 0.253 at 0.26x: shot noise does not compress, so higher levels
+// buy little.
+constexpr int kPokeDeflateLevel = 1;
+
 std::vector<double> Coordinates(int n, double pitch) {
   std::vector<double> c(n);
   for (int i = 0; i < n; ++i) c[i] = (i - n / 2) * pitch;
@@ -184,10 +190,18 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   // chunk addresses past the file's recorded end; see docs/hdf5-schema.md.)
   // Unchecksummed by HDF5 (a filter would write every chunk at creation);
   // /entry/pokes/crc32 holds each poke's CRC-32.
+  // A complete file rewritten by CompressPokeFile: the same chunks, shuffled
+  // and deflated, each allocated as written (safe there: that file is
+  // written in one go under a temporary name).
   const auto frames = [&](const h5::Group& g, std::uint64_t ny, std::uint64_t nx) {
     const h5::Dims shape = {np, ny, nx};
+    const int level = kPokeDeflateLevel;
     h5::Dataset d =
-        storage == h5::Type::kUint32 ? g.CreatePreallocated<std::uint32_t>("data", shape, 0, false)
+        h.compressed
+            ? (storage == h5::Type::kUint32   ? g.CreateCompressedEntries<std::uint32_t>("data", shape, level)
+               : storage == h5::Type::kUint16 ? g.CreateCompressedEntries<std::uint16_t>("data", shape, level)
+                                              : g.CreateCompressedEntries<float>("data", shape, level))
+        : storage == h5::Type::kUint32 ? g.CreatePreallocated<std::uint32_t>("data", shape, 0, false)
         : storage == h5::Type::kUint16 ? g.CreatePreallocated<std::uint16_t>("data", shape, 0, false)
                                        : g.CreatePreallocated<float>("data", shape, 0.0f, false);
     if (h.integer_counts) d.SetAttribute("frames_summed", h.frames_per_poke);
@@ -203,6 +217,7 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
     return d;
   };
   entry.SetAttribute("full_frames", h.full_frames ? 1 : 0);
+  entry.SetAttribute("compressed", h.compressed ? 1 : 0);
   const h5::Group pokes = entry.CreateGroup("pokes", h.full_frames ? "NXdata" : "NXcollection");
   if (h.full_frames) {
     Axes(pokes, h.detector_nx, h.detector_ny, h.pixel_pitch);
@@ -644,6 +659,8 @@ PokeReader::PokeReader(const std::string& path) : path_(path) {
   const h5::Group detector = entry.OpenGroup("detector");
   // v1 always stores the frames; v2 says whether it does.
   h.full_frames = h.schema_version == 1 || entry.IntAttribute("full_frames") != 0;
+  // Files written before compression have no attribute: a journal.
+  h.compressed = entry.HasAttribute("compressed") && entry.IntAttribute("compressed") != 0;
   if (h.full_frames) {
     const h5::Dataset data = pokes.OpenDataset("data");
     CheckFrameType(data, h.schema_version);
@@ -941,6 +958,131 @@ h5::Type PokeStorageType(const PokeHeader& header) {
                                                                  : h5::Type::kUint16;
 }
 
+// ------------------------------------------------------------------ compression
+
+namespace {
+
+// Copies entry p of `from` into `to` as stored; returns its CRC-32.
+template <typename T>
+std::int64_t CopyEntry(const h5::Dataset& from, h5::Dataset& to, std::uint64_t p) {
+  const std::vector<T> v = from.ReadSlice<T>(p);
+  to.WriteSlice(p, v.data());
+  return Crc32(v.data(), v.size());
+}
+
+std::int64_t CopyFrames(const h5::Dataset& from, h5::Dataset& to, std::uint64_t p) {
+  switch (from.ElementType()) {
+    case h5::Type::kUint16: return CopyEntry<std::uint16_t>(from, to, p);
+    case h5::Type::kUint32: return CopyEntry<std::uint32_t>(from, to, p);
+    default: return CopyEntry<float>(from, to, p);  // CheckFrameType allows nothing else
+  }
+}
+
+// Entry p of `d` read back as stored, its CRC-32.
+std::int64_t StoredCrc(const h5::Dataset& d, std::uint64_t p) {
+  switch (d.ElementType()) {
+    case h5::Type::kUint16: { const auto v = d.ReadSlice<std::uint16_t>(p); return Crc32(v.data(), v.size()); }
+    case h5::Type::kUint32: { const auto v = d.ReadSlice<std::uint32_t>(p); return Crc32(v.data(), v.size()); }
+    default: { const auto v = d.ReadSlice<float>(p); return Crc32(v.data(), v.size()); }
+  }
+}
+
+}  // namespace
+
+PokeCompression CompressPokeFile(const std::string& path, const ProgressSink& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  const PokeReader reader(path);
+  if (!reader.complete()) {
+    throw IoError(Concat(path, ": holds ", reader.num_completed(), " of ", reader.num_planned(),
+                         " planned pokes; only a complete poke file is compressed: finish it "
+                         "with nlcs acquire --resume"));
+  }
+  if (reader.header().schema_version != kPokeSchemaVersion) {
+    throw IoError(Concat(path, ": a version-", reader.header().schema_version,
+                         " poke file, which this nlcs reads but does not rewrite"));
+  }
+  PokeCompression out;
+  out.bytes_before = static_cast<double>(std::filesystem::file_size(path));
+  if (reader.header().compressed) {
+    out.bytes_after = out.bytes_before;
+    return out;
+  }
+  PokeHeader h = reader.header();
+  h.compressed = true;
+  const std::uint64_t planned = static_cast<std::uint64_t>(reader.num_planned());
+  std::vector<std::string> names;
+  for (const ChannelRecord& c : h.channels) names.push_back(c.name);
+  h5::WriteAtomically(OutputTarget{path, true, {}, "poke file"}, [&](const h5::File& to) {
+    WriteFile(to, h);
+    const h5::File from = OpenJournal(path, false);
+    const h5::Group src = from.OpenGroup("entry"), dst = to.OpenGroup("entry");
+    const h5::Group src_pokes = src.OpenGroup("pokes"), dst_pokes = dst.OpenGroup("pokes");
+    const h5::Group src_channels = src.OpenGroup("channels"), dst_channels = dst.OpenGroup("channels");
+    const std::vector<std::int64_t> crc = src_pokes.OpenDataset("crc32").Read<std::int64_t>();
+    const size_t columns = 1 + names.size();
+    NLCS_CHECK(crc.size() == planned * columns, "crc32 table of ", crc.size(), " entries");
+    // Every frame as stored, checked against the journal's CRC-32 on the way.
+    const auto check = [&](std::int64_t got, std::uint64_t p, size_t column, const h5::Dataset& d) {
+      if (got != crc[p * columns + column]) {
+        throw IoError(Concat(d.Where(), ": poke ", p, " does not match its CRC-32 (/entry/pokes/crc32); "
+                             "the file is damaged and was not compressed: restore it from a copy or "
+                             "acquire again"));
+      }
+    };
+    std::vector<std::pair<h5::Dataset, h5::Dataset>> data;  // (from, to), crc32 column order
+    if (h.full_frames) data.emplace_back(src_pokes.OpenDataset("data"), dst_pokes.OpenDataset("data"));
+    for (const std::string& name : names) {
+      data.emplace_back(src_channels.OpenGroup(name).OpenDataset("data"),
+                        dst_channels.OpenGroup(name).OpenDataset("data"));
+    }
+    const h5::Dataset src_applied = src_pokes.OpenDataset("applied_command");
+    h5::Dataset dst_applied = dst_pokes.OpenDataset("applied_command");
+    h5::Dataset dst_crc = dst_pokes.OpenDataset("crc32");
+    h5::Dataset dst_time = dst_pokes.OpenDataset("utc_time");
+    const std::vector<std::string> times = src_pokes.OpenDataset("utc_time").ReadFixedStrings();
+    for (std::uint64_t p = 0; p < planned; ++p) {
+      for (size_t d = 0; d < data.size(); ++d) {
+        const size_t column = h.full_frames ? d : d + 1;
+        check(CopyFrames(data[d].first, data[d].second, p), p, column, data[d].first);
+      }
+      const std::vector<double> applied = src_applied.ReadSlice<double>(p);
+      dst_applied.WriteSlice(p, applied.data());
+      dst_crc.WriteSlice(p, crc.data() + p * columns);
+      if (p < times.size()) dst_time.WriteStringAt(p, times[p]);
+      if (progress) progress({"acquire: compressing", static_cast<long>(p + 1), static_cast<long>(2 * planned), ""});
+    }
+    const h5::Group src_faults = src.OpenGroup("faults"), dst_faults = dst.OpenGroup("faults");
+    const std::int64_t num_faults = src_faults.IntAttribute("num_faults");
+    const std::int64_t stored_faults = std::min(num_faults, src_faults.IntAttribute("capacity"));
+    for (const char* name : {"poke", "attempt", "recovered"}) {
+      const std::vector<std::int64_t> v = src_faults.OpenDataset(name).Read<std::int64_t>();
+      h5::Dataset d = dst_faults.OpenDataset(name);
+      for (std::int64_t i = 0; i < stored_faults && i < static_cast<std::int64_t>(v.size()); ++i)
+        d.WriteSlice(static_cast<std::uint64_t>(i), &v[static_cast<size_t>(i)]);
+    }
+    for (const char* name : {"kind", "message"}) {
+      const std::vector<std::string> v = src_faults.OpenDataset(name).ReadFixedStrings();
+      h5::Dataset d = dst_faults.OpenDataset(name);
+      for (std::int64_t i = 0; i < stored_faults && i < static_cast<std::int64_t>(v.size()); ++i)
+        d.WriteStringAt(static_cast<std::uint64_t>(i), v[static_cast<size_t>(i)]);
+    }
+    dst_faults.UpdateAttribute("num_faults", num_faults);
+    to.Flush();
+    // Read back through the filters before the copy replaces the journal.
+    for (std::uint64_t p = 0; p < planned; ++p) {
+      for (size_t d = 0; d < data.size(); ++d)
+        check(StoredCrc(data[d].second, p), p, h.full_frames ? d : d + 1, data[d].second);
+      if (progress) progress({"acquire: compressing", static_cast<long>(planned + p + 1), static_cast<long>(2 * planned), ""});
+    }
+    dst.UpdateAttribute("completed", static_cast<std::int64_t>(planned));
+    dst.UpdateAttribute("complete", 1);
+  });
+  out.compressed = true;
+  out.bytes_after = static_cast<double>(std::filesystem::file_size(path));
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
 std::vector<RealArray<double>> PokeSetSource::Images(int poke) const {
   NLCS_CHECK(poke >= 0 && static_cast<size_t>(poke) < set_.images.size(), "poke ", poke, " of ",
              set_.images.size());
@@ -966,13 +1108,28 @@ std::vector<RealArray<double>> PokeFileSource::Images(int poke) const {
 }
 
 PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete) {
+  std::vector<int> rows(static_cast<size_t>(reader.num_completed()));
+  for (int p = 0; p < reader.num_completed(); ++p) rows[static_cast<size_t>(p)] = p;
+  return LoadPokeSet(reader, allow_incomplete, rows);
+}
+
+PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete, const std::vector<int>& rows) {
   const PokeFileSource source(reader, allow_incomplete);
   PokeSet set;
   set.pattern = source.pattern();
   set.amplitude = source.amplitude();
-  set.commands = source.commands();
-  set.patterns = source.patterns();
-  for (int p = 0; p < source.num_pokes(); ++p) set.images.push_back(source.Images(p));
+  set.commands.resize(static_cast<Eigen::Index>(rows.size()), source.commands().cols());
+  set.patterns.resize(static_cast<Eigen::Index>(rows.size()), source.patterns().cols());
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const int p = rows[i];
+    if (p < 0 || p >= source.num_pokes()) {
+      throw IoError(Concat(reader.path(), ": poke ", p, " was not acquired (", reader.num_completed(),
+                           " of ", reader.num_planned(), " completed)"));
+    }
+    set.commands.row(static_cast<Eigen::Index>(i)) = source.commands().row(p);
+    set.patterns.row(static_cast<Eigen::Index>(i)) = source.patterns().row(p);
+    set.images.push_back(source.Images(p));
+  }
   return set;
 }
 

@@ -18,8 +18,15 @@
 // frame, else uint32): integers, so nothing the camera gave is lost or
 // rounded. A back end whose frames are expected values, not counts (a
 // noiseless simulation, a recording of float means), is stored as float32
-// means instead (PokeHeader::integer_counts). One chunk per poke, shuffled and deflated, Fletcher-32 and the
-// per-poke CRC-32 on top.
+// means instead (PokeHeader::integer_counts). One chunk per poke, each
+// checked by its own CRC-32 (/entry/pokes/crc32).
+//
+// While the acquisition runs the chunks are allocated at creation and
+// unfiltered, so storing a poke never changes the file's structure and a
+// kill cannot damage it. Once the last poke is in, CompressPokeFile rewrites
+// the file with every chunk shuffled, deflated and Fletcher-32 checksummed,
+// under a temporary name renamed over the journal: the lab set (281 pokes of
+// four 870^2 ROIs) goes from 1.70 GB to under 0.5 GB (docs/hdf5-schema.md).
 #pragma once
 
 #include <Eigen/Core>
@@ -28,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "core/progress.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
 
@@ -77,6 +85,9 @@ struct PokeHeader {
   // are expected values (noiseless simulation) or float recordings, stored
   // as float32 means. Read back: true when the file holds integer sums.
   bool integer_counts = true;
+  // The frames are shuffled + deflated (/entry compressed = 1: written by
+  // CompressPokeFile once complete), not the acquisition's journal layout.
+  bool compressed = false;
   int schema_version = kPokeSchemaVersion;  // as read (1 or 2); written: always the current
   double settle_time = 0.0;       // s waited after each DM command
   int num_actuators = 0;
@@ -253,9 +264,31 @@ class PokeFileSource : public PokeSource {
   Eigen::MatrixXd commands_, patterns_;  // the completed pokes' rows
 };
 
+// What CompressPokeFile did.
+struct PokeCompression {
+  bool compressed = false;  // false: the file already was (nothing written)
+  double bytes_before = 0.0, bytes_after = 0.0;
+  double seconds = 0.0;
+};
+
+// Rewrites the complete version-2 poke file `path` with every poke's frames
+// shuffled, deflated and Fletcher-32 checksummed (one chunk per poke), the
+// rest as it was. The copy is written under a temporary name beside it,
+// every poke read back from it and checked against its CRC-32, and only
+// then renamed over `path`: if anything fails (a full disk, a kill) `path`
+// is left as it was. `progress` hears stage "acquire: compressing", once
+// per poke. Throws IoError for an incomplete file (finish it first with
+// nlcs acquire --resume) or a version-1 file; returns {false} for one
+// already compressed.
+PokeCompression CompressPokeFile(const std::string& path, const ProgressSink& progress = {});
+
 // Loads every completed poke, each checked as PokeReader reads it (images
 // and the read-back commands); throws IoError naming the file if it is
 // incomplete and `allow_incomplete` is false.
 PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete = false);
+// The same for the completed pokes `rows` only, in that order (the flat and
+// the few pokes a calibration fits: a lab set's 281 pokes are 6.8 GB of
+// images in double). Throws IoError for a poke that was not acquired.
+PokeSet LoadPokeSet(const PokeReader& reader, bool allow_incomplete, const std::vector<int>& rows);
 
 }  // namespace nlcs

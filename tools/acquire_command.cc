@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "core/resources.h"
 #include "hw/acquire.h"
 #include "hw/aravis_camera.h"
 #include "hw/replay.h"
@@ -51,7 +52,8 @@ int RunAcquire(const std::vector<std::string>& args) {
       "docs/dm-plugin.md), loaded and checked before anything is written.\n"
       "Every poke is written to POKES.h5 as soon as it is complete (docs/hdf5-schema.md,\n"
       "nlcs.pokes), so a killed run keeps every completed poke;\n"
-      "--resume finishes it. Faults are retried --max-attempts times per poke, then\n"
+      "--resume finishes it. Once complete, the file is rewritten compressed (under a\n"
+      "temporary name, checked, then renamed). Faults are retried --max-attempts times per poke, then\n"
       "reported with the poke index. An existing POKES.h5 is replaced only with\n"
       "--force; the poke file is locked while it is written, so a second acquire on it\n"
       "is refused.\n\n"
@@ -72,7 +74,10 @@ int RunAcquire(const std::vector<std::string>& args) {
       ("max-attempts", po::value(&max_attempts)->default_value(3), "attempts per poke before giving up")
       ("full-frames", "store whole detector frames beside the channel ROIs (larger; for a lab "
                       "that wants the raw chip, e.g. to redo the ROI cuts)")
-      ("resume", "finish an unfinished POKES.h5 (the same scene and plan)")
+      ("no-compress", "keep the journal's uncompressed layout when the set is complete (by "
+                      "default it is rewritten shuffled + deflated, about a quarter of the size)")
+      ("resume", "finish an unfinished POKES.h5 (the same scene and plan), or compress a "
+                 "complete one that is not yet")
       ("force", "replace an existing POKES.h5, and acquire even where the estimates of its size "
                 "or of the simulator's memory exceed what the machine has")
       ("replay", po::value(&replay),
@@ -95,6 +100,7 @@ int RunAcquire(const std::vector<std::string>& args) {
   request.resume = vm.count("resume") > 0;
   request.force = vm.count("force") > 0;
   request.full_frames = vm.count("full-frames") > 0;
+  request.compress = vm.count("no-compress") == 0;
   // Unset settings are the defaults, or on --resume the journal's own.
   if (!vm["pattern"].defaulted()) request.pattern = pattern_name;
   if (!vm["amplitude"].defaulted()) request.amplitude = Quantity("amplitude", amplitude_text, Dimension::kLength);
@@ -140,8 +146,17 @@ int RunAcquire(const std::vector<std::string>& args) {
   const hw::AcquisitionSummary& summary = outcome.summary;
   std::cout << "wrote " << output_path << ": " << summary.completed << " pokes (" << outcome.pattern << ", "
             << outcome.amplitude * 1e9 << " nm, " << outcome.frames_per_poke << " frame(s) each)";
-  if (summary.already_done > 0) std::cout << ", resumed after poke " << summary.already_done - 1;
+  if (summary.already_done == summary.planned) {
+    std::cout << ", all acquired before";
+  } else if (summary.already_done > 0) {
+    std::cout << ", resumed after poke " << summary.already_done - 1;
+  }
   if (summary.faults > 0) std::cout << ", " << summary.faults << " fault(s) retried";
+  if (outcome.compression && outcome.compression->compressed) {
+    std::cout << "; compressed " << FormatBytes(outcome.compression->bytes_before) << " -> "
+              << FormatBytes(outcome.compression->bytes_after) << " in "
+              << FormatSeconds(outcome.compression->seconds);
+  }
   std::cout << "\n";
   return kExitOk;
 }

@@ -24,10 +24,21 @@ grep -q "wrote clean.h5: 65 pokes (pushpull, 50 nm, 2 frame(s) each)" clean.log
 $CHECK valid clean.h5 --complete
 h5dump -H clean.h5 > /dev/null
 # Schema 2: the ROIs' integer sums (12-bit, 2 frames: uint16), one chunk per
-# poke allocated at creation; whole frames only with --full-frames (the same ROIs, bit
-# for bit: without it the camera reads only the ROIs, with it whole frames);
-# a noiseless camera's expected ADU as float32 means.
+# poke, compressed once complete (allocated at creation and unfiltered with
+# --no-compress: the journal's layout, the same bits); whole frames only with
+# --full-frames (the same ROIs, bit for bit: without it the camera reads only
+# the ROIs, with it whole frames); a noiseless camera's expected ADU as
+# float32 means.
+grep -q "; compressed .* -> .* in " clean.log || { cat clean.log; fail "no compression reported"; }
 $CHECK layout clean.h5
+"$NLCS" acquire "$SCENE" -o journal.h5 --frames 2 --settle 0 --no-compress > journal.log
+$CHECK layout journal.h5 --journal
+$CHECK same clean.h5 journal.h5
+# A resume of a complete journal compresses it, and only that.
+"$NLCS" acquire "$SCENE" -o journal.h5 --resume > journal.log
+grep -q "all acquired before; compressed" journal.log || { cat journal.log; fail "resume did not compress"; }
+$CHECK layout journal.h5
+$CHECK same clean.h5 journal.h5
 "$NLCS" acquire "$SCENE" -o full.h5 --frames 2 --settle 0 --full-frames > /dev/null
 $CHECK layout full.h5 --full-frames
 $CHECK same clean.h5 full.h5

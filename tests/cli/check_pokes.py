@@ -5,10 +5,13 @@ usage: check_pokes.py valid POKES.h5 [--complete] [--min-completed N]
        check_pokes.py prefix PART.h5 WHOLE.h5 PART's completed pokes equal WHOLE's first ones
        check_pokes.py faults POKES.h5 N [KIND...] N faults recorded, all recovered, of these kinds
        check_pokes.py fits POKES.h5 DIR       write POKES.h5 as a lab's FITS folder (docs/hardware.md)
-       check_pokes.py layout POKES.h5 [--full-frames] [--means]
+       check_pokes.py layout POKES.h5 [--full-frames] [--means] [--journal]
                                               schema 2 storage: integer sums (or float32 means)
-                                              of the ROIs, one chunk (allocated at creation) per
-                                              poke; whole frames only with --full-frames
+                                              of the ROIs, one chunk per poke; whole frames only
+                                              with --full-frames; a complete file compressed
+                                              (shuffle + deflate + Fletcher-32), or with
+                                              --journal (--no-compress, unfinished) unfiltered
+                                              chunks allocated at creation
 Exit status 0 if the check holds; an assertion names what failed.
 """
 import sys
@@ -125,7 +128,7 @@ def to_fits(path, folder):
         out.write("\n".join(rows) + "\n")
 
 
-def layout(path, full_frames=False, means=False):
+def layout(path, full_frames=False, means=False, journal=False):
     f = h5py.File(path, "r")
     assert f.attrs["nlcs_schema_version"] == 2, dict(f.attrs)
     e = f["entry"]
@@ -140,9 +143,16 @@ def layout(path, full_frames=False, means=False):
         want = np.float32 if means else (np.uint16 if frames * max_adu <= 65535 else np.uint32)
         assert d.dtype == want, (name, d.dtype, want)
         assert d.chunks == (1,) + d.shape[1:], (name, d.chunks)
-        # Unfiltered and allocated at creation: storing a poke never changes the file's structure.
-        assert not d.shuffle and d.compression is None and not d.fletcher32, (name, d.compression)
-        assert d.id.get_storage_size() == d.size * d.dtype.itemsize, (name, d.id.get_storage_size())
+        if journal:
+            # Unfiltered and allocated at creation: storing a poke never changes the file's structure.
+            assert int(e.attrs["compressed"]) == 0
+            assert not d.shuffle and d.compression is None and not d.fletcher32, (name, d.compression)
+            assert d.id.get_storage_size() == d.size * d.dtype.itemsize, (name, d.id.get_storage_size())
+        else:
+            # Rewritten once complete: every chunk shuffled, deflated and checksummed.
+            assert int(e.attrs["compressed"]) == 1 and int(e.attrs["complete"]) == 1
+            assert d.shuffle and d.compression == "gzip" and d.fletcher32, (name, d.compression)
+            assert d.id.get_storage_size() < d.size * d.dtype.itemsize, (name, d.id.get_storage_size())
         x = d[:n]
         assert (x >= 0).all() and (x <= (1 if means else frames) * max_adu).all(), name
         if not means:
@@ -161,7 +171,7 @@ elif cmd == "prefix":
 elif cmd == "faults":
     faults(sys.argv[2], int(sys.argv[3]), sys.argv[4:])
 elif cmd == "layout":
-    layout(sys.argv[2], "--full-frames" in sys.argv[3:], "--means" in sys.argv[3:])
+    layout(sys.argv[2], "--full-frames" in sys.argv[3:], "--means" in sys.argv[3:], "--journal" in sys.argv[3:])
 elif cmd == "fits":
     to_fits(sys.argv[2], sys.argv[3])
 else:

@@ -74,38 +74,47 @@ refused retrieve-cut "cut.h5: truncated or damaged (1000000 bytes, HDF5 expects"
   "$NLCS" retrieve cut.h5 -o cut-result.h5
 refused info-missing "missing.h5: the HDF5 file does not exist" "$NLCS" info missing.h5
 
-# A poke file: a flipped byte in a compressed frame chunk (Fletcher-32), a
+# A poke file: a flipped byte in a compressed frame chunk (HDF5's Fletcher-32)
+# and in a journal's unfiltered chunk (--no-compress: nlcs's CRC-32), a
 # read-back off the plan, a cut journal.
 SCENE=$SRC/tests/scenes/imat-small.toml
 "$NLCS" acquire "$SCENE" -o pokes.h5 --noiseless --amplitude 25nm --settle 0 > /dev/null
+"$NLCS" acquire "$SCENE" -o journal.h5 --noiseless --amplitude 25nm --settle 0 --no-compress > /dev/null
 "$NLCS" info pokes.h5 | grep -q "65 of 65 poke(s)" || fail "nlcs info does not summarise the poke file"
 cp pokes.h5 flipped-pokes.h5
+cp journal.h5 flipped-journal.h5
 cp pokes.h5 readback.h5
 $PY - << 'PY'
 import h5py
-with h5py.File("flipped-pokes.h5", "r") as f:
-    info = f["entry/channels/z200/data"].id.get_chunk_info(7)
-with open("flipped-pokes.h5", "r+b") as out:
-    at = info.byte_offset + info.size // 2  # inside the poke's chunk
-    out.seek(at)
-    b = out.read(1)
-    out.seek(at)
-    out.write(bytes([b[0] ^ 0x01]))
+for name in ("flipped-pokes.h5", "flipped-journal.h5"):
+    with h5py.File(name, "r") as f:
+        info = f["entry/channels/z200/data"].id.get_chunk_info(7)
+    with open(name, "r+b") as out:
+        at = info.byte_offset + info.size // 2  # inside the poke's chunk
+        out.seek(at)
+        b = out.read(1)
+        out.seek(at)
+        out.write(bytes([b[0] ^ 0x01]))
 with h5py.File("readback.h5", "r+") as f:
     d = f["entry/pokes/applied_command"]
     row = d[9]
     row[4] = row[4] * 1.22 + 1e-7  # the DM 'read back' a command 0.1 um off
     d[9] = row
 PY
-refused imat-flipped "flipped-pokes.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
+refused imat-flipped "flipped-pokes.h5:/entry/channels/z200/data: cannot read entry 7 (checksum mismatch" \
   "$NLCS" imat "$SCENE" flipped-pokes.h5 -o imat.h5 --poke-iterations 2
 [ ! -e imat.h5 ] || fail "an interaction matrix was written from a damaged poke"
-refused info-flipped-pokes "flipped-pokes.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
+refused info-flipped-pokes "flipped-pokes.h5:/entry/channels/z200/data: cannot read entry 7 (checksum mismatch" \
   "$NLCS" info flipped-pokes.h5
+refused imat-flipped-journal "flipped-journal.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
+  "$NLCS" imat "$SCENE" flipped-journal.h5 -o imat.h5 --poke-iterations 2
+[ ! -e imat.h5 ] || fail "an interaction matrix was written from a damaged poke"
+refused info-flipped-journal "flipped-journal.h5:/entry/channels/z200/data: poke 7: checksum mismatch (CRC-32 /entry/pokes/crc32)" \
+  "$NLCS" info flipped-journal.h5
 refused imat-readback "readback.h5:/entry/pokes/applied_command: poke 9, actuator 4: the DM read back" \
   "$NLCS" imat "$SCENE" readback.h5 -o imat.h5 --poke-iterations 2
-half=$(($(stat -c %s pokes.h5) / 2))
-head -c "$half" pokes.h5 > cut-pokes.h5
+half=$(($(stat -c %s journal.h5) / 2))
+head -c "$half" journal.h5 > cut-pokes.h5
 start=$(date +%s)
 refused imat-cut "cut-pokes.h5: truncated or damaged ($half bytes, HDF5 expects" \
   "$NLCS" imat "$SCENE" cut-pokes.h5 -o imat.h5

@@ -130,8 +130,10 @@ expect_full fits "$MNT/fits/frame.fits" -- "$TO_FITS" lab.h5 "$MNT/fits"
 # acquisition stopped by a fault at poke 0 leaves just the header).
 "$NLCS" acquire "$IMAT" -o header.h5 --noiseless --amplitude 25nm --settle 0 \
   --inject-fault timeout@0x3 > /dev/null 2>&1 && fail "the injected fault did not stop the acquisition"
+"$NLCS" acquire "$IMAT" -o whole-journal.h5 --noiseless --amplitude 25nm --settle 0 --no-compress > /dev/null \
+  || fail "acquire whole-journal.h5"
 header=$(du -B1 header.h5 | cut -f1)
-whole=$(du -B1 pokes.h5 | cut -f1)
+whole=$(du -B1 whole-journal.h5 | cut -f1)
 per_poke=$(((whole - header) / 65))
 rm -f "$MNT"/*.h5 "$MNT/filler"
 fill $((header + 5 * per_poke / 2 + ROOM))
@@ -145,4 +147,23 @@ rm -f "$MNT/filler"
   || fail "acquire --resume after freeing space"
 $PY "$SRC/tests/cli/check_pokes.py" same pokes.h5 "$MNT/journal.h5" || fail "the resumed journal differs"
 $PY "$SRC/tests/cli/check_pokes.py" valid "$MNT/journal.h5" --complete || fail "the resumed journal is incomplete"
+
+# A complete journal whose compressed copy does not fit: the journal is kept
+# as it was, complete and usable, with one warning, and the command succeeds
+# (every poke is in); a later --resume with room compresses it.
+rm -f "$MNT"/*.h5 "$MNT/filler"
+cp whole-journal.h5 "$MNT/journal.h5"
+fill $ROOM
+"$NLCS" acquire "$IMAT" -o "$MNT/journal.h5" --resume --quiet > compress.out 2> compress.err \
+  || { cat compress.err; fail "compressing onto a full disk: exit $?, expected 0"; }
+[ "$(wc -l < compress.err)" -eq 1 ] || { cat compress.err; fail "compress: expected one warning line"; }
+grep -q "complete, but not compressed (.*No space left on device" compress.err \
+  || { cat compress.err; fail "compress: the warning does not say why"; }
+cmp -s whole-journal.h5 "$MNT/journal.h5" || fail "compress: the journal was changed"
+[ -z "$(find "$MNT" -name '*.tmp.*')" ] || fail "compress: temporary file left behind"
+rm -f "$MNT/filler"
+"$NLCS" acquire "$IMAT" -o "$MNT/journal.h5" --resume --quiet > /dev/null || fail "compress with room"
+$PY "$SRC/tests/cli/check_pokes.py" layout "$MNT/journal.h5" --means || fail "not compressed"
+$PY "$SRC/tests/cli/check_pokes.py" same pokes.h5 "$MNT/journal.h5" || fail "the compressed journal differs"
+echo "ok: compress: $(cat compress.err)"
 echo "enospc CLI ok"

@@ -711,9 +711,21 @@ TEST_CASE("Acquire: journal rules, its size bound, and the lock that keeps a sec
     CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate),
                          doctest::Contains("poke file is in use by another nlcs process"), IoError);
   }
+  request.compress = false;
   const hw::AcquireOutcome done = hw::Acquire(scene, request, simulate);
   CHECK(done.summary.already_done == 3);
   CHECK(done.summary.completed == done.summary.planned);
+  CHECK_FALSE(done.compression);
+  CHECK_FALSE(PokeReader(path).header().compressed);
+  // A resume of a complete journal not yet compressed (--no-compress, or a
+  // run killed while compressing) only compresses it.
+  request.compress = true;
+  const hw::AcquireOutcome compressed = hw::Acquire(scene, request, simulate);
+  REQUIRE(compressed.compression);
+  CHECK(compressed.compression->compressed);
+  CHECK(compressed.summary.already_done == compressed.summary.planned);
+  CHECK(PokeReader(path).header().compressed);
+  CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("already complete"), IoError);
   // --force replaces the complete journal by a new one.
   request.resume = false;
   request.force = true;
@@ -722,6 +734,112 @@ TEST_CASE("Acquire: journal rules, its size bound, and the lock that keeps a sec
   request.inputs = {path};
   CHECK_THROWS_WITH_AS(hw::Acquire(scene, request, simulate), doctest::Contains("is also an input"), IoError);
   fs::remove(path);
+}
+
+// Everything a poke file holds beside its pixels, for comparisons.
+struct Record {
+  std::vector<std::vector<double>> rois;
+  std::vector<double> frames, applied;
+  std::vector<std::int64_t> crc;
+  std::vector<std::string> times;
+  std::string scene;
+  std::vector<PokeFault> faults;
+};
+Record Everything(const std::string& path) {
+  Record r;
+  r.rois = StoredRois(path);
+  const h5::File f = h5::File::OpenReadOnly(path);
+  const h5::Group entry = f.OpenGroup("entry");
+  const h5::Group pokes = entry.OpenGroup("pokes");
+  if (pokes.Has("data")) r.frames = pokes.OpenDataset("data").Read<double>();
+  r.applied = pokes.OpenDataset("applied_command").Read<double>();
+  r.crc = pokes.OpenDataset("crc32").Read<std::int64_t>();
+  r.times = pokes.OpenDataset("utc_time").ReadFixedStrings();
+  r.scene = entry.OpenDataset("scene").ReadString();
+  r.faults = PokeReader(path).Faults();
+  return r;
+}
+
+TEST_CASE("a complete journal is compressed to the same bits, checked, and left alone if anything fails") {
+  const std::string path = Scratch("compress.h5");
+  Bench b({{"timeout", 2, 1}, {"corrupted", 4, 1}});
+  PokeHeader h = b.Header(2);
+  h.full_frames = true;  // the frames too
+  {
+    PokeWriter w = PokeWriter::Create(path, h);
+    // An incomplete journal is not compressed: it is still being written.
+    CHECK_THROWS_WITH_AS(CompressPokeFile(path), doctest::Contains("only a complete poke file"), IoError);
+    hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast());
+  }
+  const Record before = Everything(path);
+  const PokeHeader journal = PokeReader(path).header();
+  CHECK_FALSE(journal.compressed);
+  const double journal_bytes = static_cast<double>(fs::file_size(path));
+
+  std::vector<long> seen;
+  const PokeCompression c = CompressPokeFile(path, [&](const Progress& p) {
+    CHECK(p.stage == "acquire: compressing");
+    seen.push_back(p.done);
+  });
+  CHECK(c.compressed);
+  CHECK(c.bytes_before == journal_bytes);
+  CHECK(c.bytes_after == static_cast<double>(fs::file_size(path)));
+  // Shot-noise frames of a few hundred ADU in uint16: well under half.
+  CHECK(c.bytes_after < 0.5 * c.bytes_before);
+  CHECK(seen.size() == 2 * b.plan.commands.rows());
+  const Record after = Everything(path);
+  CHECK(after.rois == before.rois);
+  CHECK(after.frames == before.frames);
+  CHECK(after.applied == before.applied);
+  CHECK(after.crc == before.crc);
+  CHECK(after.times == before.times);
+  CHECK(after.scene == before.scene);
+  REQUIRE(after.faults.size() == 2);
+  CHECK(after.faults[1].kind == "corrupted");
+  CHECK(after.faults[1].recovered);
+  const PokeReader r(path);
+  CHECK(r.complete());
+  CHECK(r.header().compressed);
+  CHECK(r.header().provenance.seeds == journal.provenance.seeds);
+  CHECK(r.header().provenance.utc_time == journal.provenance.utc_time);
+  CHECK(LoadPokeSet(r).images.size() == static_cast<size_t>(b.plan.commands.rows()));
+  {
+    const h5::File f = h5::File::OpenReadOnly(path);
+    const h5::Group entry = f.OpenGroup("entry");
+    CHECK(entry.IntAttribute("compressed") == 1);
+    // Compressed chunks carry HDF5's checksum; the journal's did not.
+    CHECK(entry.OpenGroup("pokes").OpenDataset("data").HasChecksum());
+    CHECK(entry.OpenGroup("channels").OpenGroup(h.channels[0].name).OpenDataset("data").HasChecksum());
+  }
+  // Once is enough.
+  CHECK_FALSE(CompressPokeFile(path).compressed);
+
+  // A journal whose data no longer matches its CRC-32 is refused and kept as it was.
+  const std::string damaged = Scratch("compress-damaged.h5");
+  {
+    PokeWriter w = PokeWriter::Create(damaged, h);
+    Bench fresh;
+    hw::RunAcquisition(*fresh.devices.camera, *fresh.devices.dm, w, fresh.plan, Fast());
+  }
+  {
+    h5::File f = h5::File::OpenReadWrite(damaged);
+    h5::Dataset crc = f.OpenGroup("entry").OpenGroup("pokes").OpenDataset("crc32");
+    std::vector<std::int64_t> row = crc.ReadSlice<std::int64_t>(3);
+    row[1] ^= 1;
+    crc.WriteSlice(3, row.data());
+    f.Close();
+  }
+  const Record kept = Everything(damaged);
+  const double kept_bytes = static_cast<double>(fs::file_size(damaged));
+  CHECK_THROWS_WITH_AS(CompressPokeFile(damaged), doctest::Contains("poke 3 does not match its CRC-32"), IoError);
+  CHECK(static_cast<double>(fs::file_size(damaged)) == kept_bytes);
+  CHECK(Everything(damaged).rois == kept.rois);
+  CHECK_FALSE(PokeReader(damaged).header().compressed);
+  for (const auto& entry : fs::directory_iterator(fs::path(damaged).parent_path())) {
+    CHECK_MESSAGE(entry.path().string().rfind(damaged + ".tmp", 0) != 0, "left behind: ", entry.path());
+  }
+  fs::remove(path);
+  fs::remove(damaged);
 }
 
 TEST_CASE("poke file v2: camera counts round-trip exactly as integer sums in the narrowest type") {
