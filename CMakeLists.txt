@@ -62,6 +62,7 @@ add_subdirectory(pipeline)
 add_subdirectory(calib)
 add_subdirectory(control)
 add_subdirectory(tools)
+include(cmake/install.cmake)  # cmake --install, find_package(nlcs), nlcs.pc (docs/package.md)
 
 if(NLCS_BUILD_TESTS)
   enable_testing()

@@ -4,7 +4,7 @@ add_library(nlcs_optics
   collins_kernel_avx512.cc fft.cc grid.cc propagators.cc
   resample.cc select.cc zernike.cc unwrap.cc)
 add_library(nlcs::optics ALIAS nlcs_optics)
-target_include_directories(nlcs_optics PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(nlcs_optics PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 # 64-byte aligned Eigen heap arrays let FFTW's SIMD plans run on them without a copy.
 # Public: every translation unit must agree on Eigen's alignment.
 target_compile_definitions(nlcs_optics PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
