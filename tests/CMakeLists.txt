@@ -212,6 +212,19 @@ add_test(NAME cli:dm-plugin
                  $<TARGET_FILE:nlcs_hw_simulated_dm> $<TARGET_FILE_DIR:nlcs_test_dm>)
 set_tests_properties(cli:dm-plugin PROPERTIES LABELS cli COST 10)
 
+# nlcs as an installed package (issue 18, item 4): cmake --install into the
+# test's folder, the outside project tests/package built with find_package and
+# with pkg-config, run; the same compiler and sanitizer flags as this build.
+set(nlcs_consumer_flags "")
+if(NLCS_SANITIZE)
+  set(nlcs_consumer_flags "-fsanitize=address,undefined")
+endif()
+add_test(NAME cli:package
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/package.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/cli-package ${CMAKE_COMMAND} "${CMAKE_GENERATOR}"
+                 ${CMAKE_C_COMPILER} ${CMAKE_CXX_COMPILER} "${nlcs_consumer_flags}")
+set_tests_properties(cli:package PROPERTIES LABELS cli COST 50)
+
 # The CLI's FFT wisdom store (optics/fft.h) lives in the build tree, never in
 # the user's ~/.cache (every add_test above; the doctest suites open none).
 get_property(nlcs_command_tests DIRECTORY PROPERTY TESTS)
