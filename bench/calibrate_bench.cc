@@ -102,16 +102,8 @@ int main(int argc, char** argv) {
     // The fit's unit of work before (the camera's pixels) and now (b x b binned).
     Scene model = nominal;
     model.dm.shape.clear();
-    Scene binned = model;
-    binned.detector.pixel_pitch *= b;
-    binned.detector.nx /= b;
-    binned.detector.ny /= b;
-    binned.detector.rois.clear();
-    for (size_t c = 0; c < rois.size(); ++c) {
-      binned.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x / b, rois[c].y / b, rois[c].size / b});
-    }
     // The model the fit runs: binned, at the fit's pupil samples.
-    binned.simulation.pupil_samples = std::min(nominal.simulation.pupil_samples, kCalibrationPupilSamples);
+    const Scene binned = CalibrationBinnedScene(CalibrationModelScene(nominal, rois, o), b);
     const double after = ModelSeconds(binned, pokes, 2);
     std::printf("lab-f500: one model evaluation as the fit runs it (flat + 8 pokes, 4 channels, "
                 "binned %dx%d to %d px, %d-sample pupil, %dx oversampling): %.2f s\n",

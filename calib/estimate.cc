@@ -39,15 +39,7 @@ ResourceEstimate EstimateCalibrationFit(const Scene& scene, const CalibrationFit
   const Scene model = CalibrationModelScene(scene, rois, options);
   const SensorLayout layout = DeriveLayout(model);
   const int b = options.model_binning > 0 ? options.model_binning : CalibrationBinning(scene, rois, options);
-  // The model runs on b x b binned ROIs.
-  Scene binned = model;
-  binned.detector.pixel_pitch *= b;
-  binned.detector.nx /= b;
-  binned.detector.ny /= b;
-  binned.detector.rois.clear();
-  for (size_t c = 0; c < rois.size(); ++c) {
-    binned.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x / b, rois[c].y / b, rois[c].size / b});
-  }
+  const Scene binned = CalibrationBinnedScene(model, b);  // the model runs on b x b binned ROIs
   const SensorLayout binned_layout = DeriveLayout(binned);
   ResourceEstimate e = EstimateSimulation(binned, binned_layout);
   e.memory_bytes *= std::max(1, options.threads);  // a simulator per thread at the Jacobian

@@ -99,13 +99,29 @@ RealArray<double> Bin(const RealArray<double>& image, int b) {
   return out;
 }
 
-// The model scene for b x b binned pixels: pitch x b, the chip and the ROIs
-// in binned pixels (the model centres each channel on its ROI, so only the
-// ROI side matters), the centre shifts in binned pixels. The simulator puts
-// the axis floor(n m / 2) / m + shift + 1/2 pixels from an n-pixel ROI's
-// edge at oversampling m (optics/grid.h: x_j = (j - N/2) dx, N = n m); the
-// binned shift keeps that point where it is on the camera.
-Scene BinnedScene(Scene s, int b) {
+}  // namespace
+
+Scene CalibrationModelScene(const Scene& nominal, const std::vector<Roi>& rois,
+                            const CalibrationFitOptions& options) {
+  Scene base = nominal;
+  base.turbulence.enabled = false;
+  base.dm.shape.clear();
+  base.simulation.pupil_samples = options.model_pupil_samples > 0
+                                      ? options.model_pupil_samples
+                                      : std::min(nominal.simulation.pupil_samples, kCalibrationPupilSamples);
+  if (options.model_oversample > 0) base.simulation.pixel_oversample = options.model_oversample;
+  base.detector.rois.clear();
+  for (size_t c = 0; c < rois.size(); ++c) {
+    base.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x, rois[c].y, rois[c].size});
+  }
+  return base;
+}
+
+// The simulator puts the axis floor(n m / 2) / m + shift + 1/2 pixels from an
+// n-pixel ROI's edge at oversampling m (optics/grid.h: x_j = (j - N/2) dx,
+// N = n m); the binned shift keeps that point where it is on the camera. The
+// model centres each channel on its ROI, so only the ROI side matters.
+Scene CalibrationBinnedScene(Scene s, int b) {
   if (b == 1) return s;
   const int m = s.simulation.pixel_oversample;
   auto edge_to_axis = [m](int n) { return static_cast<double>(n * m / 2) / m + 0.5; };  // minus the shift
@@ -123,24 +139,6 @@ Scene BinnedScene(Scene s, int b) {
     }
   }
   return s;
-}
-
-}  // namespace
-
-Scene CalibrationModelScene(const Scene& nominal, const std::vector<Roi>& rois,
-                            const CalibrationFitOptions& options) {
-  Scene base = nominal;
-  base.turbulence.enabled = false;
-  base.dm.shape.clear();
-  base.simulation.pupil_samples = options.model_pupil_samples > 0
-                                      ? options.model_pupil_samples
-                                      : std::min(nominal.simulation.pupil_samples, kCalibrationPupilSamples);
-  if (options.model_oversample > 0) base.simulation.pixel_oversample = options.model_oversample;
-  base.detector.rois.clear();
-  for (size_t c = 0; c < rois.size(); ++c) {
-    base.detector.rois.push_back({static_cast<int>(c + 1), rois[c].x, rois[c].y, rois[c].size});
-  }
-  return base;
 }
 
 namespace {
@@ -296,7 +294,7 @@ class Problem {
     const int n_sets = static_cast<int>(sets.size());
     std::vector<std::unique_ptr<SystemSimulator>> sims(n_sets);
     ParallelFor(n_sets, options_.threads, [&](int i) {
-      sims[i] = std::make_unique<SystemSimulator>(BinnedScene(SceneAt(sets[i]), binning_), 1);
+      sims[i] = std::make_unique<SystemSimulator>(CalibrationBinnedScene(SceneAt(sets[i]), binning_), 1);
     });
     std::vector<Images> out(n_sets, Images(num_pokes));
     const int jobs = n_sets * static_cast<int>(num_pokes);

@@ -152,6 +152,13 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
 Scene CalibrationModelScene(const Scene& nominal, const std::vector<Roi>& rois,
                             const CalibrationFitOptions& options);
 
+// `model` (a CalibrationModelScene, fitted values written in or not) on b x b
+// binned camera pixels, as FitCalibration's simulator runs it: pixel pitch
+// x b, the chip and the ROIs in binned pixels, the centre shifts converted
+// so each channel's axis stays where it is on the camera. b = 1 returns
+// `model`; b must divide every ROI side (CalibrationBinning's choice does).
+Scene CalibrationBinnedScene(Scene model, int b);
+
 // The model binning FitCalibration uses for `options` on `rois` (see
 // CalibrationFitOptions::model_binning); throws InvalidArgument for an
 // explicit binning that does not divide every ROI side.
