@@ -1,6 +1,6 @@
 #include "optics/collins_kernel.h"
 
-#include <Eigen/Core>
+#include "optics/internal/collins_product.h"
 
 namespace nlcs::collins_kernel {
 
@@ -31,11 +31,7 @@ void Product(const std::complex<float>* ey, int n_out_y, int n_in_y, const std::
              int n_in_x, const std::complex<float>* ex, int n_out_x, std::complex<float>* out) {
   if (UsesAvx512()) return ProductAvx512(ey, n_out_y, n_in_y, in, n_in_x, ex, n_out_x, out);
   if (UsesAvx2()) return ProductAvx2(ey, n_out_y, n_in_y, in, n_in_x, ex, n_out_x, out);
-  using Matrix =
-      Eigen::Matrix<std::complex<float>, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  const Eigen::Map<const Matrix> a(ey, n_out_y, n_in_y), f(in, n_in_y, n_in_x),
-      b(ex, n_out_x, n_in_x);
-  Eigen::Map<Matrix>(out, n_out_y, n_out_x).noalias() = a * f * b.transpose();
+  ProductBody(ey, n_out_y, n_in_y, in, n_in_x, ex, n_out_x, out);
 }
 
 }  // namespace nlcs::collins_kernel
