@@ -9,6 +9,7 @@
 #include <random>
 #include <string>
 
+#include "io/pokes.h"
 #include "optics/aperture.h"
 #include "optics/field.h"
 
@@ -55,6 +56,36 @@ std::string MessageOf(Call&& call) {
     return e.what();
   }
   return "(no error)";
+}
+
+// The one channel of the tiny poke and run files the io and hw tests write:
+// "c1", Fresnel, ABCD [1 0.1; 0 1], the 8-pixel ROI at (4, 4), 10 um pixels.
+inline ChannelRecord TinyChannel() {
+  ChannelRecord c;
+  c.name = "c1";
+  c.regime = "fresnel";
+  c.abcd = {1, 0.1, 0, 1};
+  c.roi = {4, 4, 8};
+  c.pitch = 1e-5;
+  return c;
+}
+
+// A poke journal small enough to append hundreds of pokes a second: scene
+// "tiny", TinyChannel() on a 16 x 16 detector of 10 um pixels, a push-pull
+// plan of `num_pokes` zero commands (and patterns) of 2 actuators, 10 nm of
+// surface per unit pattern. Tests set what they exercise on top.
+inline PokeHeader TinyPokeHeader(int num_pokes) {
+  PokeHeader h;
+  h.scene_name = "tiny";
+  h.channels = {TinyChannel()};
+  h.detector_nx = h.detector_ny = 16;
+  h.pixel_pitch = 1e-5;
+  h.pattern = "pushpull";
+  h.amplitude = 1e-8;
+  h.num_actuators = 2;
+  h.commands = Eigen::MatrixXd::Zero(num_pokes, 2);
+  h.patterns = Eigen::MatrixXd::Zero(num_pokes, 2);
+  return h;
 }
 
 // A smooth-edged random field (seeded): complex Gaussian noise inside a

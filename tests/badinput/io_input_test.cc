@@ -35,13 +35,11 @@ std::string ErrorOf(auto&& call) {
   const std::string m = test::MessageOf<IoError>(call);
   return m == "(no error)" ? "(no IoError)" : m;
 }
+// test::TinyChannel() before focus (with its z_eff and S), at (4, 2) on the 16 x 12 chip.
 ChannelRecord Channel() {
-  ChannelRecord c;
-  c.name = "c1";
+  ChannelRecord c = test::TinyChannel();
   c.regime = "before-focus";
-  c.abcd = {1, 0.1, 0, 1};
-  c.roi = {4, 2, 8};
-  c.pitch = 1e-5;
+  c.roi.y = 2;
   c.z_eff = 0.15;
   c.scale = 1.5;
   return c;

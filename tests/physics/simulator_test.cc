@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <numbers>
+#include <utility>
+#include <vector>
 
 #include "optics/propagator.h"
 #include "optics/resample.h"
@@ -17,6 +19,31 @@ using namespace nlcs;
 namespace {
 std::string Source(const std::string& relative) {
   return (std::filesystem::path(NLCS_SOURCE_DIR) / relative).string();
+}
+
+// The photon-statistics tests' camera: 512 x 512 pixels of 3.45 um, 16 bits,
+// a 1e5 e- full well.
+DetectorConfig FlatFieldCamera(double read_noise, double gain, double bias) {
+  DetectorConfig config;
+  config.pixel_pitch = 3.45e-6;
+  config.nx = config.ny = 512;
+  config.read_noise = read_noise;
+  config.gain = gain;
+  config.bias = bias;
+  config.full_well = 1e5;
+  config.bit_depth = 16;
+  return config;
+}
+
+// The mean and the variance of a frame's ADU.
+std::pair<double, double> MeanAndVariance(const std::vector<std::uint16_t>& frame) {
+  double sum = 0, sum2 = 0;
+  for (std::uint16_t v : frame) {
+    sum += v;
+    sum2 += double(v) * v;
+  }
+  const double m = sum / frame.size();
+  return {m, sum2 / frame.size() - m * m};
 }
 }  // namespace
 
@@ -72,25 +99,13 @@ TEST_CASE("flux per channel follows the split ratios and the photon budget") {
 }
 
 TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
-  DetectorConfig config;
-  config.pixel_pitch = 3.45e-6;
-  config.nx = config.ny = 512;
-  config.read_noise = 0.0;
-  config.gain = 1.0;
-  config.bias = 0.0;
-  config.full_well = 1e5;
-  config.bit_depth = 16;
+  DetectorConfig config = FlatFieldCamera(0.0, 1.0, 0.0);
   const Detector detector(config);
   std::mt19937_64 rng(11);
   for (double mean : {20.0, 1000.0}) {
     const RealArray<double> flat = RealArray<double>::Constant(512, 512, mean);
     const std::vector<std::uint16_t> frame = detector.Expose(flat, rng);
-    double sum = 0, sum2 = 0;
-    for (std::uint16_t v : frame) {
-      sum += v;
-      sum2 += double(v) * v;
-    }
-    const double m = sum / frame.size(), var = sum2 / frame.size() - m * m;
+    const auto [m, var] = MeanAndVariance(frame);
     MESSAGE("flat field ", mean, " e-: mean ", m, ", variance ", var);
     // 262144 pixels: the variance estimate's own scatter is sqrt(2/N) = 0.3 %.
     CHECK(var == doctest::Approx(m).epsilon(0.03));
@@ -102,12 +117,7 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
   config.full_well = 800.0;
   const Detector noisy(config);
   const std::vector<std::uint16_t> frame = noisy.Expose(RealArray<double>::Constant(512, 512, 400.0), rng);
-  double sum = 0, sum2 = 0;
-  for (std::uint16_t v : frame) {
-    sum += v;
-    sum2 += double(v) * v;
-  }
-  const double m = sum / frame.size(), var = sum2 / frame.size() - m * m;
+  const auto [m, var] = MeanAndVariance(frame);
   CHECK(m == doctest::Approx(200.0).epsilon(0.01));
   CHECK(var == doctest::Approx((400.0 + 25.0) / 4.0).epsilon(0.03));
   const std::vector<float> saturated = noisy.ExposeNoiseless(RealArray<double>::Constant(512, 512, 5000.0));
@@ -117,23 +127,11 @@ TEST_CASE("photon noise: variance equals the mean on a flat field within 3 %") {
 // The camera's window readout (per-pixel noise streams, Detector::ExposeWindow)
 // has the same noise model as Expose: Poisson + read noise, gain, bias.
 TEST_CASE("window readout noise: Poisson plus read noise, and any window is the frame's pixels") {
-  DetectorConfig config;
-  config.pixel_pitch = 3.45e-6;
-  config.nx = config.ny = 512;
-  config.read_noise = 5.0;
-  config.gain = 2.0;
-  config.bias = 100.0;
-  config.full_well = 1e5;
-  config.bit_depth = 16;
+  const DetectorConfig config = FlatFieldCamera(5.0, 2.0, 100.0);
   const Detector detector(config);
   const RealArray<double> flat = RealArray<double>::Constant(512, 512, 400.0);
   const std::vector<std::uint16_t> frame = detector.ExposeWindow(flat, 0, 0, 17);
-  double sum = 0, sum2 = 0;
-  for (std::uint16_t v : frame) {
-    sum += v;
-    sum2 += double(v) * v;
-  }
-  const double m = sum / frame.size(), var = sum2 / frame.size() - m * m;
+  const auto [m, var] = MeanAndVariance(frame);
   // 262144 pixels: the mean's scatter is 1e-4 of it, the variance's sqrt(2/N) = 0.3 %.
   CHECK(m == doctest::Approx(100.0 + 200.0).epsilon(0.001));
   CHECK(var == doctest::Approx((400.0 + 25.0) / 4.0).epsilon(0.03));

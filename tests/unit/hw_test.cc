@@ -26,6 +26,7 @@
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "sim/system.h"
+#include "test_util.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
@@ -601,23 +602,8 @@ TEST_CASE("SIGKILL at random moments while pokes are appended never damages the 
   // A tiny journal (16x16 detector, one 8-pixel ROI) so a child process can
   // append hundreds of pokes a second while the parent kills it at random.
   const std::string path = Scratch("sigkill.h5");
-  PokeHeader h;
-  h.scene_name = "tiny";
-  ChannelRecord c;
-  c.name = "c1";
-  c.regime = "fresnel";
-  c.abcd = {1, 0.1, 0, 1};
-  c.roi = {4, 4, 8};
-  c.pitch = 1e-5;
-  h.channels = {c};
-  h.detector_nx = h.detector_ny = 16;
-  h.pixel_pitch = 1e-5;
-  h.pattern = "pushpull";
-  h.amplitude = 1e-8;
-  h.num_actuators = 2;
   constexpr int kPlanned = 5000;  // more than 25 rounds of at most 100 ms of appends can reach
-  h.commands = Eigen::MatrixXd::Zero(kPlanned, 2);
-  h.patterns = Eigen::MatrixXd::Zero(kPlanned, 2);
+  PokeHeader h = test::TinyPokeHeader(kPlanned);
   h.full_frames = true;  // the whole frame and the ROI: both compressed datasets
   { PokeWriter::Create(path, h); }
   const auto file_size = fs::file_size(path);
@@ -727,26 +713,11 @@ TEST_CASE("Acquire: journal rules, its size bound, and the lock that keeps a sec
 TEST_CASE("poke file v2: camera counts round-trip exactly as integer sums in the narrowest type") {
   // A tiny journal: 16x16 detector, one 8-pixel ROI, 2 pokes.
   const auto header = [](int frames, double max_adu) {
-    PokeHeader h;
-    h.scene_name = "tiny";
-    ChannelRecord c;
-    c.name = "c1";
-    c.regime = "fresnel";
-    c.abcd = {1, 0.1, 0, 1};
-    c.roi = {4, 4, 8};
-    c.pitch = 1e-5;
-    h.channels = {c};
-    h.detector_nx = h.detector_ny = 16;
-    h.pixel_pitch = 1e-5;
+    PokeHeader h = test::TinyPokeHeader(2);
     h.bias = 100;
     h.gain = 2.5;
     h.max_adu = max_adu;
     h.frames_per_poke = frames;
-    h.pattern = "pushpull";
-    h.amplitude = 1e-8;
-    h.num_actuators = 2;
-    h.commands = Eigen::MatrixXd::Zero(2, 2);
-    h.patterns = Eigen::MatrixXd::Zero(2, 2);
     return h;
   };
   std::mt19937 rng(11);  // seeded: the same counts on every run
