@@ -1,6 +1,6 @@
 // The real-time path (issue 7, item 3): reconstructions per second and
 // latency percentiles of retrieval/realtime.h on frozen-flow frames of the
-// lab-like loop scene (tests/scenes/loop-lab.toml: 128^2 float grid, the
+// lab-like loop scene (scenes/loop-lab.toml: 128^2 float grid, the
 // binned camera), with the reconstruction error each achieves against the
 // truth. A plain timed program; it measures and never asserts.
 //
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_realtime [ITERATIONS >= 1] [FRAMES >= 20]\n");
     return 2;
   }
-  const Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/tests/scenes/loop-lab.toml");
+  const Scene scene = LoadScene(std::string(NLCS_SOURCE_DIR) + "/scenes/loop-lab.toml");
   std::printf("machine: %s, %u hardware threads, load average %s\n", CpuModel().c_str(),
               std::thread::hardware_concurrency(), LoadAverage().c_str());
 

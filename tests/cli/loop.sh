@@ -129,4 +129,15 @@ set -e
 [ "$code2" -eq 1 ] && grep -q "pictures/mean_residual.png: exists; give --force" pictures.err \
   || { cat pictures.err; fail "--png onto earlier pictures"; }
 [ ! -e other.h5 ] || fail "a refused loop wrote other.h5"
+# The shipped lab loop scene runs as the README says (5 frames of the
+# real-time path; its interaction matrix is most of the time) and closes the loop.
+"$NLCS" loop "$SRC/scenes/loop-lab.toml" -o lab.h5 --realtime --frames 5 --gain 0.35 --quiet > lab.log
+grep -q "wrote lab.h5" lab.log || { cat lab.log; fail "the shipped loop scene"; }
+$PY - <<'PY'
+import h5py
+t = h5py.File("lab.h5", "r")["entry/telemetry"]
+closed, open_ = t["residual_rms_rad"][-1], t["open_loop_rms_rad"][-1]
+# After 4 corrections at gain 0.35 the residual is well below the open loop (about 4x here).
+assert closed < 0.5 * open_, (closed, open_)
+PY
 echo "loop CLI OK"

@@ -136,7 +136,7 @@ TEST_CASE("loop options are validated with the field in the message") {
   CHECK_THROWS_WITH_AS(o.Validate(), doctest::Contains("loop.leak = 1"), InvalidArgument);
 }
 
-// Issue 7, item 1 on the lab-like scene (tests/scenes/loop-lab.toml): the
+// Issue 7, item 1 on the lab-like scene (scenes/loop-lab.toml): the
 // 12x12 DM (140 actuators), the binned camera and the real-time path (128^2,
 // float GS). The loop runs 10 warm-started iterations per frame: at 5 the
 // retrieval lags the residual by more than a frame (a sensor with memory),
@@ -153,7 +153,7 @@ TEST_CASE("lab-like closed loop with the real-time path falls 5x below the open 
 #else
   constexpr int kLabFrames = 60;
 #endif
-  const Scene scene = LoadScene(Source("tests/scenes/loop-lab.toml"));
+  const Scene scene = LoadScene(Source("scenes/loop-lab.toml"));
   const SystemSimulator sim(scene, kLabFrames);
   RealtimeOptions realtime;
   realtime.iterations = 10;

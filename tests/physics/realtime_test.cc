@@ -56,7 +56,7 @@ std::string Source(const std::string& relative) {
 constexpr int kFrames = 30;
 
 struct Fixture {
-  Scene scene = LoadScene(Source("tests/scenes/loop-lab.toml"));
+  Scene scene = LoadScene(Source("scenes/loop-lab.toml"));
   SystemSimulator sim{scene, kFrames};
   Sensor sensor{scene};
   Grid grid = sensor.grid();
@@ -178,7 +178,7 @@ TEST_CASE("real-time path undoes a calibrated channel rotation, allocating nothi
   constexpr int kRun = 12;
   const std::vector<std::string> calibrated = {"calibration.rotation = [0, \"1.5 deg\", 0, 0]",
                                                "calibration.shift_x = [0, 2, 0, 0]"};
-  const Scene rotated = LoadScene(Source("tests/scenes/loop-lab.toml"), calibrated);
+  const Scene rotated = LoadScene(Source("scenes/loop-lab.toml"), calibrated);
   const SystemSimulator sim(rotated, kRun);
   Scene unaware = rotated;
   unaware.calibration.rotation.clear();
