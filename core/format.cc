@@ -1,5 +1,7 @@
 #include "core/format.h"
 
+#include <cstdio>
+
 namespace nlcs {
 
 std::string OneLine(std::string_view text) {
@@ -17,6 +19,12 @@ std::string OneLine(std::string_view text) {
     out += c;
   }
   return out;
+}
+
+std::string SignificantDigits(double value, int digits) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.*g", digits, value);
+  return buffer;
 }
 
 }  // namespace nlcs

@@ -23,4 +23,8 @@ std::string Concat(const Args&... args) {
 // (HDF5's carry a ctime string with its newline).
 std::string OneLine(std::string_view text);
 
+// `value` to `digits` significant digits, as printf's %g gives it ("0.0121",
+// "1.23e+04"): for figures people read, where Concat's 10 digits are noise.
+std::string SignificantDigits(double value, int digits);
+
 }  // namespace nlcs

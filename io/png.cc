@@ -601,11 +601,29 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
     max_cols = std::max(max_cols, image.cols());
   }
 
+  if (!(options.pitch >= 0.0) || !std::isfinite(options.pitch)) {
+    throw InvalidArgument(Concat("PictureOptions.pitch = ", options.pitch, ": must be finite and >= 0"));
+  }
   Picture picture;
   ChooseRange(images, options, &picture.min, &picture.max);
   const double span = picture.max - picture.min;
-  for (int k = 0; k <= 4; ++k) {
-    picture.tick_labels.push_back(TickLabel(picture.min + span * k / 4.0, span));
+  // Colour-bar ticks: the values given, else 5 evenly spaced.
+  std::vector<double> bar_ticks = options.bar_ticks;
+  if (bar_ticks.empty()) {
+    for (int k = 0; k <= 4; ++k) bar_ticks.push_back(picture.min + span * k / 4.0);
+    for (const double v : bar_ticks) picture.tick_labels.push_back(TickLabel(v, span));
+  } else {
+    if (options.bar_tick_labels.size() != bar_ticks.size()) {
+      throw InvalidArgument(Concat("PictureOptions: ", bar_ticks.size(), " bar_ticks but ",
+                                   options.bar_tick_labels.size(), " bar_tick_labels"));
+    }
+    for (const double v : bar_ticks) {
+      if (!(v >= picture.min && v <= picture.max)) {
+        throw InvalidArgument(Concat("PictureOptions.bar_ticks: ", v, " is outside the colour range [",
+                                     picture.min, ", ", picture.max, "]"));
+      }
+    }
+    picture.tick_labels = options.bar_tick_labels;
   }
 
   // Geometry. Sizes are in pixels; text scales with the images so it stays readable.
@@ -638,7 +656,22 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
   y += kLineHeight * text + 6 * text;
   const int image_y = y;
 
-  int x = margin;
+  // Spatial axes: tick labels in mm left of the first image and below each.
+  const bool axes = options.pitch > 0.0;
+  const double pitch_mm = options.pitch * 1e3;
+  const int axis_tick = 3 * text;
+  // Sample j sits at (j - n/2) x pitch (integer n/2, as optics/grid.h places them).
+  const auto ticks_over = [&](Eigen::Index samples) {
+    const Eigen::Index centre = samples / 2;
+    return LinearTicks(-static_cast<double>(centre) * pitch_mm,
+                       static_cast<double>(samples - 1 - centre) * pitch_mm);
+  };
+  int y_label_width = 0;
+  if (axes) {
+    for (const double v : ticks_over(images[0]->rows()))
+      y_label_width = std::max(y_label_width, TextWidth(TickLabel(v, 1.0), text));
+  }
+  int x = margin + (axes ? y_label_width + axis_tick + 2 * text : 0);
   std::vector<int> title_x;
   for (std::size_t k = 0; k < images.size(); ++k) {
     const int width = static_cast<int>(images[k]->cols() * zoom);
@@ -660,7 +693,10 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
   }
   const int right = std::max(label_x + label_width, picture.bar.x + TextWidth(options.units, text));
   picture.width = std::max(right + margin, TextWidth(options.title, title_text) + 2 * margin);
-  picture.height = image_y + static_cast<int>(max_height) + margin;
+  // Below the images: the x tick labels and "mm".
+  const int x_labels_y = image_y + static_cast<int>(max_height) + axis_tick + 2 * text;
+  const int mm_y = x_labels_y + kLineHeight * text;
+  picture.height = (axes ? mm_y + kLineHeight * text : image_y + static_cast<int>(max_height)) + margin;
 
   // Drawing.
   Canvas canvas(picture);
@@ -684,6 +720,35 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
       }
     }
     canvas.Outline(panel, kFrame);
+    if (!axes) continue;
+    // Sample j spans [j, j + 1) x zoom from the panel's left edge, its
+    // centre at coordinate (j - cols / 2) x pitch.
+    const double cols = static_cast<double>(image.cols() / 2), rows = static_cast<double>(image.rows() / 2);
+    const auto at = [&](double v, double centre) {
+      return static_cast<int>(std::floor((v / pitch_mm + centre + 0.5) * static_cast<double>(zoom)));
+    };
+    for (const double v : ticks_over(image.cols())) {
+      const int px = panel.x + std::clamp(at(v, cols), 0, panel.width - 1);
+      canvas.Fill(px, panel.y + panel.height, 1, axis_tick, kFrame);
+      const std::string label = TickLabel(v, 1.0);
+      canvas.Text(px - TextWidth(label, text) / 2, x_labels_y, label, text, kInk);
+      if (k == 0) {
+        picture.x_ticks.push_back(v);
+        picture.x_tick_pixels.push_back(px);
+      }
+    }
+    canvas.Text(panel.x + (panel.width - TextWidth("mm", text)) / 2, mm_y, "mm", text, kInk);
+    if (k != 0) continue;
+    for (const double v : ticks_over(image.rows())) {
+      // Row 0 at the bottom.
+      const int py = panel.y + panel.height - 1 - std::clamp(at(v, rows), 0, panel.height - 1);
+      canvas.Fill(panel.x - axis_tick, py, axis_tick, 1, kFrame);
+      const std::string label = TickLabel(v, 1.0);
+      canvas.Text(panel.x - axis_tick - text - TextWidth(label, text), py - kCapHeight * text / 2, label,
+                  text, kInk);
+      picture.y_ticks.push_back(v);
+      picture.y_tick_pixels.push_back(py);
+    }
   }
 
   const Rect& bar = picture.bar;
@@ -694,8 +759,9 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
   canvas.Outline(bar, kFrame);
   canvas.Text(bar.x, header_y, options.units, text, kInk);
   const int tick_thickness = text <= 2 ? 1 : 2;
-  for (int k = 0; k <= 4; ++k) {
-    const int tick_y = bar.y + static_cast<int>(std::lround((bar.height - 1) * (4 - k) / 4.0));
+  for (size_t k = 0; k < bar_ticks.size(); ++k) {
+    const double t = (bar_ticks[k] - picture.min) / span;
+    const int tick_y = bar.y + static_cast<int>(std::lround((bar.height - 1) * (1.0 - t)));
     canvas.Fill(bar.x + bar.width + 1, tick_y - tick_thickness / 2, tick_length - 1, tick_thickness,
                 kFrame);
     canvas.Text(label_x, tick_y - kCapHeight * text / 2, picture.tick_labels[k], text, kInk);

@@ -38,6 +38,15 @@ struct PictureOptions {
   // Samples with mask <= 0.5 (or NaN) are drawn in a neutral background
   // colour, as are NaN and infinite samples. Must have the image's shape.
   const RealArray<double>* mask = nullptr;
+  // Sample pitch (m). When > 0 each image gets spatial axes in mm from its
+  // centre: ticks and labels below every image and left of the first, and
+  // "mm" under them. 0: no axes.
+  double pitch = 0.0;
+  // Colour-bar ticks at these values, labelled so (the same length, each
+  // inside the colour range), instead of 5 evenly spaced "%.3g" labels:
+  // e.g. -pi, 0, pi for a wrapped phase.
+  std::vector<double> bar_ticks;
+  std::vector<std::string> bar_tick_labels;
   // Integer pixel zoom (>= 0). 0 = choose so the image is about 512 px wide;
   // in a row of n images, about max(256, min(512, 1024 / n)) px each. Never
   // below 1: wider images are drawn 1:1.
@@ -129,6 +138,10 @@ struct Picture {
   Rect bar;                              // the colour bar's coloured area
   double min = 0, max = 1;               // the colour range used
   std::vector<std::string> tick_labels;  // bottom to top
+  // With PictureOptions::pitch: the spatial ticks (mm) of the first image,
+  // left to right and bottom to top, and their pixel columns / rows.
+  std::vector<double> x_ticks, y_ticks;
+  std::vector<int> x_tick_pixels, y_tick_pixels;
 
   Rgb At(int x, int y) const;
 };

@@ -21,7 +21,8 @@
 namespace nlcs {
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
+constexpr double kPi = std::numbers::pi;
+constexpr double kTwoPi = 2.0 * kPi;
 
 // The scene's channels must be the dataset's: same names, ROIs and (unless a
 // calibrated scene is given on purpose) the same z_eff and S.
@@ -286,37 +287,77 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
     const auto picture = [&](const char* name) {
       return OutputTarget{dir + name, request.force, request.inputs, "picture"};
     };
+    // Measured planes: each on its own range (a far plane is much fainter
+    // than a near one), as a fraction of its peak, the peak in the title.
     PictureOptions o;
-    std::vector<std::string> names;
+    std::vector<std::string> names, stretched_names;
     std::vector<RealArray<double>> measured, stretched;
     for (size_t c = 0; c < planes.size(); ++c) {
       // Electrons above dark, as the sensor measures them.
-      measured.push_back(frames.dark == DarkSignal::kInImages
-                             ? RealArray<double>(frames.electrons[c] - sensor.sensor().dark_electrons())
-                             : frames.electrons[c]);
-      names.push_back(planes[c].name);
+      RealArray<double> e = frames.dark == DarkSignal::kInImages
+                                ? RealArray<double>(frames.electrons[c] - sensor.sensor().dark_electrons())
+                                : frames.electrons[c];
+      const double peak = e.maxCoeff();
+      if (peak > 0.0) e /= peak;
+      measured.push_back(std::move(e));
+      names.push_back(Concat(planes[c].name, ": peak ", SignificantDigits(peak, 3), " e-"));
+      stretched_names.push_back(planes[c].name);
       stretched.push_back(planes[c].amplitude.square());
     }
-    o.title = "measured planes (detector frame)";
-    o.units = "e-";
+    o.title = "measured planes (detector frame), each over its own peak";
+    o.units = "of peak";
+    o.min = 0.0;
+    o.max = 1.0;
+    o.pitch = scene.detector.pixel_pitch;
     WritePictureRow(picture("measured.png"), measured, names, o);
-    o.title = "stretched by S onto the common grid";
-    o.units = "norm.";
-    WritePictureRow(picture("stretched.png"), stretched, names, o);
     o = PictureOptions{};
+    o.title = "stretched by S onto the common grid (each plane's power is 1)";
+    o.units = "per sample";
+    o.pitch = grid.dx;
+    WritePictureRow(picture("stretched.png"), stretched, stretched_names, o);
+    o = PictureOptions{};
+    o.pitch = grid.dx;
     o.mask = &r.mask;
     o.units = "rad";
     o.title = "retrieved phase (wrapped)";
     o.colormap = Colormap::kTwilight;
+    o.min = -kPi;
+    o.max = kPi;
+    o.bar_ticks = {-kPi, 0.0, kPi};
+    o.bar_tick_labels = {"-pi", "0", "pi"};
     WritePicture(picture("retrieved-wrapped.png"), r.phase_wrapped, o);
+    o.bar_ticks.clear();
+    o.bar_tick_labels.clear();
     o.colormap = Colormap::kViridis;
-    o.title = "retrieved phase (unwrapped, piston removed)";
-    WritePicture(picture("retrieved.png"), r.phase_unwrapped, o);
+    // Truth and retrieved on one range, so that they compare by eye.
+    std::optional<RealArray<double>> truth;
+    o.min.reset();
+    o.max.reset();
     if (truth_on_grid) {
       const double truth_piston = (*truth_on_grid * r.mask).sum() / r.mask.sum();
-      o.title = "truth phase (piston removed)";
-      WritePicture(picture("truth.png"), (*truth_on_grid - truth_piston) * r.mask, o);
-      o.title = Concat("residual: ", r.residual_rms_waves, " waves RMS");
+      truth = RealArray<double>((*truth_on_grid - truth_piston) * r.mask);
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (const RealArray<double>* a : {&r.phase_unwrapped, &*truth}) {
+        for (Eigen::Index k = 0; k < a->size(); ++k) {
+          if (!(r.mask.data()[k] > 0.5) || !std::isfinite(a->data()[k])) continue;
+          lo = std::min(lo, a->data()[k]);
+          hi = std::max(hi, a->data()[k]);
+        }
+      }
+      if (lo < hi) {
+        o.min = lo;
+        o.max = hi;
+      }
+    }
+    o.title = "retrieved phase (unwrapped, piston removed)";
+    WritePicture(picture("retrieved.png"), r.phase_unwrapped, o);
+    if (truth) {
+      o.title = "truth phase (piston removed), the range of the retrieved";
+      WritePicture(picture("truth.png"), *truth, o);
+      o.min.reset();
+      o.max.reset();
+      o.title = Concat("residual: ", SignificantDigits(r.residual_rms_waves * kTwoPi, 3), " rad RMS (",
+                       SignificantDigits(r.residual_rms_waves, 3), " waves)");
       o.colormap = Colormap::kRedBlue;
       WritePicture(picture("residual.png"), *r.residual, o);
     }
