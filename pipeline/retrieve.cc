@@ -215,6 +215,30 @@ ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& 
   return r;
 }
 
+ResultRecord RetrieveFromImages(const RetrieveRequest& request, const Scene& scene,
+                                std::vector<RealArray<double>> electrons, DarkSignal dark,
+                                const std::optional<Image>& truth, const std::string& input,
+                                const Provenance& provenance) {
+  ValidateRetrieveRequest(request);
+  CheckRetrievalFits(request, scene);
+  PhaseSensor sensor(scene, SensorOptions(request, scene));
+  const SensorLayout& layout = sensor.layout();
+  if (electrons.size() != layout.channels.size()) {
+    throw InvalidArgument(Concat(input, ": ", electrons.size(), " channel images given, the scene has ",
+                                 layout.channels.size(), " channels; give one ROI image per channel in the "
+                                 "scene's order"));
+  }
+  ChannelFrames frames;
+  frames.input = input;
+  frames.electrons = std::move(electrons);
+  frames.dark = dark;
+  frames.truth = truth;
+  for (const ChannelLayout& ch : layout.channels) frames.origins.push_back(Concat(input, ": channel ", ch.name));
+  ResultRecord r = RetrieveImages(request, sensor, frames, provenance);
+  r.frame = request.frame;
+  return r;
+}
+
 namespace {
 
 ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,

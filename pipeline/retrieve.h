@@ -10,6 +10,7 @@
 
 #include "core/progress.h"
 #include "io/result.h"
+#include "optics/resample.h"
 #include "retrieval/solver.h"
 #include "scene/scene.h"
 #include "sensor/sensor.h"
@@ -78,5 +79,16 @@ ResultRecord RetrieveFromDataset(const RetrieveRequest& request, const Provenanc
 // IoError naming the file for a missing or bad file, a shape that is neither
 // the detector's nor the channel's ROI, or NaN pixels.
 ResultRecord RetrieveFromFits(const RetrieveRequest& request, const Provenance& provenance);
+
+// The same from channel images in memory (the Python module's retrieve):
+// one ROI image per channel in the scene's channel order, in electrons above
+// bias (dark kInImages: the sensor removes the mean dark signal) or above a
+// dark frame (kRemoved), and the truth pupil phase (rad) when known, for the
+// residual. `input` names the images in messages and in the result. Throws
+// as RetrieveFromDataset (InvalidArgument for a wrong count or ROI size).
+ResultRecord RetrieveFromImages(const RetrieveRequest& request, const Scene& scene,
+                                std::vector<RealArray<double>> electrons, DarkSignal dark,
+                                const std::optional<Image>& truth, const std::string& input,
+                                const Provenance& provenance);
 
 }  // namespace nlcs

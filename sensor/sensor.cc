@@ -184,26 +184,41 @@ RealtimeInput::RealtimeInput(const Sensor& sensor) : dark_(static_cast<float>(se
   }
 }
 
-const float* const* RealtimeInput::Convert(const std::vector<RealArray<double>>& electrons) {
-  if (electrons.size() != images_.size()) {
-    throw InvalidArgument(Concat("real-time input: ", electrons.size(), " channel images, the scene has ",
+template <typename GetView>
+const float* const* RealtimeInput::ConvertViews(size_t num_images, const GetView& image) {
+  if (num_images != images_.size()) {
+    throw InvalidArgument(Concat("real-time input: ", num_images, " channel images, the scene has ",
                                  images_.size(), " channels"));
   }
   bool finite = true;
   for (size_t c = 0; c < images_.size(); ++c) {
-    const RealArray<double>& in = electrons[c];
-    if (in.rows() != roi_sizes_[c] || in.cols() != roi_sizes_[c]) {
-      throw InvalidArgument(Concat("real-time input: channel ", names_[c], ": image is ", in.cols(), "x", in.rows(),
+    const auto in = image(c);
+    if (in.rows != roi_sizes_[c] || in.cols != roi_sizes_[c]) {
+      throw InvalidArgument(Concat("real-time input: channel ", names_[c], ": image is ", in.cols, "x", in.rows,
                                    " pixels, its ROI ", roi_sizes_[c], "x", roi_sizes_[c]));
     }
     float* out = images_[c].data();
-    for (Eigen::Index k = 0; k < in.size(); ++k) {
-      const double v = in.data()[k];
+    for (Eigen::Index k = 0; k < in.rows * in.cols; ++k) {
+      const auto v = in.data[k];
       finite = finite && std::isfinite(v);
       out[k] = static_cast<float>(v) - dark_;
     }
   }
   return finite ? pointers_.data() : nullptr;
+}
+
+const float* const* RealtimeInput::Convert(const std::vector<RealArray<double>>& electrons) {
+  return ConvertViews(electrons.size(), [&](size_t c) {
+    return View<double>{electrons[c].data(), electrons[c].rows(), electrons[c].cols()};
+  });
+}
+
+const float* const* RealtimeInput::Convert(const std::vector<View<double>>& electrons) {
+  return ConvertViews(electrons.size(), [&](size_t c) { return electrons[c]; });
+}
+
+const float* const* RealtimeInput::Convert(const std::vector<View<float>>& electrons) {
+  return ConvertViews(electrons.size(), [&](size_t c) { return electrons[c]; });
 }
 
 // ------------------------------------------------------------------ PhaseSensor

@@ -146,8 +146,20 @@ class RealtimeInput {
   // or nullptr if a pixel is not finite (nothing is passed on). Throws
   // InvalidArgument for a wrong channel count or ROI size.
   const float* const* Convert(const std::vector<RealArray<double>>& electrons);
+  // The same from images held elsewhere (a NumPy array's buffer): one
+  // row-major rows x cols view per channel, double or float.
+  template <typename T>
+  struct View {
+    const T* data = nullptr;
+    Eigen::Index rows = 0, cols = 0;
+  };
+  const float* const* Convert(const std::vector<View<double>>& electrons);
+  const float* const* Convert(const std::vector<View<float>>& electrons);
 
  private:
+  // Convert's one body: `image(c)` gives channel c's View.
+  template <typename GetView>
+  const float* const* ConvertViews(size_t num_images, const GetView& image);
   float dark_;
   std::vector<int> roi_sizes_;
   std::vector<std::string> names_;
