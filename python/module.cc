@@ -87,10 +87,13 @@ struct ProgressCallback::State {
   StopAt stop = StopAt::kAnyReport;
   std::thread::id caller = std::this_thread::get_id();
   std::mutex mutex;
-  std::unique_ptr<py::error_already_set> pending;  // raised where it could not be thrown, kept
+  // The exception that stops the call: raised (again) at every report where
+  // it may be thrown, so that the call stops even if the library goes on
+  // after the first; the callback is not called once it is set.
+  std::unique_ptr<py::error_already_set> stop_error;
   ~State() {
     py::gil_scoped_acquire gil;
-    pending.reset();
+    stop_error.reset();
     callback = py::object();
   }
 };
@@ -107,18 +110,15 @@ ProgressSink ProgressCallback::Sink() const {
     const bool may_throw = std::this_thread::get_id() == state->caller &&
                            (state->stop == StopAt::kAnyReport || p.done == 0);
     std::lock_guard<std::mutex> lock(state->mutex);
-    if (state->pending) {
-      if (!may_throw) return;
-      std::unique_ptr<py::error_already_set> e = std::move(state->pending);
-      throw py::error_already_set(std::move(*e));
+    if (!state->stop_error) {
+      try {
+        if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+        if (!state->callback.is_none()) state->callback(p);
+      } catch (py::error_already_set& e) {
+        state->stop_error = std::make_unique<py::error_already_set>(std::move(e));
+      }
     }
-    try {
-      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
-      if (!state->callback.is_none()) state->callback(p);
-    } catch (py::error_already_set& e) {
-      if (may_throw) throw;
-      state->pending = std::make_unique<py::error_already_set>(std::move(e));
-    }
+    if (state->stop_error && may_throw) throw py::error_already_set(*state->stop_error);
   };
 }
 

@@ -102,8 +102,8 @@ def test_ctrl_c_stops_a_long_call():
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            # About a minute of GS unless interrupted.
-            nlcs.retrieve(scene, images, algorithm="gs", iterations=100000)
+            # About two minutes of L-BFGS (1e5 evaluations a stage) unless interrupted.
+            nlcs.retrieve(scene, images, iterations=100000)
     finally:
         timer.cancel()
     assert time.perf_counter() - start < 10

@@ -31,8 +31,9 @@ def test_paper_channels_table():
 
 def test_to_toml_round_trip_and_overrides():
     scene = nlcs.Scene.load(str(PAPER), overrides={"lens.focal_length": "500 mm", "turbulence.seed": 7})
-    again = nlcs.Scene.from_toml(scene.to_toml())
-    assert again == scene
+    # The scene remembers where it came from (the TOML's first line says so).
+    again = nlcs.Scene.from_toml(scene.to_toml(), origin=str(PAPER))
+    assert again == scene and again.to_toml() == scene.to_toml()
     assert "seed = 7" in scene.to_toml()
     z_eff = scene.channels()["z_eff"]
     np.testing.assert_allclose(z_eff, [0.1 * 0.5 / 0.4, 0.14 * 0.5 / 0.36, 0.18 * 0.5 / 0.32, 0.22 * 0.5 / 0.28],
