@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -88,6 +90,83 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
 
 void WriteResult(const OutputTarget& target, const ResultRecord& record) {
   h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
+}
+
+namespace {
+
+// A pupil image of `grid` (taken from the first one read when empty), with its sampling checked.
+RealArray<double> ReadImage(const h5::Group& g, const std::string& name, Grid* grid) {
+  const h5::Dataset d = g.OpenDataset(name);
+  d.StringAttribute("units");
+  d.StringAttribute("plane");
+  const double pitch = d.DoubleAttribute("pitch_m");
+  const h5::Dims s = d.Shape();
+  if (s.size() != 2) throw IoError(Concat(d.Where(), ": expected ny x nx samples"));
+  if (grid->nx == 0) {
+    *grid = Grid::Make(static_cast<int>(s[1]), static_cast<int>(s[0]), pitch, pitch, d.Where());
+  } else if (s[0] != static_cast<std::uint64_t>(grid->ny) || s[1] != static_cast<std::uint64_t>(grid->nx) ||
+             std::abs(pitch - grid->dx) > 1e-12 * grid->dx) {
+    throw IoError(Concat(d.Where(), ": ", s[1], " x ", s[0], " samples at pitch ", pitch, " m, but the phase is on ",
+                         grid->Describe(), "; the file is damaged"));
+  }
+  const std::vector<double> v = d.Read<double>();
+  CheckFinite(v, grid->nx, d.Where(), name, d.StringAttribute("units"));
+  return Eigen::Map<const RealArray<double>>(v.data(), grid->ny, grid->nx);
+}
+
+std::vector<double> ReadVector(const h5::Group& g, const std::string& name) {
+  const h5::Dataset d = g.OpenDataset(name);
+  if (d.Shape().size() != 1) throw IoError(Concat(d.Where(), ": expected a 1-D dataset"));
+  std::vector<double> v = d.Read<double>();
+  CheckFinite(v, static_cast<int>(std::max<size_t>(v.size(), 1)), d.Where(), name, "");
+  return v;
+}
+
+}  // namespace
+
+ResultRecord ReadResult(const std::string& path) {
+  const h5::File f = h5::File::OpenReadOnly(path);
+  CheckNlcsSchema(f, path, kResultSchema, kResultSchemaVersion, "result file");
+  ResultRecord r;
+  const h5::Group entry = f.OpenGroup("entry");
+  r.scene_name = entry.StringAttribute("title");
+  r.input_path = entry.StringAttribute("input");
+  r.frame = static_cast<int>(entry.IntAttribute("frame"));
+  r.wavelength = entry.DoubleAttribute("wavelength_m");
+  const h5::Group phase = entry.OpenGroup("phase");
+  r.phase_unwrapped = ReadImage(phase, "unwrapped", &r.grid);
+  r.phase_wrapped = ReadImage(phase, "wrapped", &r.grid);
+  r.amplitude = ReadImage(phase, "amplitude", &r.grid);
+  r.mask = ReadImage(phase, "mask", &r.grid);
+  r.unwrapper = phase.StringAttribute("unwrapper");
+  r.unwrap = phase.StringAttribute("unwrap");
+  r.zernike_waves = ReadVector(entry.OpenGroup("zernike"), "coefficients");
+  const h5::Group planes = entry.OpenGroup("planes");
+  r.plane_names = planes.StringsAttribute("names");
+  for (double v : ReadVector(planes, "unusable_pixels")) r.unusable_pixels.push_back(static_cast<std::int64_t>(v));
+  r.edge_light = ReadVector(planes, "edge_light");
+  if (r.unusable_pixels.size() != r.plane_names.size() || r.edge_light.size() != r.plane_names.size()) {
+    throw IoError(Concat(path, ":/entry/planes: ", r.plane_names.size(), " names but ", r.unusable_pixels.size(),
+                         " unusable_pixels and ", r.edge_light.size(), " edge_light; the file is damaged"));
+  }
+  const h5::Group summary = entry.OpenGroup("summary");
+  r.algorithm = summary.StringAttribute("algorithm");
+  r.precision = summary.StringAttribute("precision");
+  r.termination = summary.StringAttribute("termination");
+  r.iterations = static_cast<int>(summary.IntAttribute("iterations"));
+  r.initial_cost = summary.DoubleAttribute("initial_cost");
+  r.final_cost = summary.DoubleAttribute("final_cost");
+  r.seconds = summary.DoubleAttribute("seconds");
+  if (summary.Has("cost_history")) r.cost_history = ReadVector(summary, "cost_history");
+  if (entry.Has("residual")) {
+    const h5::Group residual = entry.OpenGroup("residual");
+    r.residual = ReadImage(residual, "data", &r.grid);
+    r.residual_rms_waves = residual.DoubleAttribute("rms_waves");
+    r.residual_rms_waves_no_tilt = residual.DoubleAttribute("rms_waves_no_tilt");
+  }
+  r.scene_toml = entry.OpenDataset("scene").ReadString();
+  r.provenance = ReadProvenance(entry);
+  return r;
 }
 
 }  // namespace nlcs

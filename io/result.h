@@ -52,5 +52,12 @@ struct ResultRecord {
 
 // Throws IoError naming the path on failure; never leaves a partial file.
 void WriteResult(const OutputTarget& target, const ResultRecord& record);
+// What WriteResult wrote, but for `warnings` (written, not read back, as an
+// imat file's: h5::Object::StringsAttribute cannot read the empty list a
+// retrieval without warnings writes). Checks the schema and every dataset
+// and attribute above (images on one grid with their sampling attributes,
+// finite values) and refuses a file that lacks one with its HDF5 path
+// (IoError).
+ResultRecord ReadResult(const std::string& path);
 
 }  // namespace nlcs

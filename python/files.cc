@@ -10,6 +10,7 @@
 #include "io/dataset.h"
 #include "io/imat.h"
 #include "io/pokes.h"
+#include "io/result.h"
 #include "python/common.h"
 #include "scene/parse.h"
 
@@ -183,6 +184,10 @@ void DefineFiles(py::module_& m) {
              WriteImat(target, r); },
            py::arg("path"), py::arg("force") = false,
            "Writes the file `nlcs imat` writes, atomically; an existing file only with force=True.");
+
+  m.def("read_result", [](const std::string& path) { py::gil_scoped_release release; return ReadResult(path); },
+        py::arg("path"), "Reads and checks a result file (`nlcs retrieve`'s, or Result.write's) as an nlcs.Result; its "
+        "warnings are not read back (io/result.h).");
 
   m.def("read_imat", [](const std::string& path) { py::gil_scoped_release release; return ReadImat(path); },
         py::arg("path"), "Reads and checks an interaction-matrix file (nlcs.InteractionMatrices).");

@@ -66,6 +66,25 @@ def test_retrieve_dataset_is_the_cli_result(cli_run):
     assert summary["seconds"] > 0 and len(summary["cost_history"]) > 0
 
 
+def test_read_result_is_what_was_written(cli_run, tmp_path):
+    r = nlcs.retrieve_dataset(str(cli_run["run"]), frame=1, iterations=ITERATIONS)
+    cli = nlcs.read_result(str(cli_run["result"]))
+    for name in ("phase", "phase_wrapped", "amplitude", "mask", "residual"):
+        np.testing.assert_array_equal(getattr(cli, name).data, getattr(r, name).data)
+        assert getattr(cli, name).pitch == getattr(r, name).pitch
+    np.testing.assert_array_equal(cli.zernike, r.zernike)
+    assert (cli.iterations, cli.termination, cli.final_cost) == (r.iterations, r.termination, r.final_cost)
+    assert cli.residual_rms_waves == r.residual_rms_waves
+    # The scene's first line names the dataset as each opened it (the CLI by a relative path).
+    assert cli.scene_toml.split("\n", 1)[1] == r.scene_toml.split("\n", 1)[1]
+    np.testing.assert_array_equal(cli.summary["cost_history"], r.summary["cost_history"])
+    r.write(str(tmp_path / "again.h5"))
+    again = nlcs.read_result(str(tmp_path / "again.h5"))
+    np.testing.assert_array_equal(again.phase.data, r.phase.data)
+    with pytest.raises(nlcs.IoError, match="not an nlcs result file"):
+        nlcs.read_result(str(cli_run["run"]))
+
+
 def test_retrieve_from_arrays_is_retrieve_from_the_dataset(cli_run, frames, scene):
     from_file = nlcs.retrieve_dataset(str(cli_run["run"]), frame=1, iterations=ITERATIONS)
     images = [im.data for im in frames[1].channels]
