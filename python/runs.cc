@@ -2,6 +2,7 @@
 // retrieval (pipeline/retrieve.h: nlcs.retrieve, nlcs.retrieve_dataset ->
 // nlcs.Result) and the real-time reconstructor (retrieval/realtime.h via
 // sensor/sensor.h: nlcs.Realtime).
+#include <mutex>
 #include <random>
 
 #include "core/error.h"
@@ -133,6 +134,12 @@ class Realtime {
 
   // One frame; false as RealtimeRetrieval::Reconstruct (or a non-finite pixel).
   bool Reconstruct(const py::sequence& images, float* out) {
+    // One workspace: a second thread's call (the GIL is released below) is refused, not raced.
+    const std::unique_lock<std::mutex> busy(busy_, std::try_to_lock);
+    if (!busy.owns_lock()) {
+      throw py::value_error("Realtime.reconstruct: already running in another thread; make one nlcs.Realtime "
+                            "per thread");
+    }
     const size_t n = views_double_.size();
     if (static_cast<size_t>(py::len(images)) != n) {
       throw py::value_error(Concat("images: ", py::len(images), " channel images given, the scene has ", n,
@@ -168,6 +175,7 @@ class Realtime {
   std::vector<RealtimeInput::View<double>> views_double_;
   std::vector<RealtimeInput::View<float>> views_float_;
   Eigen::VectorXf phase_;
+  std::mutex busy_;
 };
 
 std::vector<RealArray<double>> ChannelImages(const py::sequence& images, const Scene& scene) {
@@ -323,7 +331,7 @@ void DefineRuns(py::module_& m) {
         py::arg("algorithm") = py::none(), py::arg("iterations") = py::none(), py::arg("unwrap") = "reliability",
         py::arg("precision") = "double", py::arg("num_zernike") = 36, py::arg("progress") = py::none(),
         "Retrieves the pupil wavefront from one ROI image per channel (scene order; 2-D float64 or float32, "
-        "C order; electrons above bias, or above a dark frame with dark_removed=True) through the scene's "
+        "C order, copied once into the sensor's own images; electrons above bias, or above a dark frame with dark_removed=True) through the scene's "
         "sensor, as `nlcs retrieve` does. `truth` (an nlcs.Image of the pupil phase, rad) adds the "
         "residual. algorithm 'lbfgs' or 'gs' and iterations default to the scene's; unwrap "
         "'reliability' or 'least-squares'; precision 'double' or 'float'. `progress(nlcs.Progress)` "
@@ -352,7 +360,8 @@ void DefineRuns(py::module_& m) {
   py::class_<Realtime>(m, "Realtime",
                        "The real-time reconstructor (retrieval/realtime.h): single-precision GS with every plan "
                        "and buffer prepared here once; each call warm-starts from the previous frame, "
-                       "allocates nothing in C++ and runs without the GIL.")
+                       "allocates nothing in C++ and runs without the GIL. One call at a time per object (another "
+                       "thread's concurrent call raises ValueError): make one per thread.")
       .def(py::init([](const Scene& scene, int iterations, int cold_iterations, const std::string& fft) {
              RealtimeOptions o;
              o.iterations = iterations;

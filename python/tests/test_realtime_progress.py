@@ -63,6 +63,10 @@ def test_realtime_releases_the_gil(lab):
     worker = threading.Thread(target=rt.reconstruct, args=(images,))
     start = time.perf_counter()
     worker.start()
+    time.sleep(0.02)
+    # Meanwhile the object refuses a second call instead of racing on its workspace.
+    with pytest.raises(ValueError, match="already running in another thread"):
+        rt.reconstruct(images)
     while worker.is_alive():
         ticks += 1
         time.sleep(0.001)
