@@ -30,7 +30,7 @@ import numpy as np
 import nlcs
 
 HERE = pathlib.Path(__file__).resolve().parent
-SCENE = HERE.parent / "tests" / "scenes" / "loop-lab.toml"
+SCENE = HERE.parent / "scenes" / "loop-lab.toml"
 
 
 def python_per_call(calls, iterations):

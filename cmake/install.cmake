@@ -92,9 +92,10 @@ install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(DIRECTORY docs DESTINATION ${CMAKE_INSTALL_DOCDIR})  # README's links stay valid
 install(DIRECTORY scenes/ DESTINATION ${NLCS_INSTALL_SCENESDIR})
 
-# The Python module (python/, NLCS_BUILD_PYTHON, issue 18 item 1) installs its
-# own files from python/CMakeLists.txt (the extension and its .pyi stubs); add
-# its target to the install(TARGETS ...) above only if it should be exported.
+# The Python module (python/, NLCS_BUILD_PYTHON) installs its own files from
+# python/CMakeLists.txt: the extension and its .pyi stubs in
+# NLCS_INSTALL_PYTHONDIR (lib/python3/dist-packages); it is not a CMake target
+# a consumer links, so it is not exported.
 
 # find_package(nlcs CONFIG): the targets, the dependencies they need found
 # again (cmake/nlcsConfig.cmake.in), a version file.

@@ -19,3 +19,10 @@ if(NLCS_BUILD_TESTS)
   set_tests_properties(python:pytest PROPERTIES LABELS python COST 20
                        ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};NLCS_BINARY=$<TARGET_FILE:nlcs>;NLCS_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()
+
+# `cmake --install`: the module and its stubs where Debian's python3 finds
+# packages under the prefix (/usr/local/lib/python3/dist-packages by default).
+set(NLCS_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE PATH
+    "Where cmake --install puts the Python module, relative to the prefix")
+install(TARGETS nlcs_python LIBRARY DESTINATION ${NLCS_INSTALL_PYTHONDIR})
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nlcs.pyi DESTINATION ${NLCS_INSTALL_PYTHONDIR})

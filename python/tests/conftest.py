@@ -15,7 +15,7 @@ import pytest
 
 SOURCE = pathlib.Path(os.environ.get("NLCS_SOURCE_DIR", pathlib.Path(__file__).resolve().parents[2]))
 PAPER = SOURCE / "scenes" / "paper-sim-f300.toml"
-LOOP_LAB = SOURCE / "tests" / "scenes" / "loop-lab.toml"
+LOOP_LAB = SOURCE / "scenes" / "loop-lab.toml"
 
 # The paper's scene, coarser where the point is not physics: a 96-sample
 # simulator pupil without pixel oversampling and a 128^2 retrieval grid at

@@ -43,6 +43,18 @@ for f in bin/nlcs lib/nlcs/plugins/libnlcs_simulated_dm.so include/nlcs/hw/dm_pl
   [ -f "$P/$f" ] || fail "the install lacks $f"
 done
 [ -x "$P/bin/nlcs" ] || fail "bin/nlcs is not executable"
+# The Python module, when the build has it, imports from the relocated prefix.
+if [ -d "$BUILD/python" ] && ls "$BUILD"/python/nlcs*.so > /dev/null 2>&1; then
+  ls "$P"/lib/python3/dist-packages/nlcs*.so > /dev/null 2>&1 || fail "the install lacks the Python module"
+  [ -f "$P/lib/python3/dist-packages/nlcs.pyi" ] || fail "the install lacks the Python stubs"
+  PYTHONPATH=$P/lib/python3/dist-packages /usr/bin/python3 -c "
+import nlcs, sys
+assert nlcs.__file__.startswith(sys.argv[1]), nlcs.__file__
+s = nlcs.Scene.load(sys.argv[2])
+print(len(s.channels()['name']))" "$P" "$P/share/nlcs/scenes/paper-sim-f300.toml" > python.out \
+    || { cat python.out; fail "the installed Python module does not load a scene"; }
+  [ "$(cat python.out)" = 4 ] || fail "the installed Python module: $(cat python.out) channels, expected 4"
+fi
 libs=$(pkg-config --libs-only-l nlcs | tr ' ' '\n' | sed -n 's/^-l\(nlcs_.*\)/\1/p')
 [ "$(echo "$libs" | wc -l)" -ge 10 ] || fail "nlcs.pc names too few nlcs libraries: $libs"
 for lib in $libs; do
