@@ -1,5 +1,6 @@
 #include "control/telemetry.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +9,7 @@
 
 #include "io/h5.h"
 #include "core/error.h"
+#include "scene/parse.h"
 
 namespace nlcs {
 namespace {
@@ -101,6 +103,51 @@ void WriteAll(const h5::File& f, const LoopRecord& r) {
 
 void WriteLoopTelemetry(const OutputTarget& target, const LoopRecord& record) {
   h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
+}
+
+LoopSummary ReadLoopSummary(const std::string& path) {
+  const h5::File f = h5::File::OpenReadOnly(path);
+  CheckNlcsSchema(f, path, kLoopSchema, kLoopSchemaVersion, "loop telemetry file");
+  const h5::Group entry = f.OpenGroup("entry");
+  LoopSummary s;
+  s.gain = entry.DoubleAttribute("gain");
+  s.leak = entry.DoubleAttribute("leak");
+  s.delay_frames = static_cast<int>(entry.IntAttribute("delay_frames"));
+  s.open_loop = entry.IntAttribute("open_loop") != 0;
+  s.noiseless = entry.IntAttribute("noiseless") != 0;
+  s.frames_requested = static_cast<int>(entry.IntAttribute("frames_requested"));
+  s.frames_run = static_cast<int>(entry.IntAttribute("frames_run"));
+  s.frame_rate = entry.DoubleAttribute("frame_rate_hz");
+  s.wavelength = entry.DoubleAttribute("wavelength_m");
+  s.diverged = entry.IntAttribute("diverged") != 0;
+  s.diverged_at = static_cast<int>(entry.IntAttribute("diverged_at"));
+  s.divergence_reason = entry.StringAttribute("divergence_reason");
+  s.seconds = entry.DoubleAttribute("seconds");
+  s.sensor = entry.StringAttribute("sensor");
+  s.sensor_iterations = static_cast<int>(entry.IntAttribute("sensor_iterations"));
+  const h5::Group g = entry.OpenGroup("telemetry");
+  auto series = [&](const char* name) {
+    const h5::Dataset d = g.OpenDataset(name);
+    std::vector<double> v = d.Read<double>();
+    if (v.size() != static_cast<size_t>(std::max(0, s.frames_run))) {
+      throw IoError(Concat(d.Where(), ": ", v.size(), " value(s) for frames_run = ", s.frames_run,
+                           " frame(s); the file is damaged: make it again"));
+    }
+    return v;
+  };
+  s.residual_rms_nm = series("residual_rms_nm");
+  s.open_loop_rms_nm = series("open_loop_rms_nm");
+  s.strehl = series("strehl");
+  const h5::Dims dm = entry.OpenDataset("dm_command").Shape();
+  if (dm.size() == 2) s.num_actuators = static_cast<int>(dm[1]);
+  const std::string scene = entry.OpenDataset("scene").ReadString();
+  // The file has no title: the name is the stored scene's (verify.h reports a scene that does not parse).
+  try {
+    if (!scene.empty()) s.scene_name = ParseSceneText(scene, path + ":/entry/scene", {}, ".", RoiRule::kReport).name;
+  } catch (const InputError&) {
+  }
+  s.provenance = ReadProvenance(entry);
+  return s;
 }
 
 }  // namespace nlcs

@@ -24,6 +24,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "control/loop.h"
 #include "core/files.h"
@@ -50,5 +51,24 @@ struct LoopRecord {
 
 // Throws IoError naming the path on failure; never leaves a partial `path`.
 void WriteLoopTelemetry(const OutputTarget& target, const LoopRecord& record);
+
+// A telemetry file's figures (nlcs info): the settings and outcome, and the
+// per-frame residual and Strehl series. Checks the schema and version;
+// IoError naming the HDF5 path of whatever is missing or not of frames_run rows.
+struct LoopSummary {
+  std::string scene_name;  // from the stored scene's [meta] name, "" if it has none
+  double gain = 0.0, leak = 0.0;
+  int delay_frames = 0;
+  bool open_loop = false, noiseless = false;
+  int frames_requested = 0, frames_run = 0;
+  double frame_rate = 0.0, wavelength = 0.0, seconds = 0.0;
+  bool diverged = false;
+  int diverged_at = -1;
+  std::string divergence_reason, sensor;
+  int sensor_iterations = 0, num_actuators = 0;
+  std::vector<double> residual_rms_nm, open_loop_rms_nm, strehl;  // per frame
+  Provenance provenance;
+};
+LoopSummary ReadLoopSummary(const std::string& path);
 
 }  // namespace nlcs

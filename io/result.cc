@@ -90,4 +90,64 @@ void WriteResult(const OutputTarget& target, const ResultRecord& record) {
   h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
 }
 
+nlohmann::json ResultSummaryJson(const ResultRecord& r) {
+  nlohmann::json o = {{"algorithm", r.algorithm},   {"precision", r.precision},
+                      {"unwrap", r.unwrap},         {"termination", r.termination},
+                      {"iterations", r.iterations}, {"final_cost", r.final_cost},
+                      {"seconds", r.seconds}};
+  if (r.residual) {
+    o["residual_rms_waves"] = r.residual_rms_waves;
+    o["residual_rms_waves_no_tilt"] = r.residual_rms_waves_no_tilt;
+  }
+  o["zernike_noll"] = r.zernike_waves;
+  o["zernike_units"] = "waves";
+  o["warnings"] = r.warnings;
+  return o;
+}
+
+ResultRecord ReadResultSummary(const std::string& path) {
+  const h5::File f = h5::File::OpenReadOnly(path);
+  CheckNlcsSchema(f, path, kResultSchema, kResultSchemaVersion, "result file");
+  ResultRecord r;
+  const h5::Group entry = f.OpenGroup("entry");
+  r.scene_name = entry.StringAttribute("title");
+  r.input_path = entry.StringAttribute("input");
+  r.frame = static_cast<int>(entry.IntAttribute("frame"));
+  r.wavelength = entry.DoubleAttribute("wavelength_m");
+  const h5::Group phase = entry.OpenGroup("phase");
+  r.unwrapper = phase.StringAttribute("unwrapper");
+  r.unwrap = phase.StringAttribute("unwrap");
+  const h5::Dataset zernike = entry.OpenGroup("zernike").OpenDataset("coefficients");
+  r.zernike_waves = zernike.Read<double>();
+  CheckFinite(r.zernike_waves, 0, zernike.Where(), "Zernike coefficients", "waves");
+  const h5::Group planes = entry.OpenGroup("planes");
+  r.plane_names = planes.StringsAttribute("names");
+  r.unusable_pixels = planes.OpenDataset("unusable_pixels").Read<std::int64_t>();
+  r.edge_light = planes.OpenDataset("edge_light").Read<double>();
+  if (r.unusable_pixels.size() != r.plane_names.size() || r.edge_light.size() != r.plane_names.size()) {
+    throw IoError(Concat(path, ":/entry/planes: ", r.plane_names.size(), " plane name(s) but ",
+                         r.unusable_pixels.size(), " unusable-pixel count(s) and ", r.edge_light.size(),
+                         " edge-light value(s); the file is damaged: make it again"));
+  }
+  const h5::Group summary = entry.OpenGroup("summary");
+  r.warnings = summary.StringsAttribute("warnings");
+  r.algorithm = summary.StringAttribute("algorithm");
+  r.precision = summary.StringAttribute("precision");
+  r.termination = summary.StringAttribute("termination");
+  r.iterations = static_cast<int>(summary.IntAttribute("iterations"));
+  r.initial_cost = summary.DoubleAttribute("initial_cost");
+  r.final_cost = summary.DoubleAttribute("final_cost");
+  r.seconds = summary.DoubleAttribute("seconds");
+  if (summary.Has("cost_history")) r.cost_history = summary.OpenDataset("cost_history").Read<double>();
+  if (entry.Has("residual")) {
+    const h5::Group residual = entry.OpenGroup("residual");
+    r.residual = RealArray<double>();
+    r.residual_rms_waves = residual.DoubleAttribute("rms_waves");
+    r.residual_rms_waves_no_tilt = residual.DoubleAttribute("rms_waves_no_tilt");
+  }
+  r.scene_toml = entry.OpenDataset("scene").ReadString();
+  r.provenance = ReadProvenance(entry);
+  return r;
+}
+
 }  // namespace nlcs

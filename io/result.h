@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "core/files.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
@@ -52,5 +54,18 @@ struct ResultRecord {
 
 // Throws IoError naming the path on failure; never leaves a partial file.
 void WriteResult(const OutputTarget& target, const ResultRecord& record);
+// What `nlcs retrieve --json` and `nlcs run --json` print: the solver's
+// summary, the residual against truth (when there is one), the Zernike terms
+// (waves, Noll from 1) and the warnings. Print it with DumpJson (io/json.h),
+// which writes a non-finite number as null and adds its name to "warnings".
+nlohmann::json ResultSummaryJson(const ResultRecord& record);
+
+// Reads a result file's figures (nlcs info): every attribute, the Zernike
+// terms, the per-plane counts, the cost history, the residual's RMS (and
+// whether there is a residual: `residual` then holds an empty array), the
+// scene and provenance; the images (phase, amplitude, mask, residual) are not
+// read and `grid` is left default. Checks the schema and version; IoError
+// naming the HDF5 path of whatever is missing or not finite.
+ResultRecord ReadResultSummary(const std::string& path);
 
 }  // namespace nlcs

@@ -10,6 +10,7 @@
 #include "io/h5.h"
 #include "io/imat.h"
 #include "io/pokes.h"
+#include "io/result.h"
 
 namespace nlcs {
 namespace {
@@ -201,6 +202,31 @@ DataCheck CheckFileData(const std::string& path) {
                          "files nlcs writes"));
   }
   out.schema = f.StringAttribute("nlcs_schema");
+  // The versions each schema's reader takes (nlcs.loop's reader is control/telemetry.h, above io/).
+  const std::map<std::string, std::pair<std::int64_t, std::int64_t>> versions = {
+      {kRunSchema, {kRunSchemaVersion, kRunSchemaVersion}}, {kPokeSchema, {1, kPokeSchemaVersion}},
+      {kImatSchema, {kImatSchemaVersion, kImatSchemaVersion}},
+      {kResultSchema, {kResultSchemaVersion, kResultSchemaVersion}}, {"nlcs.loop", {1, 1}}};
+  const auto known = versions.find(out.schema);
+  if (known == versions.end()) {
+    throw IoError(Concat(path, ":/: nlcs_schema \"", out.schema, "\" is not one this nlcs reads (",
+                         kRunSchema, ", ", kPokeSchema, ", ", kImatSchema, ", ", kResultSchema,
+                         ", nlcs.loop); a newer nlcs may have written it"));
+  }
+  if (!f.HasAttribute("nlcs_schema_version")) {
+    throw IoError(Concat(path, ":/: ", out.schema,
+                         " file without the attribute nlcs_schema_version; the file is damaged: make "
+                         "it again"));
+  }
+  out.schema_version = f.IntAttribute("nlcs_schema_version");
+  if (out.schema_version < known->second.first || out.schema_version > known->second.second) {
+    throw IoError(Concat(path, ":/: ", out.schema, " schema version ", out.schema_version,
+                         ", this nlcs reads version ",
+                         known->second.first == known->second.second
+                             ? Concat(known->second.first)
+                             : Concat(known->second.first, " to ", known->second.second),
+                         "; read it with the nlcs that wrote it"));
+  }
   Checker c(path, &out);
   if (out.schema == kRunSchema) {
     c.Try([&] { CheckRun(path, c, &out); });
@@ -208,10 +234,8 @@ DataCheck CheckFileData(const std::string& path) {
     c.Try([&] { CheckPokes(path, c, &out); });
   } else if (out.schema == kImatSchema) {
     c.Try([&] { ReadImat(path); });
-  } else if (out.schema != "nlcs.result" && out.schema != "nlcs.loop") {
-    throw IoError(Concat(path, ":/: nlcs_schema \"", out.schema, "\" is not one this nlcs reads (",
-                         kRunSchema, ", ", kPokeSchema, ", ", kImatSchema,
-                         ", nlcs.result, nlcs.loop)"));
+  } else if (out.schema == kResultSchema) {
+    c.Try([&] { ReadResultSummary(path); });
   }
   // The stored scene must parse back (every file nlcs commands write carries
   // one; files made by other programs may leave it empty).

@@ -14,6 +14,7 @@ namespace nlcs {
 
 struct DataCheck {
   std::string schema;        // the root's nlcs_schema: "nlcs.run", "nlcs.pokes", ...
+  std::int64_t schema_version = 0;  // its nlcs_schema_version
   int datasets = 0;          // datasets read
   int checksummed = 0;       // of which verified by a checksum (Fletcher-32 or CRC-32)
   std::uint64_t values = 0;  // numbers read
@@ -24,9 +25,11 @@ struct DataCheck {
   static constexpr int kMaxProblems = 20;
 };
 
-// Checks the nlcs file `path` as above. Throws IoError only when the file
-// cannot be opened at all (missing, not HDF5, truncated) or is no nlcs file;
-// everything found inside is listed in problems.
+// Checks the nlcs file `path` as above. Throws IoError (one line) only when
+// the file cannot be opened at all (missing, not HDF5, truncated), is no nlcs
+// file (no attribute nlcs_schema: another program's HDF5), or is an nlcs file
+// of a schema or version this nlcs does not read; everything found inside is
+// listed in problems.
 DataCheck CheckFileData(const std::string& path);
 
 }  // namespace nlcs

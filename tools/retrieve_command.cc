@@ -3,12 +3,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "core/files.h"
 #include "core/resources.h"
+#include "io/json.h"
 #include "io/result.h"
 #include "pipeline/retrieve.h"
 #include "pipeline/simulate.h"
@@ -27,29 +27,6 @@ Provenance MakeProvenance(const std::string& command, const std::vector<std::str
 void PrintSimulationReport(const std::string& path, const Scene& scene, const SimulationReport& r);
 
 namespace {
-
-std::string Json(const ResultRecord& r) {
-  std::ostringstream o;
-  o.precision(10);
-  o << "{\"algorithm\":\"" << r.algorithm << "\",\"precision\":\"" << r.precision
-    << "\",\"unwrap\":\"" << r.unwrap << "\",\"termination\":\"" << r.termination
-    << "\",\"iterations\":" << r.iterations << ",\"final_cost\":" << r.final_cost
-    << ",\"seconds\":" << r.seconds;
-  if (r.residual) {
-    o << ",\"residual_rms_waves\":" << r.residual_rms_waves
-      << ",\"residual_rms_waves_no_tilt\":" << r.residual_rms_waves_no_tilt;
-  }
-  o << ",\"zernike_noll\":[";
-  for (size_t j = 0; j < r.zernike_waves.size(); ++j) o << (j ? "," : "") << r.zernike_waves[j];
-  o << "],\"zernike_units\":\"waves\",\"warnings\":[";
-  for (size_t j = 0; j < r.warnings.size(); ++j) {
-    o << (j ? "," : "") << '"';
-    for (char c : r.warnings[j]) o << (c == '"' || c == '\\' ? "\\" : "") << c;
-    o << '"';
-  }
-  o << "]}\n";
-  return o.str();
-}
 
 // On stderr, so that --json output stays one JSON document.
 void PrintWarnings(const ResultRecord& r) {
@@ -190,7 +167,7 @@ int RunRetrieve(const std::vector<std::string>& args) {
   WriteResult(target, result);
   PrintWarnings(result);
   if (vm.count("json")) {
-    std::cout << Json(result);
+    std::cout << DumpJson(ResultSummaryJson(result));
   } else {
     PrintReport(result, output_path);
   }
@@ -254,7 +231,7 @@ int RunRun(const std::vector<std::string>& args) {
   WriteResult(result_target, result);
   PrintWarnings(result);
   if (vm.count("json")) {
-    std::cout << Json(result);
+    std::cout << DumpJson(ResultSummaryJson(result));
   } else {
     PrintReport(result, result_path);
     std::printf("pictures in %s/\n", out_dir.c_str());
