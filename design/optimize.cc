@@ -8,6 +8,9 @@
 #include "design/report.h"
 #include "core/error.h"
 #include "scene/layout.h"
+#include "scene/parse.h"
+#include "scene/text_edit.h"
+#include "scene/units.h"
 
 namespace nlcs {
 namespace {
@@ -222,7 +225,7 @@ OptimizeSummary OptimizeSplitter(const Scene& scene) {
     const std::vector<ConstraintMargin> margins = Constraints(candidate);
     std::string name;
     const double worst = WorstMargin(margins, &name);
-    const bool feasible = worst >= -1e-6;
+    const bool feasible = worst >= -kMarginTolerance;
     const double volume = Volume(candidate);
     if ((feasible && (!summary.feasible || volume < best_volume)) ||
         (!summary.feasible && !feasible && worst > best_violation)) {
@@ -248,6 +251,62 @@ OptimizeSummary OptimizeSplitter(const Scene& scene) {
     summary.scene = scene;
   }
   return summary;
+}
+
+std::string OptimizedSceneText(const std::string& original, const std::string& origin,
+                               const std::string& base_dir, const std::string& output_dir,
+                               const std::vector<std::string>& overrides, const Scene& optimised) {
+  std::vector<std::string> lines = SplitSceneLines(original);
+  RebaseSceneIncludes(lines, origin, base_dir, output_dir);
+  auto set = [&](const std::string& dotted, const std::string& value) {
+    const size_t dot = dotted.rfind('.');
+    const std::string table = dot == std::string::npos ? "" : dotted.substr(0, dot);
+    const std::string key = dot == std::string::npos ? dotted : dotted.substr(dot + 1);
+    if (ReplaceSceneValue(lines, origin, table, key, value)) return;
+    if (table.empty()) {
+      // A top-level key goes before the first table.
+      size_t i = 0;
+      while (i < lines.size() && SceneTableOf(lines[i]).empty() && TrimBlanks(lines[i]).rfind("[", 0) != 0) ++i;
+      lines.insert(lines.begin() + i, key + " = " + value);
+    } else {
+      AddToSceneTable(lines, table, key + " = " + value + "   # set by nlcs design --optimize");
+    }
+  };
+  for (const std::string& o : overrides) {
+    const size_t eq = o.find('=');
+    if (eq == std::string::npos) continue;  // LoadScene has refused it already
+    set(TrimBlanks(o.substr(0, eq)), OverrideValueText(TrimBlanks(o.substr(eq + 1))));
+  }
+  const SplitterConfig& sp = optimised.splitter;
+  auto length = [](double v) { return "\"" + FormatQuantity(v, Dimension::kLength) + "\""; };
+  auto lengths = [&](const std::vector<double>& v) {
+    std::string out = "[";
+    for (size_t i = 0; i < v.size(); ++i) out += (i ? ", " : "") + length(v[i]);
+    return out + "]";
+  };
+  set("splitter.glass_index", FormatQuantity(sp.glass_index, Dimension::kDimensionless));
+  // The optimiser gives every cube one edge: cube_size where the file gives one.
+  if (!ReplaceSceneValue(lines, origin, "splitter", "cube_sizes", lengths(sp.cube_sizes))) {
+    set("splitter.cube_size", length(sp.cube_sizes.empty() ? 0.0 : sp.cube_sizes.front()));
+  }
+  set("splitter.lens_to_first_cube", length(sp.lens_to_first_cube));
+  set("splitter.gaps", lengths(sp.gaps));
+  set("splitter.detector_gap", length(sp.detector_gap));
+  const std::string text = JoinSceneLines(lines);
+
+  const Scene back = ParseSceneText(text, origin, {}, output_dir, RoiRule::kReport);
+  auto close = [](double a, double b) { return std::abs(a - b) <= 1e-12 * std::max(1.0, std::abs(b)); };
+  const SplitterConfig& b = back.splitter;
+  bool same = close(b.glass_index, sp.glass_index) && close(b.lens_to_first_cube, sp.lens_to_first_cube) &&
+              close(b.detector_gap, sp.detector_gap) && b.gaps.size() == sp.gaps.size() &&
+              b.cube_sizes.size() == sp.cube_sizes.size();
+  for (size_t i = 0; same && i < sp.gaps.size(); ++i) same = close(b.gaps[i], sp.gaps[i]);
+  for (size_t i = 0; same && i < sp.cube_sizes.size(); ++i) same = close(b.cube_sizes[i], sp.cube_sizes[i]);
+  if (!same) {
+    throw Error(Concat(origin, ": the optimised scene does not read back the optimised splitter (an "
+                               "nlcs bug; please report it with the scene file)"));
+  }
+  return text;
 }
 
 }  // namespace nlcs

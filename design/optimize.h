@@ -13,10 +13,16 @@
 
 namespace nlcs {
 
+// How far below zero a margin may be and still count as met: COBYLA's
+// constraint tolerance reaches the boundary from either side by rounding.
+inline constexpr double kMarginTolerance = 1e-6;
+
 struct ConstraintMargin {
   std::string name;
   double margin = 0.0;  // > 0 satisfied by this much, < 0 violated
   std::string unit;
+  // margin >= -kMarginTolerance: the optimiser's own test of "met".
+  bool met() const { return margin >= -kMarginTolerance; }
 };
 
 struct OptimizeSummary {
@@ -35,5 +41,19 @@ struct OptimizeSummary {
 // without ROI overrides (the optimiser moves every ROI) and with
 // design.target_z_eff holding one target per channel.
 OptimizeSummary OptimizeSplitter(const Scene& scene);
+
+// The optimised scene written as the user's own file: `original` (the text
+// of the scene's top-level file, named `origin`) with each --set `overrides`
+// ("table.key=value") and then the splitter keys the optimiser chose
+// (glass_index, cube_size or cube_sizes, lens_to_first_cube, gaps,
+// detector_gap) written where the file sets them, or added to its
+// [splitter]; every other line, comment and include stays as written (a
+// relative include rewritten to name the same file from `output_dir`). The
+// text is parsed back (includes resolved from `output_dir`) and must give
+// `optimised`'s splitter; SceneError if `original` does not parse, Error
+// (a bug) if the text does not read back.
+std::string OptimizedSceneText(const std::string& original, const std::string& origin,
+                               const std::string& base_dir, const std::string& output_dir,
+                               const std::vector<std::string>& overrides, const Scene& optimised);
 
 }  // namespace nlcs

@@ -25,7 +25,7 @@ nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/core_test.cc unit/grid_test.cc unit/fft_test.cc unit/abcd_test.cc unit/zernike_test.cc
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
   unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
-  unit/rules_test.cc unit/sensor_test.cc unit/progress_test.cc unit/json_test.cc
+  unit/rules_test.cc unit/sensor_test.cc unit/progress_test.cc unit/json_test.cc unit/optimize_text_test.cc
   LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval nlcs::sensor)
 # The layer rules of DESIGN.md on every include and every layer's links (issue 15, item 5).
 add_test(NAME unit:layers
@@ -120,11 +120,14 @@ add_test(NAME cli:calibrate
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/calibrate.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-calibrate)
 set_tests_properties(cli:calibrate PROPERTIES LABELS cli)
-# `nlcs info` on every kind of file, --json, and the refusals (issue 19, item 3).
+# `nlcs info` on every kind of file, --json, and the refusals; no silent overwrite (issue 19, items 3, 8).
 add_test(NAME cli:info
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/info.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-info)
-set_tests_properties(cli:info PROPERTIES LABELS cli)
+add_test(NAME cli:overwrite
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/overwrite.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-overwrite)
+set_tests_properties(cli:info cli:overwrite PROPERTIES LABELS cli)
 
 # Every writer onto a full file system (issue 16): mounts its own tmpfs
 # (root); exit 77 = skipped when it cannot.

@@ -1,7 +1,9 @@
 // `nlcs design scene.toml`: channels, detector layout, footprint, warnings;
 // JSON, SVG and the splitter optimiser.
 #include <boost/program_options.hpp>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -59,9 +61,12 @@ int RunDesign(const std::vector<std::string>& args) {
     const OptimizeSummary result = OptimizeSplitter(scene);
     std::printf("%s\n", result.message.c_str());
     std::printf("evaluations %d, stopped: %s\n", result.evaluations, result.termination.c_str());
-    std::printf("constraint margins at the result (>= 0 is met):\n");
+    std::printf("constraint margins at the result (>= 0 is met; within %g of 0 counts as met):\n", kMarginTolerance);
     for (const ConstraintMargin& m : result.margins) {
-      std::printf("  %-60s %12.5g %s\n", m.name.c_str(), m.margin, m.unit.c_str());
+      // A met margin within the optimiser's tolerance of 0 is 0 (met), not -1e-16.
+      const double shown = m.met() && std::abs(m.margin) <= kMarginTolerance ? 0.0 : m.margin;
+      std::printf("  %-60s %12.5g %-8s %s\n", m.name.c_str(), shown, m.unit.c_str(),
+                  m.met() ? "met" : "VIOLATED");
     }
     std::printf("splitter volume before: %.5g cm^3, after: %.5g cm^3\n", result.volume_before * 1e6,
                 result.volume_after * 1e6);
@@ -69,7 +74,14 @@ int RunDesign(const std::vector<std::string>& args) {
       throw InvalidArgument(Concat(result.message, "; ", output_path, " not written (the margins above "
                                    "show what fails: relax design.target_z_eff or the constraints)"));
     }
-    WriteFileAtomically(optimised, SceneToToml(result.scene));
+    // The user's file with only the optimised keys (and --set) changed: comments and includes stay.
+    auto folder = [](const std::string& file) {
+      const std::string d = std::filesystem::path(file).parent_path().string();
+      return d.empty() ? std::string(".") : d;
+    };
+    const std::string original = ReadRegularFile(scene_path, "scene file", 16u << 20);  // scene/parse.h's cap
+    WriteFileAtomically(optimised, OptimizedSceneText(original, scene_path, folder(scene_path),
+                                                      folder(output_path), overrides, result.scene));
     std::printf("wrote %s\n", output_path.c_str());
     return kExitOk;
   }
