@@ -311,6 +311,7 @@ std::vector<std::string> Object::StringsAttribute(const std::string& name) const
     throw IoError(Concat(Where(), ": attribute ", name, " is not an array of strings"));
   }
   std::vector<char*> data(AttributeSize(attr->id), nullptr);
+  if (data.empty()) return {};  // an empty list (HDF5 refuses a read into no buffer)
   auto type = StringType();
   CheckStatus(H5Aread(attr->id, type->id, data.data()), Where(), "cannot read attribute " + name);
   std::vector<std::string> out;

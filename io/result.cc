@@ -92,6 +92,22 @@ void WriteResult(const OutputTarget& target, const ResultRecord& record) {
   h5::WriteAtomically(target, [&](const h5::File& f) { WriteAll(f, record); });
 }
 
+nlohmann::json ResultSummaryJson(const ResultRecord& r) {
+  nlohmann::json o = {{"algorithm", r.algorithm},   {"precision", r.precision},
+                      {"unwrap", r.unwrap},         {"termination", r.termination},
+                      {"iterations", r.iterations}, {"final_cost", r.final_cost},
+                      {"seconds", r.seconds}};
+  if (r.residual) {
+    o["residual_rms_waves"] = r.residual_rms_waves;
+    o["residual_rms_waves_no_tilt"] = r.residual_rms_waves_no_tilt;
+  }
+  o["zernike_noll"] = r.zernike_waves;
+  o["zernike_units"] = "waves";
+  o["warnings"] = r.warnings;
+  return o;
+}
+
+
 namespace {
 
 // A pupil image of `grid` (taken from the first one read when empty), with its sampling checked.
@@ -124,7 +140,7 @@ std::vector<double> ReadVector(const h5::Group& g, const std::string& name) {
 
 }  // namespace
 
-ResultRecord ReadResult(const std::string& path) {
+ResultRecord ReadResult(const std::string& path, bool images) {
   const h5::File f = h5::File::OpenReadOnly(path);
   CheckNlcsSchema(f, path, kResultSchema, kResultSchemaVersion, "result file");
   ResultRecord r;
@@ -134,10 +150,12 @@ ResultRecord ReadResult(const std::string& path) {
   r.frame = static_cast<int>(entry.IntAttribute("frame"));
   r.wavelength = entry.DoubleAttribute("wavelength_m");
   const h5::Group phase = entry.OpenGroup("phase");
-  r.phase_unwrapped = ReadImage(phase, "unwrapped", &r.grid);
-  r.phase_wrapped = ReadImage(phase, "wrapped", &r.grid);
-  r.amplitude = ReadImage(phase, "amplitude", &r.grid);
-  r.mask = ReadImage(phase, "mask", &r.grid);
+  if (images) {
+    r.phase_unwrapped = ReadImage(phase, "unwrapped", &r.grid);
+    r.phase_wrapped = ReadImage(phase, "wrapped", &r.grid);
+    r.amplitude = ReadImage(phase, "amplitude", &r.grid);
+    r.mask = ReadImage(phase, "mask", &r.grid);
+  }
   r.unwrapper = phase.StringAttribute("unwrapper");
   r.unwrap = phase.StringAttribute("unwrap");
   r.zernike_waves = ReadVector(entry.OpenGroup("zernike"), "coefficients");
@@ -146,10 +164,12 @@ ResultRecord ReadResult(const std::string& path) {
   for (double v : ReadVector(planes, "unusable_pixels")) r.unusable_pixels.push_back(static_cast<std::int64_t>(v));
   r.edge_light = ReadVector(planes, "edge_light");
   if (r.unusable_pixels.size() != r.plane_names.size() || r.edge_light.size() != r.plane_names.size()) {
-    throw IoError(Concat(path, ":/entry/planes: ", r.plane_names.size(), " names but ", r.unusable_pixels.size(),
-                         " unusable_pixels and ", r.edge_light.size(), " edge_light; the file is damaged"));
+    throw IoError(Concat(path, ":/entry/planes: ", r.plane_names.size(), " plane name(s) but ",
+                         r.unusable_pixels.size(), " unusable-pixel count(s) and ", r.edge_light.size(),
+                         " edge-light value(s); the file is damaged: make it again"));
   }
   const h5::Group summary = entry.OpenGroup("summary");
+  r.warnings = summary.StringsAttribute("warnings");
   r.algorithm = summary.StringAttribute("algorithm");
   r.precision = summary.StringAttribute("precision");
   r.termination = summary.StringAttribute("termination");
@@ -160,7 +180,7 @@ ResultRecord ReadResult(const std::string& path) {
   if (summary.Has("cost_history")) r.cost_history = ReadVector(summary, "cost_history");
   if (entry.Has("residual")) {
     const h5::Group residual = entry.OpenGroup("residual");
-    r.residual = ReadImage(residual, "data", &r.grid);
+    r.residual = images ? ReadImage(residual, "data", &r.grid) : RealArray<double>();
     r.residual_rms_waves = residual.DoubleAttribute("rms_waves");
     r.residual_rms_waves_no_tilt = residual.DoubleAttribute("rms_waves_no_tilt");
   }

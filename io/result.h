@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "core/files.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
@@ -52,12 +54,18 @@ struct ResultRecord {
 
 // Throws IoError naming the path on failure; never leaves a partial file.
 void WriteResult(const OutputTarget& target, const ResultRecord& record);
-// What WriteResult wrote, but for `warnings` (written, not read back, as an
-// imat file's: h5::Object::StringsAttribute cannot read the empty list a
-// retrieval without warnings writes). Checks the schema and every dataset
-// and attribute above (images on one grid with their sampling attributes,
-// finite values) and refuses a file that lacks one with its HDF5 path
-// (IoError).
-ResultRecord ReadResult(const std::string& path);
+// What WriteResult wrote. Checks the schema and every dataset and attribute
+// above (images on one grid with their sampling attributes, finite values)
+// and refuses a file that lacks one with its HDF5 path (IoError). Without
+// `images` (nlcs info) the phase, amplitude, mask and residual images are
+// not read: `grid` stays default and `residual`, when the file has one, is
+// an empty array beside its RMS figures.
+ResultRecord ReadResult(const std::string& path, bool images = true);
+
+// What `nlcs retrieve --json` and `nlcs run --json` print: the solver's
+// summary, the residual against truth (when there is one), the Zernike terms
+// (waves, Noll from 1) and the warnings. Print it with DumpJson (io/json.h),
+// which writes a non-finite number as null and adds its name to "warnings".
+nlohmann::json ResultSummaryJson(const ResultRecord& record);
 
 }  // namespace nlcs

@@ -186,8 +186,7 @@ void DefineFiles(py::module_& m) {
            "Writes the file `nlcs imat` writes, atomically; an existing file only with force=True.");
 
   m.def("read_result", [](const std::string& path) { py::gil_scoped_release release; return ReadResult(path); },
-        py::arg("path"), "Reads and checks a result file (`nlcs retrieve`'s, or Result.write's) as an nlcs.Result; its "
-        "warnings are not read back (io/result.h).");
+        py::arg("path"), "Reads and checks a result file (`nlcs retrieve`'s, or Result.write's) as an nlcs.Result.");
 
   m.def("read_imat", [](const std::string& path) { py::gil_scoped_release release; return ReadImat(path); },
         py::arg("path"), "Reads and checks an interaction-matrix file (nlcs.InteractionMatrices).");
