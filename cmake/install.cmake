@@ -119,7 +119,7 @@ install(FILES ${PROJECT_BINARY_DIR}/package/nlcsConfig.cmake ${PROJECT_BINARY_DI
 # nlcs.pc, relocatable (${pcfiledir}): the libraries are static, so what they
 # link (the pkg-config modules and the plain libraries of the targets) is in
 # Requires and Libs, where `pkg-config --libs nlcs` finds it.
-set(NLCS_PC_REQUIRES "eigen3 >= 3.4, fftw3 >= 3.3, fftw3f >= 3.3, cfitsio >= 3.4, nlopt >= 2.7, tomlplusplus >= 3, hdf5, libpng, zlib")
+set(NLCS_PC_REQUIRES "eigen3 >= 3.4, fftw3 >= 3.3, fftw3f >= 3.3, cfitsio >= 3.4, nlopt >= 2.7, tomlplusplus >= 3, nlohmann_json >= 3, hdf5, libpng, zlib")
 if(NLCS_WITH_ARAVIS)
   string(APPEND NLCS_PC_REQUIRES ", aravis-0.8 >= 0.8")
 endif()

@@ -60,7 +60,7 @@ TEST_CASE("a result file reads back as it was written") {
   CHECK(b.unusable_pixels == r.unusable_pixels);
   CHECK(b.edge_light == r.edge_light);
   CHECK(b.plane_names == r.plane_names);
-  CHECK(b.warnings.empty());  // written, not read back (io/result.h)
+  CHECK(b.warnings == r.warnings);
   CHECK(b.frame == 3);
   CHECK(b.iterations == 42);
   CHECK(b.final_cost == r.final_cost);
