@@ -163,18 +163,20 @@ class AravisCamera : public Camera {
     const std::uint64_t id = arv_buffer_get_frame_id(buffer);
     if (status != ARV_BUFFER_STATUS_SUCCESS) {
       arv_stream_push_buffer(stream_, buffer);
-      Advance(id);
+      const std::uint64_t sequence = Advance(id);
       // An incomplete frame (Aravis gave up on its missing packets) is one lost on the way too.
       if (status == ARV_BUFFER_STATUS_MISSING_PACKETS || status == ARV_BUFFER_STATUS_TIMEOUT) {
         throw DeviceFault("dropped",
                           Concat(description_, ": frame ", id, " arrived with packets ",
                                  status == ARV_BUFFER_STATUS_TIMEOUT ? "still missing" : "missing",
                                  " (check the link, jumbo frames and the host's "
-                                 "receive buffers)"));
+                                 "receive buffers)"),
+                          sequence);
       }
       throw DeviceFault("corrupted",
                         Concat(description_, ": frame ", id, " failed (Aravis buffer status ",
-                               static_cast<int>(status), ")"));
+                               static_cast<int>(status), ")"),
+                        sequence);
     }
     Frame frame;
     frame.width = arv_buffer_get_image_width(buffer);
@@ -186,11 +188,12 @@ class AravisCamera : public Camera {
     const size_t depth = bits_ > 8 ? 2 : 1;
     if (format != FormatCode(config_.pixel_format) || data == nullptr || bytes < pixels * depth) {
       arv_stream_push_buffer(stream_, buffer);
-      Advance(id);
+      const std::uint64_t sequence = Advance(id);
       throw DeviceFault("corrupted",
                         Concat(description_, ": frame ", id, " is ", frame.width, "x", frame.height,
                                " in format 0x", std::hex, static_cast<unsigned>(format), std::dec,
-                               " (", bytes, " bytes), expected ", config_.pixel_format));
+                               " (", bytes, " bytes), expected ", config_.pixel_format),
+                        sequence);
     }
     frame.adu.resize(pixels);
     if (depth == 1) {

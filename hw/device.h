@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,15 +22,21 @@
 namespace nlcs::hw {
 
 // A device failed to do what it was asked: no frame within the timeout, a
-// command refused. `kind` is one word the poke journal records.
+// command refused. `kind` is one word the poke journal records. A fault on a
+// frame that did arrive (incomplete, corrupt) carries that frame's counter
+// (Frame::sequence): the frame was seen and faulted once, so the next one
+// following it is no jump.
 class DeviceFault : public HardwareError {
  public:
-  DeviceFault(std::string kind, const std::string& message)
-      : HardwareError(message), kind_(std::move(kind)) {}
+  DeviceFault(std::string kind, const std::string& message,
+              std::optional<std::uint64_t> frame_sequence = std::nullopt)
+      : HardwareError(message), kind_(std::move(kind)), frame_sequence_(frame_sequence) {}
   const std::string& kind() const { return kind_; }
+  const std::optional<std::uint64_t>& frame_sequence() const { return frame_sequence_; }
 
  private:
   std::string kind_;
+  std::optional<std::uint64_t> frame_sequence_;
 };
 
 // Where in an acquisition the next device call belongs. Simulated and replay

@@ -240,6 +240,7 @@ AcquisitionSummary RunAcquisition(Camera& camera, DmDevice& dm, PokeWriter& writ
         break;
       } catch (const DeviceFault& fault) {
         ++summary.faults;
+        if (fault.frame_sequence()) last_sequence = *fault.frame_sequence();
         writer.RecordFault({p, attempt, fault.kind(), fault.what(), false});
         if (attempt >= options.max_attempts) {
           throw HardwareError(Concat(

@@ -127,6 +127,27 @@ class WholeFrameCamera : public hw::Camera {
   hw::Camera& inner_;
 };
 
+// A whole-frame camera whose frames number `bad` (counted from 0 over all
+// calls) arrive incomplete, as a lossy GigE link delivers them: the frame is
+// read (its counter advances) and reported as a "dropped" fault carrying its
+// counter, as the Aravis camera does.
+class IncompleteFramesCamera : public WholeFrameCamera {
+ public:
+  IncompleteFramesCamera(hw::Camera& inner, std::vector<int> bad)
+      : WholeFrameCamera(inner), bad_(std::move(bad)) {}
+  hw::Frame Acquire(double timeout) override {
+    hw::Frame f = WholeFrameCamera::Acquire(timeout);
+    if (std::find(bad_.begin(), bad_.end(), calls_++) != bad_.end()) {
+      throw hw::DeviceFault("dropped", Concat("frame ", f.sequence, " arrived incomplete"), f.sequence);
+    }
+    return f;
+  }
+
+ private:
+  std::vector<int> bad_;
+  int calls_ = 0;
+};
+
 // Every channel's stored ROI of every completed poke, as the file holds it.
 std::vector<std::vector<double>> StoredRois(const std::string& path) {
   const h5::File f = h5::File::OpenReadOnly(path);
@@ -425,6 +446,33 @@ TEST_CASE("injected timeouts dropped and corrupted frames are retried to the sam
   for (const PokeFault& f : faults) CHECK(f.recovered);
   fs::remove(clean);
   fs::remove(faulty);
+}
+
+// A frame that arrived incomplete is one fault, not two: the sequencer
+// counts it as seen, so the good frame after it is no "jump" (the bug that
+// made every lost GigE frame cost two attempts and discard a good frame).
+TEST_CASE("a frame reported incomplete costs one attempt and the next frame is kept") {
+  const std::string clean = Scratch("clean.h5"), lossy = Scratch("lossy.h5");
+  {
+    Bench b;
+    PokeWriter w = PokeWriter::Create(clean, b.Header(2));
+    hw::RunAcquisition(*b.devices.camera, *b.devices.dm, w, b.plan, Fast());
+  }
+  {
+    Bench b;
+    IncompleteFramesCamera camera(*b.devices.camera, {3, 8, 9});
+    PokeWriter w = PokeWriter::Create(lossy, b.Header(2));
+    const hw::AcquisitionSummary s = hw::RunAcquisition(camera, *b.devices.dm, w, b.plan, Fast());
+    CHECK(s.faults == 3);
+    CHECK(s.completed == s.planned);
+  }
+  CHECK(Read(clean).frames == Read(lossy).frames);
+  for (const PokeFault& f : PokeReader(lossy).Faults()) {
+    CHECK(f.kind == "dropped");
+    CHECK(f.message.find("jumped") == std::string::npos);
+  }
+  fs::remove(clean);
+  fs::remove(lossy);
 }
 
 // A journal of ROIs read as regions is the journal of whole frames read and
