@@ -48,10 +48,12 @@ def faults(path, kinds, minimum, open_ok):
     got = [k.decode() if isinstance(k, bytes) else str(k) for k in g["kind"][:m]]
     assert set(got) <= set(allowed), f"{path}: fault kinds {set(got)}, expected only {allowed}"
     # A frame that arrived incomplete is faulted once: the next frame is no
-    # counter jump (the GigE link lost no frame silently).
+    # counter jump. Frames the link loses whole still make jumps, but rarely
+    # (1 or 2 in 40-50 faults on the lossy run); when every incomplete frame made
+    # one, they were half of all faults.
     messages = [x.decode() if isinstance(x, bytes) else str(x) for x in g["message"][:m]]
     jumps = [x for x in messages if "frame counter jumped" in x]
-    assert not jumps, f"{path}: {len(jumps)} counter jump(s) after reported frames, e.g. {jumps[0]}"
+    assert len(jumps) <= m // 4, f"{path}: {len(jumps)} of {m} faults are counter jumps, e.g. {jumps[0]}"
     n = got.count(allowed[0])
     assert n >= minimum, f"{path}: {n} faults of kind {allowed[0]}, expected at least {minimum}"
     assert open_ok or (g["recovered"][:m] == 1).all(), g["recovered"][:m]
