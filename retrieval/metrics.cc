@@ -60,13 +60,15 @@ std::vector<double> ZernikeCoefficients(const RealArray<double>& phase, const Re
   if (static_cast<int>(samples.size()) < num_modes) {
     throw InvalidArgument("Zernike fit: fewer samples in the disk than modes");
   }
+  std::vector<ZernikeMode> terms;
+  for (int m = 0; m < num_modes; ++m) terms.emplace_back(m + 1);
   Eigen::MatrixXd a(samples.size(), num_modes);
   Eigen::VectorXd b(samples.size());
   for (size_t s = 0; s < samples.size(); ++s) {
     const auto [i, j] = samples[s];
     const double x = grid.X(j) / radius, y = grid.Y(i) / radius;
     const double rho = std::hypot(x, y), theta = std::atan2(y, x);
-    for (int m = 0; m < num_modes; ++m) a(s, m) = Zernike(m + 1, rho, theta);
+    for (int m = 0; m < num_modes; ++m) a(s, m) = terms[static_cast<size_t>(m)](rho, theta);
     b(s) = phase(i, j);
   }
   const Eigen::VectorXd c = a.colPivHouseholderQr().solve(b);
