@@ -23,13 +23,21 @@ if(NOT prc EQUAL 0)
   message(FATAL_ERROR "design outputs failed the check: ${pout}${perr}")
 endif()
 
-# Every shipped scene designs and draws.
+# Every shipped scene designs and draws, to scale with a scale bar, labels
+# clear of the beams and of each other, nothing outside the viewBox (issue 19, item 4).
 file(GLOB scenes ${SRC}/scenes/*.toml)
 foreach(scene IN LISTS scenes)
   get_filename_component(name ${scene} NAME_WE)
-  nlcs_run(out rc err design ${scene} --svg ${WORK}/${name}.svg)
+  nlcs_run(out rc err design ${scene} --json --svg ${WORK}/${name}.svg)
   if(NOT rc EQUAL 0)
     message(FATAL_ERROR "design ${scene} exited ${rc}: ${err}")
+  endif()
+  file(WRITE ${WORK}/${name}.json "${out}")
+  execute_process(COMMAND ${PYTHON} ${CMAKE_CURRENT_LIST_DIR}/check_svg_layout.py
+                          ${WORK}/${name}.svg ${WORK}/${name}.json
+                  RESULT_VARIABLE prc OUTPUT_VARIABLE pout ERROR_VARIABLE perr)
+  if(NOT prc EQUAL 0)
+    message(FATAL_ERROR "the layout of ${scene} failed the check: ${pout}${perr}")
   endif()
 endforeach()
 
