@@ -26,7 +26,7 @@ nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
   unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
   unit/rules_test.cc unit/sensor_test.cc unit/progress_test.cc unit/result_test.cc unit/json_test.cc
-  unit/optimize_text_test.cc
+  unit/optimize_text_test.cc unit/html_test.cc
   LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval nlcs::sensor)
 # The layer rules of DESIGN.md on every include and every layer's links (issue 15, item 5).
 add_test(NAME unit:layers
@@ -129,6 +129,11 @@ add_test(NAME cli:overwrite
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/overwrite.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-overwrite)
 set_tests_properties(cli:info cli:overwrite PROPERTIES LABELS cli)
+# The HTML report in headless Chromium (issue 19, item 5); exit 77 = skipped without chromium.
+add_test(NAME cli:report
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/report.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-report)
+set_tests_properties(cli:report PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 50)
 
 # Every writer onto a full file system (issue 16): mounts its own tmpfs
 # (root); exit 77 = skipped when it cannot.

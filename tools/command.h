@@ -18,6 +18,7 @@ int RunSimulate(const std::vector<std::string>& args);
 int RunInfo(const std::vector<std::string>& args);
 int RunRetrieve(const std::vector<std::string>& args);
 int RunRun(const std::vector<std::string>& args);
+int RunReport(const std::vector<std::string>& args);
 int RunAcquire(const std::vector<std::string>& args);
 int RunImat(const std::vector<std::string>& args);
 int RunCalibrate(const std::vector<std::string>& args);

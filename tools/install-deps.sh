@@ -11,6 +11,7 @@ packages=(
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-matplotlib  # python/: the module, its tests, examples/
   libaravis-dev libusb-1.0-0-dev aravis-tools  # hw/aravis_camera; its .pc needs libusb's; the GigE simulator for tests/cli/aravis.sh
   clang libclang-rt-14-dev llvm  # fuzz/: libFuzzer + sanitizer runtimes, llvm-symbolizer for reports
+  chromium  # tests/cli/report.sh: the HTML report in a headless browser
 )
 missing=()
 for p in "${packages[@]}"; do

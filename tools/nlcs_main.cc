@@ -36,6 +36,9 @@ constexpr Subcommand kSubcommands[] = {
     {"info", "check an nlcs dataset against its schema and summarise it", nlcs::cli::RunInfo},
     {"retrieve", "pupil wavefront from a dataset: stretch by S, multi-plane retrieval, unwrap, "
                  "Zernike", nlcs::cli::RunRetrieve},
+    {"report", "one self-contained HTML page for a run folder or result file: scene, channels, "
+               "pictures, Zernike chart, residual, solver summary, warnings, provenance",
+     nlcs::cli::RunReport},
     {"acquire", "calibration pokes (flat, push-pull, Hadamard, Zernike) through the camera and "
                 "DM into a crash-safe poke file; --resume, --replay", nlcs::cli::RunAcquire},
     {"imat", "interaction and control matrices (phase and intensity space, SVD, truncation or "

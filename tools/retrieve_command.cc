@@ -10,6 +10,7 @@
 #include "core/resources.h"
 #include "io/json.h"
 #include "io/result.h"
+#include "pipeline/report.h"
 #include "pipeline/retrieve.h"
 #include "pipeline/simulate.h"
 #include "retrieval/estimate.h"
@@ -182,7 +183,8 @@ int RunRun(const std::vector<std::string>& args) {
   po::options_description options(
       "usage: nlcs run SCENE.toml [-o DIR] [options]\n\n"
       "Simulates the scene (DIR/run.h5), retrieves the wavefront of its first frame\n"
-      "(DIR/result.h5, pictures in DIR/) and reports the residual against truth.\n"
+      "(DIR/result.h5, pictures in DIR/), reports the residual against truth and\n"
+      "writes DIR/report.html, one self-contained page of it all (nlcs report).\n"
       "Files already in DIR are replaced only with --force.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
@@ -193,7 +195,8 @@ int RunRun(const std::vector<std::string>& args) {
       ("noiseless", "simulate without detector noise")
       ("algorithm", po::value(&algorithm), "\"lbfgs\" or \"gs\" (default: the scene's)")
       ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)")
-      ("json", "print the retrieval summary as JSON");
+      ("json", "print the retrieval summary as JSON")
+      ("no-report", "do not write DIR/report.html");
   AddSolverChoices(options, &request);
   po::variables_map vm;
   if (!ParseArguments(args, options, "scene", &scene_path, &vm)) return kExitOk;
@@ -201,6 +204,7 @@ int RunRun(const std::vector<std::string>& args) {
   if (scene_path.empty()) throw po::error("missing the scene file: nlcs run SCENE.toml");
   if (frames < 1) throw po::error("--frames must be >= 1");
   const bool force = vm.count("force") > 0, noiseless = vm.count("noiseless") > 0;
+  const bool report = vm.count("no-report") == 0;
   if (!algorithm.empty()) request.algorithm = algorithm;
   const Scene scene = LoadScene(scene_path, overrides);
   if (out_dir.empty()) out_dir = "out/" + scene.name;
@@ -218,6 +222,8 @@ int RunRun(const std::vector<std::string>& args) {
   const OutputTarget result_target{result_path, force, request.inputs, "result"};
   std::vector<OutputTarget> outputs = RetrieveOutputs(result_target, request);
   outputs.insert(outputs.begin(), run_target);
+  const OutputTarget report_target{out_dir + "/report.html", force, request.inputs, "report"};
+  if (report) outputs.push_back(report_target);
   CheckOutputs(outputs);
   ProgressDisplay progress;
   const SimulationReport sim =
@@ -229,12 +235,14 @@ int RunRun(const std::vector<std::string>& args) {
   const ResultRecord result = RetrieveFromDataset(request, MakeProvenance("run", args));
   progress.Finish();
   WriteResult(result_target, result);
+  if (report) WriteRunReport(report_target, result_path, out_dir, MakeProvenance("run", args));
   PrintWarnings(result);
   if (vm.count("json")) {
     std::cout << DumpJson(ResultSummaryJson(result));
   } else {
     PrintReport(result, result_path);
     std::printf("pictures in %s/\n", out_dir.c_str());
+    if (report) std::printf("wrote %s\n", report_target.path.c_str());
   }
   return kExitOk;
 }

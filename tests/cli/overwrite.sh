@@ -42,6 +42,8 @@ mkdir -p out
 refused run-dataset out/run.h5 "$NLCS" run "$LAB" -o out "${small[@]}" --algorithm gs
 rm out/run.h5
 refused run-result out/result.h5 "$NLCS" run "$LAB" -o out "${small[@]}" --algorithm gs
+rm out/result.h5
+refused run-report out/report.html "$NLCS" run "$LAB" -o out "${small[@]}" --algorithm gs
 refused design-svg layout.svg "$NLCS" design "$SRC/scenes/paper-sim-f300.toml" --svg layout.svg
 refused design-optimize opt.toml "$NLCS" design "$SRC/tests/scenes/compact-poor.toml" --optimize -o opt.toml
 refused acquire again.h5 "$NLCS" acquire "$POKES" -o again.h5 --noiseless --settle 0
@@ -60,6 +62,9 @@ rm -f out/*
 "$NLCS" run "$LAB" -o out "${small[@]}" --algorithm gs -q > /dev/null
 "$NLCS" run "$LAB" -o out "${small[@]}" --algorithm gs --force -q > /dev/null \
   || fail "run --force onto an earlier run"
+"$NLCS" report out -o page.html > /dev/null
+refused report page.html "$NLCS" report out -o page.html
+"$NLCS" report out -o page.html --force > /dev/null || fail "report --force onto an earlier page"
 "$NLCS" loop "$SRC/tests/scenes/loop-small.toml" -o loop.h5 --frames 2 --force -q > /dev/null
 "$NLCS" info loop.h5 > /dev/null || fail "loop --force did not write telemetry"
 echo "cli:overwrite: all checks passed"
