@@ -13,8 +13,8 @@ if [ -z "$CHROMIUM" ]; then
   echo "cli:report: skipped: chromium is not installed (tools/install-deps.sh installs it)"
   exit 77
 fi
-rm -rf "$WORK" && mkdir -p "$WORK/home" && cd "$WORK"
-export HOME=$WORK/home XDG_CONFIG_HOME=$WORK/home/.config XDG_CACHE_HOME=$WORK/home/.cache
+rm -rf "$WORK" && mkdir -p "$WORK/home" "$WORK/tmp" && cd "$WORK"
+export HOME=$WORK/home XDG_CONFIG_HOME=$WORK/home/.config XDG_CACHE_HOME=$WORK/home/.cache TMPDIR=$WORK/tmp
 fail() { echo "FAIL: $*"; exit 1; }
 
 # Every Chromium started here runs in its own process group, killed on exit
