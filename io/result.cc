@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <tuple>
 
 #include "core/error.h"
 
@@ -20,6 +21,55 @@ void WriteImage(const h5::Group& g, const std::string& name, const RealArray<dou
   d.SetAttribute("pitch_m", grid.dx);
   d.SetAttribute("plane", "pupil");
   d.SetAttribute("z_m", 0.0);
+}
+
+// /entry/solver_input: the planes and the pupil amplitude the solver was
+// given, as [plane, y, x] stacks on the retrieval grid (docs/hdf5-schema.md).
+void WriteSolverInput(const h5::Group& entry, const ResultRecord& r, const std::vector<double>& x,
+                      const std::vector<double>& y) {
+  const h5::Group g = entry.CreateGroup("solver_input", "NXdata");
+  g.SetAttribute("signal", "amplitude");
+  g.SetAttribute("axes", std::vector<std::string>{".", "y", "x"});
+  g.SetAttribute("wavelength_m", r.wavelength);
+  g.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
+  g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
+  const size_t n = r.solver_planes.size(), cells = static_cast<size_t>(r.grid.nx) * r.grid.ny;
+  std::vector<double> amplitude(n * cells), weight(n * cells), z_eff(n), scale(n), focal_distance(n);
+  std::vector<std::int64_t> focal(n);
+  std::vector<std::string> names(n);
+  for (size_t p = 0; p < n; ++p) {
+    const SolverPlane& plane = r.solver_planes[p];
+    NLCS_CHECK(plane.amplitude.rows() == r.grid.ny && plane.amplitude.cols() == r.grid.nx &&
+                   plane.weight.rows() == r.grid.ny && plane.weight.cols() == r.grid.nx,
+               "solver plane ", plane.name, " is ", plane.amplitude.cols(), " x ", plane.amplitude.rows(),
+               ", the grid ", r.grid.nx, " x ", r.grid.ny);
+    std::copy(plane.amplitude.data(), plane.amplitude.data() + cells, amplitude.begin() + p * cells);
+    std::copy(plane.weight.data(), plane.weight.data() + cells, weight.begin() + p * cells);
+    names[p] = plane.name;
+    focal[p] = plane.focal ? 1 : 0;
+    z_eff[p] = plane.z_eff;
+    scale[p] = plane.scale;
+    focal_distance[p] = plane.focal_distance;
+  }
+  g.SetAttribute("names", names);
+  const h5::Dims stack = {n, static_cast<std::uint64_t>(r.grid.ny), static_cast<std::uint64_t>(r.grid.nx)};
+  for (const auto& [name, data, what] :
+       {std::tuple{"amplitude", &amplitude, "sqrt of the stretched intensity, unit power (sum of squares 1) per plane"},
+        std::tuple{"weight", &weight, "fraction of each cell that valid pixels cover (0..1)"}}) {
+    const h5::Dataset d = g.Write(name, data->data(), stack);
+    d.SetAttribute("units", "1");
+    d.SetAttribute("pitch_m", r.grid.dx);
+    d.SetAttribute("plane", "z_eff");
+    d.SetAttribute("long_name", what);
+  }
+  g.Write("z_eff", z_eff.data(), {n}, false).SetAttribute("units", "m");
+  g.Write("scale", scale.data(), {n}, false).SetAttribute("units", "1");
+  g.Write("focal_distance", focal_distance.data(), {n}, false).SetAttribute("units", "m");
+  g.Write("focal", focal.data(), {n}, false).SetAttribute("units", "1");
+  NLCS_CHECK(r.pupil_amplitude.rows() == r.grid.ny && r.pupil_amplitude.cols() == r.grid.nx,
+             "pupil amplitude of ", r.pupil_amplitude.cols(), " x ", r.pupil_amplitude.rows(), " on ",
+             r.grid.Describe());
+  WriteImage(g, "pupil_amplitude", r.pupil_amplitude, r.grid, "1");
 }
 
 void WriteAll(const h5::File& f, const ResultRecord& r) {
@@ -72,6 +122,7 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
     summary.Write("cost_history", r.cost_history.data(), {r.cost_history.size()}, false)
         .SetAttribute("units", "1");
   }
+  if (!r.solver_planes.empty()) WriteSolverInput(entry, r, x, y);
   if (r.residual) {
     const h5::Group residual = entry.CreateGroup("residual", "NXdata");
     residual.SetAttribute("signal", "data");
@@ -138,6 +189,47 @@ std::vector<double> ReadVector(const h5::Group& g, const std::string& name) {
   return v;
 }
 
+// What WriteSolverInput wrote; the stacks on the phase's grid (read first).
+void ReadSolverInput(const h5::Group& g, const std::string& path, bool images, ResultRecord* r) {
+  const std::vector<std::string> names = g.StringsAttribute("names");
+  const std::vector<double> z_eff = ReadVector(g, "z_eff"), scale = ReadVector(g, "scale"),
+                            focal_distance = ReadVector(g, "focal_distance"), focal = ReadVector(g, "focal");
+  const size_t n = names.size();
+  if (n == 0 || z_eff.size() != n || scale.size() != n || focal_distance.size() != n || focal.size() != n) {
+    throw IoError(Concat(path, ":/entry/solver_input: ", n, " plane name(s) but ", z_eff.size(), " z_eff, ",
+                         scale.size(), " scale, ", focal_distance.size(), " focal_distance and ", focal.size(),
+                         " focal value(s); the file is damaged: make it again"));
+  }
+  r->solver_planes.resize(n);
+  for (size_t p = 0; p < n; ++p) {
+    SolverPlane& plane = r->solver_planes[p];
+    plane.name = names[p];
+    plane.focal = focal[p] != 0.0;
+    plane.z_eff = z_eff[p];
+    plane.scale = scale[p];
+    plane.focal_distance = focal_distance[p];
+  }
+  if (!images) return;
+  const size_t cells = static_cast<size_t>(r->grid.nx) * r->grid.ny;
+  for (const char* name : {"amplitude", "weight"}) {
+    const h5::Dataset d = g.OpenDataset(name);
+    d.StringAttribute("units");
+    const double pitch = d.DoubleAttribute("pitch_m");
+    const h5::Dims expect = {n, static_cast<std::uint64_t>(r->grid.ny), static_cast<std::uint64_t>(r->grid.nx)};
+    if (d.Shape() != expect || std::abs(pitch - r->grid.dx) > 1e-12 * r->grid.dx) {
+      throw IoError(Concat(d.Where(), ": expected ", n, " planes of ", r->grid.Describe(),
+                           "; the file is damaged: make it again"));
+    }
+    const std::vector<double> v = d.Read<double>(&expect);
+    CheckFinite(v, r->grid.nx, d.Where(), name, "1");
+    for (size_t p = 0; p < n; ++p) {
+      RealArray<double> a = Eigen::Map<const RealArray<double>>(v.data() + p * cells, r->grid.ny, r->grid.nx);
+      (name[0] == 'a' ? r->solver_planes[p].amplitude : r->solver_planes[p].weight) = std::move(a);
+    }
+  }
+  r->pupil_amplitude = ReadImage(g, "pupil_amplitude", &r->grid);
+}
+
 }  // namespace
 
 ResultRecord ReadResult(const std::string& path, bool images) {
@@ -178,6 +270,7 @@ ResultRecord ReadResult(const std::string& path, bool images) {
   r.final_cost = summary.DoubleAttribute("final_cost");
   r.seconds = summary.DoubleAttribute("seconds");
   if (summary.Has("cost_history")) r.cost_history = ReadVector(summary, "cost_history");
+  if (entry.Has("solver_input")) ReadSolverInput(entry.OpenGroup("solver_input"), path, images, &r);
   if (entry.Has("residual")) {
     const h5::Group residual = entry.OpenGroup("residual");
     r.residual = images ? ReadImage(residual, "data", &r.grid) : RealArray<double>();

@@ -20,6 +20,18 @@ namespace nlcs {
 inline constexpr const char* kResultSchema = "nlcs.result";
 inline constexpr std::int64_t kResultSchemaVersion = 1;
 
+// One plane as the solver saw it: the measured image stretched by S onto the
+// retrieval grid (retrieval/stretch.h's Plane), in the free-space frame.
+struct SolverPlane {
+  std::string name;            // the channel
+  bool focal = false;          // at focus (A = 0): a Fraunhofer relation over focal_distance
+  double z_eff = 0.0;          // m: free-space distance from the pupil (0 at focus)
+  double scale = 0.0;          // S = 1/A, the lateral stretch applied (0 at focus)
+  double focal_distance = 0.0; // m: B, at focus only (else 0)
+  RealArray<double> amplitude; // sqrt of intensity on the grid, unit power (sum of squares 1)
+  RealArray<double> weight;    // 0..1: the fraction of each cell valid pixels cover
+};
+
 struct ResultRecord {
   std::string scene_name;
   std::string scene_toml;
@@ -46,6 +58,13 @@ struct ResultRecord {
   std::vector<std::int64_t> unusable_pixels;
   std::vector<double> edge_light;
   std::vector<std::string> warnings;
+  // What the solver saw, on `grid` (group /entry/solver_input): each plane
+  // in channel order, and the pupil amplitude it imposed (scene/pupil.h's
+  // TelescopePupil). Empty in a file written before they were stored, and
+  // when ReadResult is asked for no images (then only the names, z_eff,
+  // scale and focal_distance are read).
+  std::vector<SolverPlane> solver_planes;
+  RealArray<double> pupil_amplitude;
   // Against truth, when the input held it.
   std::optional<RealArray<double>> residual;  // rad, piston removed
   double residual_rms_waves = 0.0, residual_rms_waves_no_tilt = 0.0;

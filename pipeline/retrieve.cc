@@ -294,6 +294,15 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
     r.unusable_pixels.push_back(plane.unusable_pixels);
     r.edge_light.push_back(plane.edge_light);
   }
+  // What the solver saw, so that the retrieval can be checked without nlcs.
+  const std::vector<SensorChannel>& channels = sensor.sensor().channels();
+  NLCS_CHECK(channels.size() == planes.size(), channels.size(), " channels, ", planes.size(), " planes");
+  for (size_t c = 0; c < planes.size(); ++c) {
+    const Plane& p = planes[c];
+    r.solver_planes.push_back({p.name, p.focal, p.focal ? 0.0 : p.z_eff, channels[c].scale.value_or(0.0),
+                               p.focal ? p.focal_distance : 0.0, p.amplitude, p.weight});
+  }
+  r.pupil_amplitude = sensor.pupil();
   r.warnings = std::move(warnings);
 
   std::optional<RealArray<double>> truth_on_grid;

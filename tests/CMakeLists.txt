@@ -156,6 +156,8 @@ set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
 
 # Resource checks and the estimates behind them (issue 16, item 3).
 nlcs_add_test(resources_tests LABEL unit SOURCES unit/resources_test.cc LIBS nlcs::pipeline nlcs::sim)
+# The result file holds what the solver saw (issue 19, item 7).
+nlcs_add_test(solver_input_tests LABEL unit SOURCES unit/solver_input_test.cc LIBS nlcs::pipeline nlcs::sim)
 
 # Reproducibility: every command twice, the same bytes (issue 16, item 7).
 add_test(NAME cli:determinism
