@@ -24,16 +24,24 @@ struct FitsImage {
   std::vector<std::pair<std::string, std::string>> keywords;
 };
 
-// Reads the first HDU holding a 2-D image (an empty primary HDU before an
-// image extension is skipped; tile-compressed images work). `path` is a file
-// name taken as written (cfitsio's "[ext]" / "[section]" syntax is refused,
-// a FIFO or device is never opened). Throws IoError "path: <cfitsio message
-// or what is wrong>; <what to do>" for a missing, non-regular or non-FITS
-// file, no 2-D image (e.g. a 3-D cube), an empty image, a header declaring
+// Reads one 2-D image: the first HDU holding an image (an empty primary HDU
+// before an image extension is skipped; tile-compressed images work), or
+// the one chosen with a subset of cfitsio's filename syntax, parsed here
+// (the file itself is opened by name, so no pipe, URL, filter or
+// decompression is ever reached, and a FIFO or device is never opened):
+//   file.fits[N]             HDU N (cfitsio's numbering: 0 = primary)
+//   file.fits[EXTNAME(,VER)] the image extension of that EXTNAME (EXTVER)
+//   ...[x1:x2,y1:y2]         a section, 1-based inclusive pixels, * = whole axis
+//   ...[*,*,K] / [x1:x2,y1:y2,K]  plane K (from 1) of a cube (NAXIS = 3)
+// A cube must be given its plane (a cube of one plane needs none); a name
+// that exists as a file is taken as written. Throws IoError "path: <cfitsio
+// message or what is wrong>; <what to do>" for a missing, non-regular or
+// non-FITS file, a malformed or out-of-range HDU or section, no image of 2
+// or 3 axes, an empty image, a header declaring
 // more pixels than the file holds (truncated) or than a frame can be
 // (beyond 65536 a side or 2^28 in all: checked before any allocation), an
-// image other than expected_nx x expected_ny (when both are > 0), or NaN /
-// BLANK pixels.
+// image (after the section) other than expected_nx x expected_ny (when both
+// are > 0), or NaN / BLANK pixels.
 FitsImage ReadFitsImage(const std::string& path, int expected_nx = 0, int expected_ny = 0);
 
 // Writes `data` (ny x nx) as the primary image of a new FITS file, built in

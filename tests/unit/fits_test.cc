@@ -159,13 +159,20 @@ TEST_CASE("FITS bad files: missing, not FITS, 3-D, empty, NaN pixels, each one m
                   Card("NAXIS2", "2"), Card("NAXIS3", "2")},
            BigEndianFloats({1, 2, 3, 4, 5, 6, 7, 8}));
   e = ErrorOf(cube);
-  CHECK(e.find(cube.string() + ": no HDU holds a 2-D image (HDU 1 is a 3-D image)") == 0);
+  CHECK(e == cube.string() + ": HDU 0 is a cube of 2 planes of 2 x 2; pick one plane: " + cube.string() +
+                 "[*,*,N] (N from 1)");
+  const fs::path four = Scratch("four.fits");
+  WriteRaw(four, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "4"), Card("NAXIS1", "2"),
+                  Card("NAXIS2", "2"), Card("NAXIS3", "1"), Card("NAXIS4", "2")},
+           BigEndianFloats({1, 2, 3, 4, 5, 6, 7, 8}));
+  e = ErrorOf(four);
+  CHECK(e.find(four.string() + ": no HDU holds a 2-D image or a cube (HDU 0 is a 4-D image)") == 0);
   CHECK(e.find("save one detector frame as a 2-D image") != std::string::npos);
 
   const fs::path empty = Scratch("empty.fits");
   WriteRaw(empty, {Card("SIMPLE", "T"), Card("BITPIX", "8"), Card("NAXIS", "0")}, "");
   e = ErrorOf(empty);
-  CHECK(e.find(empty.string() + ": no HDU holds a 2-D image;") == 0);
+  CHECK(e.find(empty.string() + ": no HDU holds a 2-D image or a cube;") == 0);
 
   const fs::path zero = Scratch("zero.fits");
   WriteRaw(zero, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "0"),
@@ -235,7 +242,7 @@ TEST_CASE("FITS headers are checked before any allocation: huge, truncated, the 
   fs::remove_all(huge.parent_path());
 }
 
-TEST_CASE("FITS: a FIFO is refused without blocking, and cfitsio's bracket syntax is not read") {
+TEST_CASE("FITS: a FIFO is refused without blocking") {
   const fs::path fifo = Scratch("frame.fits");
   fs::remove(fifo);
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
@@ -249,8 +256,113 @@ TEST_CASE("FITS: a FIFO is refused without blocking, and cfitsio's bracket synta
            {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "2"),
             Card("NAXIS2", "2")},
            BigEndianFloats({1, 2, 3, 4}));
-  const std::string section = image.string() + "[1:1,1:2]";
-  CHECK(ErrorOf(section).find("an extension or section in brackets is not supported") !=
-        std::string::npos);
+  // A section of a FIFO is refused the same way (the file is checked, not the name).
+  CHECK(ErrorOf(fifo.string() + "[1:1,1:2]").find(": the FITS file is a FIFO") != std::string::npos);
   fs::remove_all(fifo.parent_path());
+}
+
+namespace {
+
+// A primary HDU holding a 4 x 3 x 2 cube (value 100 * plane + 10 * y + x,
+// 1-based) and an image extension SCI of 3 x 2 (value 1000 + 10 * y + x).
+fs::path CubeAndExtension() {
+  const fs::path path = Scratch("cube-ext.fits");
+  std::vector<float> cube, ext;
+  for (int k = 1; k <= 2; ++k)
+    for (int y = 1; y <= 3; ++y)
+      for (int x = 1; x <= 4; ++x) cube.push_back(static_cast<float>(100 * k + 10 * y + x));
+  for (int y = 1; y <= 2; ++y)
+    for (int x = 1; x <= 3; ++x) ext.push_back(static_cast<float>(1000 + 10 * y + x));
+  WriteRaw(path, {Card("SIMPLE", "T"), Card("BITPIX", "-32"), Card("NAXIS", "3"), Card("NAXIS1", "4"),
+                  Card("NAXIS2", "3"), Card("NAXIS3", "2"), Card("EXTEND", "T")},
+           BigEndianFloats(cube));
+  const fs::path second = Scratch("sci.fits");
+  WriteRaw(second, {Card("XTENSION", "'IMAGE   '"), Card("BITPIX", "-32"), Card("NAXIS", "2"), Card("NAXIS1", "3"),
+                    Card("NAXIS2", "2"), Card("PCOUNT", "0"), Card("GCOUNT", "1"), Card("EXTNAME", "'SCI     '")},
+           BigEndianFloats(ext));
+  std::ofstream out(path, std::ios::binary | std::ios::app);
+  std::ifstream in(second, std::ios::binary);
+  out << in.rdbuf();
+  return path;
+}
+
+}  // namespace
+
+TEST_CASE("FITS input: a cube's plane, an extension by number or EXTNAME, and image sections") {
+  const std::string path = CubeAndExtension().string();
+  // Plane 2 of the cube, whole.
+  FitsImage a = ReadFitsImage(path + "[*,*,2]");
+  REQUIRE(a.data.rows() == 3);
+  REQUIRE(a.data.cols() == 4);
+  CHECK(a.data(0, 0) == 211.0);  // x 1, y 1 of plane 2
+  CHECK(a.data(2, 3) == 234.0);  // x 4, y 3
+  // A section of plane 1: x 2..3, y 2..3; row 0 is y = 2.
+  a = ReadFitsImage(path + "[2:3,2:3,1]");
+  REQUIRE(a.data.rows() == 2);
+  REQUIRE(a.data.cols() == 2);
+  CHECK(a.data(0, 0) == 122.0);
+  CHECK(a.data(1, 1) == 133.0);
+  // The extension, by number (cfitsio's: 0 = primary) and by EXTNAME, whole and cut.
+  for (const std::string ext : {"[1]", "[SCI]", "[SCI,1]"}) {
+    CAPTURE(ext);
+    a = ReadFitsImage(path + ext);
+    REQUIRE(a.data.rows() == 2);
+    REQUIRE(a.data.cols() == 3);
+    CHECK(a.data(1, 2) == 1023.0);
+  }
+  a = ReadFitsImage(path + "[1][2:3,*]");
+  REQUIRE(a.data.cols() == 2);
+  REQUIRE(a.data.rows() == 2);
+  CHECK(a.data(0, 0) == 1012.0);
+  // The expected shape applies to the section.
+  CHECK_NOTHROW(ReadFitsImage(path + "[1][1:2,1:2]", 2, 2));
+  // A file whose name holds brackets is read as named.
+  const std::string odd = Scratch("odd[1].fits").string();
+  fs::copy_file(path, odd);
+  CHECK(ReadFitsImage(odd + "[1]").data(0, 0) == 1011.0);
+  fs::remove_all(Scratch("").parent_path());
+}
+
+TEST_CASE("FITS input: every bad HDU or section is one line naming the file and what to give") {
+  const std::string path = CubeAndExtension().string();
+  auto error = [](const std::string& name) {
+    try {
+      ReadFitsImage(name);
+    } catch (const IoError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  struct Case {
+    std::string suffix, message;
+  };
+  const Case cases[] = {
+      {"[0:3,1:2,1]", "'0' is not a pixel number >= 1"},
+      {"[1:5,1:2,1]", "the section's x range 1:5 is outside the image's 1..4"},
+      {"[1:2,3:1,1]", "'3:1' runs backwards"},
+      {"[1:2,1:2]", "the section gives 2 axes but HDU 0 has 3 (4 x 3 x 2); give [x1:x2,y1:y2,plane]"},
+      {"[*,*,1:2]", "the section takes planes 1..2 of the cube; give one plane"},
+      {"[*,*,3]", "the section's z range 3:3 is outside the image's 1..2"},
+      {"[1:4:2,*,1]", "steps are not supported"},
+      {"[a:b,*,1]", "'a' is not a pixel number"},
+      {"[5]", "HDU 5 does not exist (the file has HDUs 0..1)"},
+      {"[DARK]", "no image extension named DARK"},
+      {"[SCI,x]", "EXTVER 'x' is not a number"},
+      {"[1:2,*][1]", "the section [1:2,*] must come last"},
+      {"[1", "cannot read '[1' after the file name"},
+      {"[1]x", "cannot read"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.suffix);
+    const std::string e = error(path + c.suffix);
+    CHECK(e.find(path) == 0);
+    CHECK(e.find(c.message) != std::string::npos);
+    CHECK(e.find('\n') == std::string::npos);
+  }
+  // A missing file with a section names the file that is missing.
+  const std::string nowhere = Scratch("nowhere.fits").string();
+  const std::string missing = error(nowhere + "[1:2,1:2]");
+  CHECK(missing.find(nowhere + ": ") == 0);
+  CHECK(missing.find("with [1:2,1:2]") != std::string::npos);
+  fs::remove_all(Scratch("").parent_path());
 }
