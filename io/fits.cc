@@ -102,7 +102,8 @@ LONGLONG Pixel(std::string_view t, const std::string& path, std::string_view gro
 // The path as written if such a file exists; else the file and its
 // bracketed HDU / section, refused with one line when malformed.
 FitsName ParseFitsName(const std::string& path) {
-  FitsName name{path};
+  FitsName name;
+  name.file = path;
   std::error_code ec;
   const size_t slash = path.rfind('/');
   size_t open = path.find('[', slash == std::string::npos ? 0 : slash + 1);
@@ -387,15 +388,27 @@ FitsImage ReadFitsImage(const std::string& written, int expected_nx, int expecte
 
 void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, int bitpix,
                     const std::vector<std::pair<std::string, std::string>>& keywords) {
+  WriteFitsCube(target, {data}, bitpix, keywords);
+}
+
+void WriteFitsCube(const OutputTarget& target, const std::vector<RealArray<double>>& planes, int bitpix,
+                   const std::vector<std::pair<std::string, std::string>>& keywords) {
   const std::string& path = target.path;
-  if (bitpix != 16 && bitpix != -32) {
-    throw InvalidArgument(Concat(path, ": FITS bitpix = ", bitpix, ": must be 16 (unsigned) or -32"));
+  if (bitpix != 16 && bitpix != -32 && bitpix != -64) {
+    throw InvalidArgument(Concat(path, ": FITS bitpix = ", bitpix, ": must be 16 (unsigned), -32 or -64"));
   }
-  if (data.size() == 0) throw InvalidArgument(Concat(path, ": cannot write an empty FITS image"));
-  if (!data.allFinite()) throw InvalidArgument(Concat(path, ": FITS image values must be finite"));
-  if (bitpix == 16 && (data.minCoeff() < -0.5 || data.maxCoeff() >= 65535.5)) {
-    throw InvalidArgument(Concat(path, ": values ", data.minCoeff(), " .. ", data.maxCoeff(),
-                                 " do not fit unsigned 16-bit FITS (0 .. 65535); use bitpix -32"));
+  if (planes.empty() || planes[0].size() == 0) throw InvalidArgument(Concat(path, ": cannot write an empty FITS image"));
+  for (const RealArray<double>& data : planes) {
+    if (data.rows() != planes[0].rows() || data.cols() != planes[0].cols()) {
+      throw InvalidArgument(Concat(path, ": the planes of a FITS cube must share one shape (",
+                                   planes[0].cols(), " x ", planes[0].rows(), ", not ", data.cols(), " x ",
+                                   data.rows(), ")"));
+    }
+    if (!data.allFinite()) throw InvalidArgument(Concat(path, ": FITS image values must be finite"));
+    if (bitpix == 16 && (data.minCoeff() < -0.5 || data.maxCoeff() >= 65535.5)) {
+      throw InvalidArgument(Concat(path, ": values ", data.minCoeff(), " .. ", data.maxCoeff(),
+                                   " do not fit unsigned 16-bit FITS (0 .. 65535); use bitpix -32"));
+    }
   }
   // Built in memory and written through WriteFileAtomically, so a failed
   // write (a full disk) is one line and never a partial file, and cfitsio
@@ -417,8 +430,11 @@ void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, i
       f.file = nullptr;
       throw IoError(Concat(path, ": ", Message(status), " (building the FITS file in memory)"));
     }
-    long naxes[2] = {static_cast<long>(data.cols()), static_cast<long>(data.rows())};
-    fits_create_img(f.file, bitpix == 16 ? USHORT_IMG : FLOAT_IMG, 2, naxes, &status);
+    const bool cube = planes.size() > 1;
+    long naxes[3] = {static_cast<long>(planes[0].cols()), static_cast<long>(planes[0].rows()),
+                     static_cast<long>(planes.size())};
+    fits_create_img(f.file, bitpix == 16 ? USHORT_IMG : bitpix == -32 ? FLOAT_IMG : DOUBLE_IMG, cube ? 3 : 2,
+                    naxes, &status);
     for (const auto& [key, value] : keywords) {
       if (status != 0) break;
       if (key.empty() || Structural(key)) continue;
@@ -439,8 +455,14 @@ void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, i
       }
       const double real = std::strtod(value.c_str(), &end);
       if (!value.empty() && *end == '\0' && std::isfinite(real)) {
-        double v = real;
-        fits_update_key(f.file, TDOUBLE, key.c_str(), &v, nullptr, &status);
+        // The fewest significant digits (15 to 17) that read back as the same double.
+        int digits = 15;
+        for (; digits < 17; ++digits) {
+          char text[40];
+          std::snprintf(text, sizeof text, "%.*G", digits, real);
+          if (std::strtod(text, nullptr) == real) break;
+        }
+        fits_update_key_dbl(f.file, key.c_str(), real, -digits, nullptr, &status);
         continue;
       }
       if (value == "T" || value == "F") {
@@ -448,12 +470,19 @@ void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, i
         fits_update_key(f.file, TLOGICAL, key.c_str(), &v, nullptr, &status);
         continue;
       }
+      if (value.size() > 68) {
+        // The CONTINUE long-string convention (astropy and ds9 read it).
+        fits_write_key_longwarn(f.file, &status);
+        fits_update_key_longstr(f.file, key.c_str(), value.c_str(), nullptr, &status);
+        continue;
+      }
       fits_update_key(f.file, TSTRING, key.c_str(), const_cast<char*>(value.c_str()), nullptr,
                       &status);
     }
-    if (status == 0) {
+    for (size_t p = 0; p < planes.size() && status == 0; ++p) {
       // cfitsio rounds to the nearest integer for BITPIX 16 (after removing BZERO).
-      fits_write_img(f.file, TDOUBLE, 1, static_cast<LONGLONG>(data.size()),
+      const RealArray<double>& data = planes[p];
+      fits_write_img(f.file, TDOUBLE, 1 + static_cast<LONGLONG>(p * data.size()), static_cast<LONGLONG>(data.size()),
                      const_cast<double*>(data.data()), &status);
     }
     // The file ends where the (2880-byte padded) data unit ends.

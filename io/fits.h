@@ -49,13 +49,20 @@ FitsImage ReadFitsImage(const std::string& path, int expected_nx = 0, int expect
 // renamed into place, so no partial file is ever left at `path`, and a full
 // disk is one IoError). bitpix 16: unsigned 16-bit (BITPIX = 16, BZERO = 32768), values
 // must be finite and in [0, 65535] and are rounded to the nearest integer;
-// bitpix -32: IEEE float. `keywords` become header cards (integers, reals,
+// bitpix -32: IEEE float; bitpix -64: IEEE double (exact). `keywords` become header cards (integers, reals,
 // T/F as such, anything else a string; COMMENT / HISTORY as comment cards);
 // structural keys (SIMPLE, BITPIX, NAXISn, EXTEND, BZERO, BSCALE, ...) are
 // skipped because the data define them, so ReadFitsImage's keywords can be
-// written back. Throws InvalidArgument for a bad bitpix, shape or value,
+// written back; a string longer than a card holds uses the CONTINUE
+// long-string convention. Throws InvalidArgument for a bad bitpix, shape or value,
 // IoError if the file cannot be written.
 void WriteFitsImage(const OutputTarget& target, const RealArray<double>& data, int bitpix,
                     const std::vector<std::pair<std::string, std::string>>& keywords);
+
+// The same for a cube: `planes` (each ny x nx, one shape) as NAXIS3 =
+// planes.size() (a 2-D image when there is one plane); plane k is FITS
+// plane k + 1, read back with "file.fits[*,*,k+1]".
+void WriteFitsCube(const OutputTarget& target, const std::vector<RealArray<double>>& planes, int bitpix,
+                   const std::vector<std::pair<std::string, std::string>>& keywords);
 
 }  // namespace nlcs

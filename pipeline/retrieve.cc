@@ -1,6 +1,8 @@
 #include "pipeline/retrieve.h"
 
 #include <cmath>
+#include <filesystem>
+#include <iomanip>
 #include <numbers>
 
 #include "core/error.h"
@@ -95,6 +97,8 @@ PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& sc
 
 ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,
                             const Provenance& provenance);
+void WriteFitsImages(const RetrieveRequest& request, const PhaseSensor& sensor, const ChannelFrames& frames,
+                     const ResultRecord& r);
 
 // Refuses a retrieval larger than the machine before the sensor (its FFT
 // plans and grids) is built, which at such sizes is itself the cost.
@@ -244,6 +248,15 @@ namespace {
 
 ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor, const ChannelFrames& frames,
                             const Provenance& provenance) {
+  if (!request.fits_dir.empty() && CheckOutputFolder(request.fits_dir, "FITS folder")) {
+    // Refused before the solver runs, not after.
+    std::vector<OutputTarget> targets;
+    for (const std::string& name : RetrieveFitsFiles(sensor.layout())) {
+      targets.push_back({(std::filesystem::path(request.fits_dir) / name).string(), request.force, request.inputs,
+                         "FITS image"});
+    }
+    CheckOutputs(targets);
+  }
   const Scene& scene = sensor.sensor().scene();
   for (size_t c = 0; c < frames.electrons.size(); ++c) {
     if (!frames.electrons[c].allFinite()) {
@@ -395,8 +408,142 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
       WritePicture(picture("residual.png"), *r.residual, o);
     }
   }
+  if (!request.fits_dir.empty()) WriteFitsImages(request, sensor, frames, r);
   return r;
 }
 
+
+using FitsKeys = std::vector<std::pair<std::string, std::string>>;
+
+// Numbers in full (17 significant digits), so a key reads back as written.
+std::string Exact(double v) { return Concat(std::setprecision(17), v); }
+
+// The keys every nlcs FITS image carries: what made it (the result's
+// provenance), the scene and input, the wavelength.
+FitsKeys CommonKeys(const RetrieveRequest& request, const ResultRecord& r) {
+  std::string date = r.provenance.utc_time;
+  if (!date.empty() && date.back() == 'Z') date.pop_back();  // FITS DATE is UTC without a zone letter
+  FitsKeys k = {{"ORIGIN", "nlcs"},
+                {"CREATOR", Concat("nlcs ", r.provenance.nlcs_version)},
+                {"NLCSVER", r.provenance.nlcs_version},
+                {"GITCOMMT", r.provenance.git_commit},
+                {"DATE", date},
+                {"CMDLINE", r.provenance.command_line},
+                {"OBJECT", r.scene_name},
+                {"SCENE", request.scene_path.value_or(request.dataset_path + ":/entry/scene")},
+                {"INPUT", r.input_path},
+                {"FRAME", Concat(r.frame)},
+                {"WAVELEN", Exact(r.wavelength)}};
+  for (size_t s = 0; s < r.provenance.seeds.size(); ++s) {
+    k.emplace_back(Concat("SEEDNAM", s + 1), r.provenance.seeds[s].first);
+    k.emplace_back(Concat("SEED", s + 1), Concat(r.provenance.seeds[s].second));
+  }
+  return k;
+}
+
+// A linear WCS in metres: FITS pixel (p1, p2) is at x = (p1 - CRPIX1) CDELT1,
+// y = (p2 - CRPIX2) CDELT2, the optical axis at (0, 0).
+void AddWcs(FitsKeys* k, int axes, double crpix1, double crpix2, double pitch) {
+  k->insert(k->end(), {{"WCSAXES", Concat(axes)},
+                       {"CTYPE1", "X"},
+                       {"CTYPE2", "Y"},
+                       {"CUNIT1", "m"},
+                       {"CUNIT2", "m"},
+                       {"CRPIX1", Exact(crpix1)},
+                       {"CRPIX2", Exact(crpix2)},
+                       {"CRVAL1", "0.0"},
+                       {"CRVAL2", "0.0"},
+                       {"CDELT1", Exact(pitch)},
+                       {"CDELT2", Exact(pitch)},
+                       {"PIXSCALE", Exact(pitch)}});
+  if (axes == 3) {
+    k->insert(k->end(), {{"CTYPE3", "PLANE"}, {"CRPIX3", "1.0"}, {"CRVAL3", "1.0"}, {"CDELT3", "1.0"}});
+  }
+  k->emplace_back("COMMENT", "PIXSCALE: sample pitch (m); WAVELEN: wavelength (m); x, y in m, the axis at 0");
+}
+
+void WriteFitsImages(const RetrieveRequest& request, const PhaseSensor& sensor, const ChannelFrames& frames,
+                     const ResultRecord& r) {
+  CreateOutputFolder(request.fits_dir, "FITS folder");
+  const auto target = [&](const std::string& name) {
+    return OutputTarget{(std::filesystem::path(request.fits_dir) / name).string(), request.force, request.inputs,
+                        "FITS image"};
+  };
+  const Grid& grid = r.grid;
+  const FitsKeys common = CommonKeys(request, r);
+  // On the retrieval grid (the relay pupil): sample (i, j) at (X(j), Y(i)).
+  const auto pupil_keys = [&](const char* bunit, const char* what, int axes) {
+    FitsKeys k = common;
+    k.insert(k.begin(), {{"EXTNAME", what}, {"BUNIT", bunit}});
+    AddWcs(&k, axes, grid.nx / 2 + 1.0, grid.ny / 2 + 1.0, grid.dx);
+    return k;
+  };
+  FitsKeys k = pupil_keys("rad", "PHASE", 2);
+  k.emplace_back("COMMENT", "retrieved pupil phase, unwrapped, piston removed inside the pupil, 0 outside");
+  k.emplace_back("UNWRAP", r.unwrapper);
+  WriteFitsImage(target("phase.fits"), r.phase_unwrapped, -64, k);
+  k = pupil_keys("rad", "PHASEWRP", 2);
+  k.emplace_back("COMMENT", "retrieved pupil phase, wrapped to (-pi, pi]");
+  WriteFitsImage(target("phase-wrapped.fits"), r.phase_wrapped, -64, k);
+  if (r.residual) {
+    k = pupil_keys("rad", "RESIDUAL", 2);
+    k.emplace_back("COMMENT", "retrieved minus truth phase, piston removed");
+    k.emplace_back("RMSWAVES", Exact(r.residual_rms_waves));
+    k.emplace_back("RMSNOTT", Exact(r.residual_rms_waves_no_tilt));
+    WriteFitsImage(target("residual.fits"), *r.residual, -64, k);
+  }
+  k = pupil_keys("", "PUPILAMP", 2);
+  k.emplace_back("COMMENT", "the pupil amplitude the solver imposed");
+  WriteFitsImage(target("pupil-amplitude.fits"), r.pupil_amplitude, -64, k);
+  // The stretched planes: cubes over channels, as /entry/solver_input.
+  std::vector<RealArray<double>> amplitude, weight;
+  for (const char* name : {"stretched.fits", "stretched-weight.fits"}) {
+    const bool is_weight = name[9] == '-';
+    k = pupil_keys("", is_weight ? "WEIGHT" : "STRETCH", r.solver_planes.size() > 1 ? 3 : 2);
+    k.emplace_back("COMMENT", is_weight ? "per sample the fraction valid pixels cover (0..1), plane k = channel k"
+                                        : "sqrt of the stretched intensity, unit power per plane, plane k = channel k");
+    std::vector<RealArray<double>> stack;
+    for (size_t p = 0; p < r.solver_planes.size(); ++p) {
+      const SolverPlane& plane = r.solver_planes[p];
+      stack.push_back(is_weight ? plane.weight : plane.amplitude);
+      k.emplace_back(Concat("PLANE", p + 1), plane.name);
+      k.emplace_back(Concat("ZEFF", p + 1), Exact(plane.z_eff));
+      k.emplace_back(Concat("SCALE", p + 1), Exact(plane.scale));
+    }
+    k.emplace_back("COMMENT", "PLANEk: channel; ZEFFk: free-space distance (m, 0 at focus); SCALEk: stretch S");
+    WriteFitsCube(target(name), stack, -64, k);
+  }
+  // The measured planes: electrons above dark on each ROI, at the channel's
+  // calibrated pixel pitch, the optical axis at the ROI's pixel (n/2, n/2)
+  // plus the calibrated shift; the calibrated rotation is in ROTATION.
+  const std::vector<SensorChannel>& channels = sensor.sensor().channels();
+  for (size_t c = 0; c < channels.size(); ++c) {
+    const SensorChannel& ch = channels[c];
+    const RealArray<double> e = frames.dark == DarkSignal::kInImages
+                                    ? RealArray<double>(frames.electrons[c] - sensor.sensor().dark_electrons())
+                                    : frames.electrons[c];
+    k = common;
+    k.insert(k.begin(), {{"EXTNAME", "MEASURED"}, {"BUNIT", "electron"}});
+    AddWcs(&k, 2, ch.roi.size / 2 + 1.0 + ch.axis_x, ch.roi.size / 2 + 1.0 + ch.axis_y, ch.pixel_pitch);
+    k.insert(k.end(), {{"COMMENT", "measured plane, electrons above dark, on the detector"},
+                       {"CHANNEL", ch.name},
+                       {"ROI_X", Concat(ch.roi.x)},
+                       {"ROI_Y", Concat(ch.roi.y)},
+                       {"ROTATION", Exact(ch.rotation * 180.0 / kPi)},
+                       {"COMMENT", "ROI_X, ROI_Y: detector pixel (0-based) of the ROI's first pixel; ROTATION (deg)"}});
+    if (ch.z_eff) k.emplace_back("ZEFF", Exact(*ch.z_eff));
+    if (ch.scale) k.emplace_back("SCALE", Exact(*ch.scale));
+    WriteFitsImage(target(Concat("measured-", ch.name, ".fits")), e, -64, k);
+  }
+}
+
 }  // namespace
+
+std::vector<std::string> RetrieveFitsFiles(const SensorLayout& layout) {
+  std::vector<std::string> files = {"phase.fits", "phase-wrapped.fits", "residual.fits", "pupil-amplitude.fits",
+                                    "stretched.fits", "stretched-weight.fits"};
+  for (const ChannelLayout& ch : layout.channels) files.push_back(Concat("measured-", ch.name, ".fits"));
+  return files;
+}
+
 }  // namespace nlcs

@@ -25,6 +25,8 @@ struct RetrieveRequest {
   std::optional<std::string> algorithm;   // overrides retrieval.algorithm
   std::optional<int> iterations;          // overrides retrieval.iterations
   std::string png_dir;                    // empty = no pictures
+  // FITS images of the result (RetrieveFitsFiles) go here; empty = none.
+  std::string fits_dir;
   int num_zernike = 36;
   // How a wrapped (GS) phase is unwrapped: "reliability" (Herraez et al. 2002)
   // or "least-squares" (weighted DCT/CG, Ghiglia & Romero 1994). L-BFGS
@@ -52,6 +54,13 @@ struct RetrieveRequest {
 // two only when the input holds the truth.
 inline constexpr const char* kRetrievePictures[] = {"measured.png", "stretched.png", "retrieved-wrapped.png",
                                                     "retrieved.png", "truth.png", "residual.png"};
+
+// The FITS images a retrieval writes into RetrieveRequest::fits_dir, for
+// the channels of `layout` (docs/fits-output.md): the unwrapped and wrapped
+// phase, the residual (only when the input holds the truth), the pupil
+// amplitude, the stretched planes and their weights (cubes, one plane per
+// channel), and each channel's measured plane.
+std::vector<std::string> RetrieveFitsFiles(const SensorLayout& layout);
 
 // The accepted values of RetrieveRequest::unwrap and ::precision are the
 // sensor's kUnwrapChoices and kPrecisionChoices (sensor/sensor.h).

@@ -87,6 +87,12 @@ add_test(NAME cli:retrieve
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/retrieve.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-retrieve
                  $<TARGET_FILE:nlcs_run_to_fits>)
+# FITS output and cube / section input, checked with astropy (issue 19, item 1).
+add_test(NAME cli:fits-out
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/fits_out.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-fits-out
+                 $<TARGET_FILE:nlcs_run_to_fits>)
+set_tests_properties(cli:fits-out PROPERTIES LABELS cli COST 15)
 set_tests_properties(cli:channels-default cli:bad-arguments cli:design cli:simulate cli:retrieve
                      PROPERTIES LABELS cli)
 # Progress off and on a terminal, and --quiet (issue 17, item 3).

@@ -7,7 +7,7 @@ packages=(
   libeigen3-dev libfftw3-dev libnlopt-cxx-dev libnlopt-dev
   libboost-program-options-dev libhdf5-dev hdf5-tools
   doctest-dev libtomlplusplus-dev nlohmann-json3-dev libcfitsio-dev libpng-dev zlib1g-dev libbenchmark-dev
-  python3-numpy python3-scipy python3-h5py
+  python3-numpy python3-scipy python3-h5py python3-astropy  # astropy: tests/cli/fits_out.sh checks the FITS output
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-matplotlib  # python/: the module, its tests, examples/
   libaravis-dev libusb-1.0-0-dev aravis-tools  # hw/aravis_camera; its .pc needs libusb's; the GigE simulator for tests/cli/aravis.sh
   clang libclang-rt-14-dev llvm  # fuzz/: libFuzzer + sanitizer runtimes, llvm-symbolizer for reports

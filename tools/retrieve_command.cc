@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,8 +74,17 @@ void CheckSolverChoices(const RetrieveRequest& request) {
 
 // The result and, when the picture folder exists, every picture a retrieval
 // may write into it: refused before any work if one may not be written.
-std::vector<OutputTarget> RetrieveOutputs(const OutputTarget& result, const RetrieveRequest& request) {
+// So are the FITS images when the scene (`layout`) is known here; else the
+// pipeline checks them before the solver runs.
+std::vector<OutputTarget> RetrieveOutputs(const OutputTarget& result, const RetrieveRequest& request,
+                                          const SensorLayout* layout) {
   std::vector<OutputTarget> outputs = {result};
+  if (layout != nullptr && !request.fits_dir.empty() && CheckOutputFolder(request.fits_dir, "FITS folder")) {
+    for (const std::string& name : RetrieveFitsFiles(*layout)) {
+      outputs.push_back({(std::filesystem::path(request.fits_dir) / name).string(), request.force, request.inputs,
+                         "FITS image"});
+    }
+  }
   if (!request.png_dir.empty() && CheckOutputFolder(request.png_dir, "picture folder")) {
     for (const char* name : kRetrievePictures) {
       outputs.push_back({(std::filesystem::path(request.png_dir) / name).string(), request.force, request.inputs,
@@ -104,7 +114,7 @@ int RunRetrieve(const std::vector<std::string>& args) {
       "[calibration] shift_x / shift_y pixels: half a pixel in x and y unaccounted\n"
       "for costs 0.0119 -> 0.0154 waves RMS on the paper's scene (mostly tip/tilt),\n"
       "so calibrate a lab sensor (nlcs calibrate) and retrieve with its calibrated\n"
-      "scene (--scene). An existing RESULT.h5 or picture is replaced only with\n"
+      "scene (--scene). An existing RESULT.h5, picture or FITS image is replaced only with\n"
       "--force, never an input.\n\noptions");
   options.add_options()
       ("help,h", "show this help")
@@ -118,6 +128,9 @@ int RunRetrieve(const std::vector<std::string>& args) {
       ("set", po::value(&request.overrides)->composing(), "override a key of the scene")
       ("png", po::value(&request.png_dir), "write pictures (measured, stretched, retrieved, truth, residual) here")
       ("json", "print the summary as JSON on stdout")
+      ("fits-out", po::value(&request.fits_dir),
+       "also write FITS images here (phase, wrapped phase, residual, pupil amplitude, stretched planes and "
+       "weights as cubes, one measured plane per channel; docs/fits-output.md)")
       ("fits", po::value(&request.fits_paths)->multitoken(),
        "lab frames instead of a dataset (needs --scene): one whole detector frame in ADU, or one "
        "ROI image per channel in the scene's channel order")
@@ -157,7 +170,9 @@ int RunRetrieve(const std::vector<std::string>& args) {
     request.inputs.insert(request.inputs.end(), list->begin(), list->end());
   }
   const OutputTarget target{output_path, request.force, request.inputs, "result"};
-  CheckOutputs(RetrieveOutputs(target, request));
+  std::optional<SensorLayout> layout;
+  if (!scene_path.empty()) layout = DeriveLayout(LoadScene(scene_path, request.overrides));
+  CheckOutputs(RetrieveOutputs(target, request, layout ? &*layout : nullptr));
   const Provenance provenance = MakeProvenance("retrieve", args);
   ProgressDisplay progress;
   request.progress = progress.Sink();
@@ -193,7 +208,9 @@ int RunRun(const std::vector<std::string>& args) {
       ("noiseless", "simulate without detector noise")
       ("algorithm", po::value(&algorithm), "\"lbfgs\" or \"gs\" (default: the scene's)")
       ("set", po::value(&overrides)->composing(), "override a scene key (repeatable)")
-      ("json", "print the retrieval summary as JSON");
+      ("json", "print the retrieval summary as JSON")
+      ("fits-out", po::value(&request.fits_dir),
+       "also write the result's FITS images here (as nlcs retrieve --fits-out; docs/fits-output.md)");
   AddSolverChoices(options, &request);
   po::variables_map vm;
   if (!ParseArguments(args, options, "scene", &scene_path, &vm)) return kExitOk;
@@ -216,7 +233,8 @@ int RunRun(const std::vector<std::string>& args) {
   request.png_dir = out_dir;
   const OutputTarget run_target{run_path, force, request.inputs, "dataset"};
   const OutputTarget result_target{result_path, force, request.inputs, "result"};
-  std::vector<OutputTarget> outputs = RetrieveOutputs(result_target, request);
+  const SensorLayout layout = DeriveLayout(scene);
+  std::vector<OutputTarget> outputs = RetrieveOutputs(result_target, request, &layout);
   outputs.insert(outputs.begin(), run_target);
   CheckOutputs(outputs);
   ProgressDisplay progress;
