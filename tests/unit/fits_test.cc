@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/format.h"
 
 using namespace nlcs;
 namespace fs = std::filesystem;
@@ -117,6 +118,35 @@ TEST_CASE("FITS round trip: unsigned 16-bit via BZERO and 32-bit float, orientat
   // Row 0 is FITS y = 1 (the bottom row): pixel (x = 3, y = 2) is data(1, 2).
   CHECK(b.data(1, 2) == doctest::Approx(electrons(1, 2)).epsilon(1e-6));  // float32 rounding
   fs::remove_all(u16.parent_path());
+}
+
+TEST_CASE("FITS round trip: float64 cubes exactly, each plane by its number, long strings and exact reals") {
+  const int ny = 3, nx = 4;
+  std::vector<RealArray<double>> planes;
+  for (int k = 0; k < 3; ++k) planes.push_back(Ramp(ny, nx) * (1.0 / 3.0) + 0.1 * k);
+  const std::string cmd(150, 'c');
+  const fs::path path = Scratch("cube64.fits");
+  WriteFitsCube(OutputTarget{path.string(), true}, planes, -64,
+                {{"CMDLINE", cmd}, {"ZEFF1", "0.33333333333333337"}, {"PITCH", "6.4e-05"}});
+  for (int k = 0; k < 3; ++k) {
+    const FitsImage a = ReadFitsImage(Concat(path.string(), "[*,*,", k + 1, "]"));
+    CHECK((a.data == planes[k]).all());  // float64: bit for bit
+    auto value = [&](const std::string& key) {
+      for (const auto& [kk, v] : a.keywords)
+        if (kk == key) return v;
+      return std::string("(missing)");
+    };
+    CHECK(std::stod(value("ZEFF1")) == 0.33333333333333337);  // 17 digits where 15 do not read back
+    CHECK(value("PITCH") == "6.4E-05");                        // and no more than needed
+    CHECK(value("NAXIS3") == "3");
+    CHECK(value("CMDLINE").substr(0, 10) == "cccccccccc");      // CONTINUE cards follow
+  }
+  // One plane is a 2-D image; planes of two shapes are refused.
+  WriteFitsCube(OutputTarget{path.string(), true}, {planes[0]}, -64, {});
+  CHECK((ReadFitsImage(path.string()).data == planes[0]).all());
+  CHECK_THROWS_AS(WriteFitsCube(OutputTarget{path.string(), true}, {planes[0], Ramp(2, 2)}, -64, {}),
+                  InvalidArgument);
+  fs::remove_all(path.parent_path());
 }
 
 TEST_CASE("FITS: the first 2-D image after an empty primary HDU is read") {
