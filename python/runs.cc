@@ -273,6 +273,30 @@ void DefineRuns(py::module_& m) {
             if (!r.residual) return py::none();
             return py::cast(OnGrid(View(*r.residual, self), r.grid, "rad", "pupil")); },
                              "Retrieved minus truth (rad, piston removed), or None without truth.")
+      .def_property_readonly("solver_planes", [](py::object self) {
+            const auto& r = self.cast<const ResultRecord&>();
+            py::list planes;
+            for (const SolverPlane& p : r.solver_planes) {
+              py::dict d;
+              d["name"] = p.name;
+              d["focal"] = p.focal;
+              d["z_eff"] = p.z_eff;
+              d["scale"] = p.scale;
+              d["focal_distance"] = p.focal_distance;
+              d["amplitude"] = OnGrid(View(p.amplitude, self), r.grid, "1", "z_eff");
+              d["weight"] = OnGrid(View(p.weight, self), r.grid, "1", "z_eff");
+              planes.append(std::move(d));
+            }
+            return planes; },
+                             "What the solver saw, per channel (scene order): dicts of name, focal, z_eff (m, 0 at "
+                             "focus), scale (S, 0 at focus), focal_distance (m, at focus), amplitude (the plane "
+                             "stretched onto the grid, sqrt of intensity, unit power) and weight (0..1); empty for "
+                             "a result file written before they were stored.")
+      .def_property_readonly("pupil_amplitude", [](py::object self) -> py::object {
+            const auto& r = self.cast<const ResultRecord&>();
+            if (r.pupil_amplitude.size() == 0) return py::none();
+            return py::cast(OnGrid(View(r.pupil_amplitude, self), r.grid, "1", "pupil")); },
+                             "The pupil amplitude the solver imposed (None for an older result file).")
       .def_property_readonly("zernike", [](const ResultRecord& r) { return ToNumpy(std::vector<double>(r.zernike_waves)); },
                              "Noll coefficients Z1.. of the unwrapped phase, waves RMS (index 0 is Z1).")
       .def_readonly("grid", &ResultRecord::grid, "The retrieval grid (the relay pupil, free-space frame).")

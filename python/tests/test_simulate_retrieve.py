@@ -78,6 +78,14 @@ def test_read_result_is_what_was_written(cli_run, tmp_path):
     # The scene's first line names the dataset as each opened it (the CLI by a relative path).
     assert cli.scene_toml.split("\n", 1)[1] == r.scene_toml.split("\n", 1)[1]
     np.testing.assert_array_equal(cli.summary["cost_history"], r.summary["cost_history"])
+    # What the solver saw, the same from the CLI's file as from the module's retrieval.
+    assert [p["name"] for p in cli.solver_planes] == [p["name"] for p in r.solver_planes] and cli.solver_planes
+    for a, b in zip(cli.solver_planes, r.solver_planes):
+        assert (a["z_eff"], a["scale"], a["focal"]) == (b["z_eff"], b["scale"], b["focal"]) and a["z_eff"] > 0
+        np.testing.assert_array_equal(a["amplitude"].data, b["amplitude"].data)
+        np.testing.assert_array_equal(a["weight"].data, b["weight"].data)
+        assert a["amplitude"].data.shape == cli.phase.data.shape
+    np.testing.assert_array_equal(cli.pupil_amplitude.data, r.pupil_amplitude.data)
     r.write(str(tmp_path / "again.h5"))
     again = nlcs.read_result(str(tmp_path / "again.h5"))
     np.testing.assert_array_equal(again.phase.data, r.phase.data)
