@@ -87,6 +87,12 @@ add_test(NAME cli:retrieve
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/retrieve.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-retrieve
                  $<TARGET_FILE:nlcs_run_to_fits>)
+# FITS output and cube / section input, checked with astropy (issue 19, item 1).
+add_test(NAME cli:fits-out
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/fits_out.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-fits-out
+                 $<TARGET_FILE:nlcs_run_to_fits>)
+set_tests_properties(cli:fits-out PROPERTIES LABELS cli COST 15)
 set_tests_properties(cli:channels-default cli:bad-arguments cli:design cli:simulate cli:retrieve
                      PROPERTIES LABELS cli)
 # Progress off and on a terminal, and --quiet (issue 17, item 3).
@@ -161,6 +167,8 @@ set_tests_properties(cli:imat cli:fits-calibration PROPERTIES COST 10)
 
 # Resource checks and the estimates behind them (issue 16, item 3).
 nlcs_add_test(resources_tests LABEL unit SOURCES unit/resources_test.cc LIBS nlcs::pipeline nlcs::sim)
+# The result file holds what the solver saw (issue 19, item 7).
+nlcs_add_test(solver_input_tests LABEL unit SOURCES unit/solver_input_test.cc LIBS nlcs::pipeline nlcs::sim)
 
 # Reproducibility: every command twice, the same bytes (issue 16, item 7).
 add_test(NAME cli:determinism
