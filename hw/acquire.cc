@@ -8,8 +8,6 @@
 #include "core/files.h"
 #include "core/log.h"
 #include "core/resources.h"
-#include "scene/layout.h"
-#include "scene/parse.h"
 
 namespace nlcs::hw {
 namespace {
@@ -202,34 +200,29 @@ AcquireOutcome Acquire(Scene scene, const AcquireRequest& request,
 
   CheckDmAnswers(dm, plan);
 
-  PokeHeader header;
-  header.scene_name = scene.name;
-  header.scene_toml = SceneToToml(scene);
-  header.provenance = request.provenance;
-  header.provenance.seeds = back_end->seeds();
-  header.source = back_end->source();
-  header.frames_per_poke = seq.frames_per_poke;
-  header.settle_time = seq.settle_time;
-  header.full_frames = previous ? previous->header().full_frames : request.full_frames;
-  header.integer_counts = previous ? previous->header().integer_counts : back_end->integer_counts();
-  header.max_adu = scene.detector.MaxAdu();  // what the writer takes from the scene anyway
+  NLCS_CHECK(plan.commands.cols() == dm.num_actuators(), "a plan of ", plan.commands.cols(),
+             " actuators for a DM of ", dm.num_actuators());
+  PokeAcquisition acquisition;
+  acquisition.pattern = plan.pattern;
+  acquisition.amplitude = plan.amplitude;
+  acquisition.commands = plan.commands;
+  acquisition.patterns = plan.patterns;
+  acquisition.frames_per_poke = seq.frames_per_poke;
+  acquisition.settle_time = seq.settle_time;
+  acquisition.full_frames = previous ? previous->header().full_frames : request.full_frames;
+  acquisition.integer_counts = previous ? previous->header().integer_counts : back_end->integer_counts();
+  acquisition.source = back_end->source();
+  acquisition.provenance = request.provenance;
+  acquisition.provenance.seeds = back_end->seeds();
   if (const std::optional<BackEnd::Recorded> recorded = back_end->recorded()) {
-    header.frames_per_poke = recorded->frames_per_poke;
-    header.settle_time = recorded->settle_time;
+    acquisition.frames_per_poke = recorded->frames_per_poke;
+    acquisition.settle_time = recorded->settle_time;
     seq.frames_per_poke = 1;  // a recorded frame is already the mean of its frames
     seq.settle_time = 0.0;
   }
-  header.channels = ChannelRecords(DeriveLayout(scene), scene.detector.pixel_pitch);
-  header.detector_nx = camera.sensor_nx();
-  header.detector_ny = camera.sensor_ny();
-  header.pixel_pitch = camera.pixel_pitch();
-  header.bias = camera.bias_adu();
-  header.gain = camera.settings().gain;
-  header.pattern = plan.pattern;
-  header.amplitude = plan.amplitude;
-  header.num_actuators = dm.num_actuators();
-  header.commands = plan.commands;
-  header.patterns = plan.patterns;
+  const PokeCamera sensor{camera.sensor_nx(), camera.sensor_ny(), camera.pixel_pitch(), camera.bias_adu(),
+                          camera.settings().gain};
+  const PokeHeader header = NewPokeHeader(scene, sensor, acquisition);
 
   std::optional<PokeWriter> writer;
   if (previous) {

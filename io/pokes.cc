@@ -350,6 +350,63 @@ h5::Type CheckFrameType(const h5::Dataset& d, std::int64_t version) {
 
 // ------------------------------------------------------------------ writer
 
+PokeCamera ScenePokeCamera(const Scene& scene) {
+  const DetectorConfig& d = scene.detector;
+  return {d.nx, d.ny, d.pixel_pitch, d.bias, d.gain};
+}
+
+PokeHeader NewPokeHeader(const Scene& scene, const PokeCamera& camera, const PokeAcquisition& acquisition) {
+  const PokeAcquisition& a = acquisition;
+  if (a.commands.rows() < 1 || a.commands.cols() < 1) {
+    throw InvalidArgument(Concat("poke plan: commands is ", a.commands.rows(), " x ", a.commands.cols(),
+                                 "; it needs the flat (row 0) and one column per active actuator"));
+  }
+  PokeHeader h;
+  h.scene_name = scene.name;
+  h.scene_toml = SceneToToml(scene);
+  h.channels = ChannelRecords(DeriveLayout(scene), scene.detector.pixel_pitch);
+  h.max_adu = scene.detector.MaxAdu();  // what the writer takes from the scene anyway
+  h.detector_nx = camera.nx;
+  h.detector_ny = camera.ny;
+  h.pixel_pitch = camera.pixel_pitch;
+  h.bias = camera.bias;
+  h.gain = camera.gain;
+  h.pattern = a.pattern;
+  h.amplitude = a.amplitude;
+  h.num_actuators = static_cast<int>(a.commands.cols());
+  h.commands = a.commands;
+  if (a.patterns.size() == 0) {
+    if (!(a.amplitude > 0.0) || !std::isfinite(a.amplitude)) {
+      throw InvalidArgument(Concat("poke plan: amplitude = ", a.amplitude,
+                                   " m: must be > 0 to derive the patterns from the commands"));
+    }
+    h.patterns = (a.commands.rowwise() - a.commands.row(0)) / a.amplitude;
+  } else {
+    if (a.patterns.rows() != a.commands.rows() || a.patterns.cols() != a.commands.cols()) {
+      throw InvalidArgument(Concat("poke plan: patterns is ", a.patterns.rows(), " x ", a.patterns.cols(),
+                                   ", commands ", a.commands.rows(), " x ", a.commands.cols(),
+                                   ": they must have the same shape"));
+    }
+    h.patterns = a.patterns;
+    if (h.commands.allFinite() && h.patterns.allFinite()) {
+      try {
+        CheckPlan("poke plan", h);
+      } catch (const IoError&) {
+        throw InvalidArgument(Concat("poke plan: a command is not the flat (row 0) + amplitude x its pattern "
+                                     "(to 1e-9 of the largest command); give commands = flat + amplitude x "
+                                     "patterns, or no patterns"));
+      }
+    }
+  }
+  h.frames_per_poke = a.frames_per_poke;
+  h.settle_time = a.settle_time;
+  h.full_frames = a.full_frames;
+  h.integer_counts = a.integer_counts;
+  h.source = a.source;
+  h.provenance = a.provenance;
+  return h;
+}
+
 PokeWriter::PokeWriter(std::string path) : path_(std::move(path)) {}
 
 PokeWriter PokeWriter::Create(const std::string& path, const PokeHeader& header) {

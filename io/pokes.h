@@ -38,6 +38,7 @@
 #include "core/progress.h"
 #include "io/dataset.h"
 #include "optics/grid.h"
+#include "scene/scene.h"
 
 namespace nlcs {
 
@@ -100,6 +101,45 @@ struct PokeHeader {
   Eigen::MatrixXd patterns;
   Provenance provenance;
 };
+
+// The camera a poke journal records (/entry/detector).
+struct PokeCamera {
+  int nx = 0, ny = 0;        // sensor pixels
+  double pixel_pitch = 0.0;  // m
+  double bias = 0.0;         // ADU of a dark pixel
+  double gain = 1.0;         // e- per ADU
+};
+// The camera the scene describes (its detector's size, pitch, bias, gain):
+// what a lab's own acquisition records when it drives the scene's camera.
+PokeCamera ScenePokeCamera(const Scene& scene);
+
+// What a new poke journal records of its acquisition beyond the scene and the camera.
+struct PokeAcquisition {
+  // "pushpull", "hadamard", "zernike", "replay", or a lab's own name for its plan.
+  std::string pattern;
+  double amplitude = 0.0;     // m of DM surface per unit pattern value
+  // Row p: poke p's absolute DM command (m of surface, one column per
+  // active actuator); row 0 the flat reference.
+  Eigen::MatrixXd commands;
+  // Row p: (commands row p - row 0) / amplitude. Empty: derived so.
+  Eigen::MatrixXd patterns;
+  int frames_per_poke = 1;     // frames summed into each stored poke
+  double settle_time = 0.0;    // s waited after each DM command
+  bool full_frames = false;    // PokeHeader::full_frames
+  bool integer_counts = true;  // PokeHeader::integer_counts
+  std::string source;          // PokeHeader::source
+  Provenance provenance;       // with the seeds the frames depend on
+};
+
+// The header of a new poke journal of `scene` as given (turbulence
+// included; `nlcs acquire` turns it off first): the scene's name, its fully
+// resolved text, its channels and ROIs (scene/layout.h, at the scene's pixel
+// pitch), its detector's largest code, then `camera` and `acquisition`.
+// What every journal writer (hw/acquire.h, the Python module) starts from.
+// Throws InvalidArgument in one line for a plan that is not the flat +
+// amplitude x patterns (to 1e-9 of the largest command), patterns to derive
+// with amplitude <= 0, or no command; PokeWriter::Create checks the rest.
+PokeHeader NewPokeHeader(const Scene& scene, const PokeCamera& camera, const PokeAcquisition& acquisition);
 
 // Writes a new poke file or reopens an unfinished one. Every call that
 // completes a poke leaves the file closed and valid on disk.
