@@ -461,10 +461,15 @@ struct Stage {
   std::string name;
   double best = std::numeric_limits<double>::infinity();
   std::vector<double> best_values;
+  nlopt_opt opt = nullptr;  // while RunStage runs it
+  // An exception from the model or the progress sink (the Python module's
+  // sink throws on Ctrl-C): kept here, as it must not unwind through NLopt's
+  // C code, and rethrown by RunStage once NLopt has returned.
+  std::exception_ptr stop;
 };
 
-double StageObjective(unsigned n, const double* x, double*, void* data) {
-  Stage& st = *static_cast<Stage*>(data);
+// One model evaluation at NLopt's `x` (normalised) and its report.
+double StageEvaluation(Stage& st, unsigned n, const double* x) {
   std::vector<double> v = *st.values;
   auto& specs = st.problem->specs();
   for (unsigned i = 0; i < n; ++i) {
@@ -484,6 +489,26 @@ double StageObjective(unsigned n, const double* x, double*, void* data) {
   return chi2;
 }
 
+// NLopt's objective. Once `st.stop` is set it evaluates nothing: NLopt has
+// been told to stop (nlopt_force_stop) and returns after this call.
+double StageObjective(unsigned n, const double* x, double*, void* data) noexcept {
+  Stage& st = *static_cast<Stage*>(data);
+  if (st.stop) {
+    nlopt_force_stop(st.opt);
+    return std::numeric_limits<double>::max();
+  }
+  try {
+    return StageEvaluation(st, n, x);
+  } catch (...) {
+    st.stop = std::current_exception();
+    nlopt_force_stop(st.opt);
+    return std::numeric_limits<double>::max();
+  }
+}
+
+// Runs NLopt's `algorithm` on the stage. An exception from an evaluation
+// (Ctrl-C from Python through the progress sink, a model that throws) stops
+// NLopt within that evaluation and is rethrown here.
 int RunStage(Stage& st, nlopt_algorithm algorithm, int max_evaluations, double tolerance,
              std::uint64_t seed, std::string* termination) {
   const unsigned n = static_cast<unsigned>(st.free.size());
@@ -509,8 +534,11 @@ int RunStage(Stage& st, nlopt_algorithm algorithm, int max_evaluations, double t
   }
   const int before = st.problem->evaluations;
   double minimum = 0.0;
+  st.opt = opt;
   const nlopt_result r = nlopt_optimize(opt, x.data(), &minimum);
   nlopt_destroy(opt);
+  st.opt = nullptr;
+  if (st.stop) std::rethrow_exception(st.stop);
   if (termination) *termination = NloptResultText(r);
   if (!st.best_values.empty()) *st.values = st.best_values;
   return st.problem->evaluations - before;
@@ -827,7 +855,7 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
   // (2) Global: f and the z offsets on the flat.
   Stage global{&problem, &values,
                Fitted(problem, [](const std::string& n) { return n == "focal_length" || n.rfind("z_offset", 0) == 0; }),
-               1, "global", std::numeric_limits<double>::infinity(), {}};
+               1, "global", std::numeric_limits<double>::infinity(), {}, nullptr, nullptr};
   problem.BeginStage("calibrate: global", global.free.empty() ? 0 : options.global_evaluations,
                      problem.NumResiduals(1) - static_cast<long long>(global.free.size()));
   summary.global_evaluations =
@@ -837,7 +865,7 @@ CalibrationSummary FitCalibration(const Scene& nominal, const PokeSet& pokes,
   const std::vector<int> free = Fitted(problem, [](const std::string&) { return true; });
   const long long dof =
       problem.NumResiduals() - static_cast<long long>(free.size() + problem.num_channels());
-  Stage local{&problem, &values, free, all_pokes, "local", std::numeric_limits<double>::infinity(), {}};
+  Stage local{&problem, &values, free, all_pokes, "local", std::numeric_limits<double>::infinity(), {}, nullptr, nullptr};
   problem.BeginStage("calibrate: local", free.empty() ? 0 : options.local_evaluations, dof);
   summary.local_evaluations = RunStage(local, NLOPT_LN_BOBYQA, options.local_evaluations,
                                        options.local_tolerance, options.seed, &summary.termination);

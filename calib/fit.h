@@ -88,6 +88,9 @@ struct CalibrationFitOptions {
   // Stages "calibrate: global", "calibrate: local", "calibrate: uncertainties",
   // done/total model evaluations (total = the stage's budget; a stage that
   // converges early ends with done = total), detail = best chi^2 per dof.
+  // A sink that throws (the Python module's, on Ctrl-C) stops the fit at
+  // the report it throws from: inside an NLopt stage NLopt is force-stopped
+  // within that evaluation and the exception leaves FitCalibration as thrown.
   ProgressSink progress;
 
   // Throws InvalidArgument "calibration fit.<field> = <value>: <rule>".

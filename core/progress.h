@@ -21,8 +21,11 @@ struct Progress {
 
 // Called from the thread doing the work, at least once per unit of a slow
 // loop; a fast one (the retrieval's evaluations, ~1 ms each) may call it per
-// unit too, as the display throttles what it draws (tools/progress.h). Must
-// not throw.
+// unit too, as the display throttles what it draws (tools/progress.h). It
+// throws only to stop the work (the Python module's sink, on Ctrl-C or the
+// callback's own exception): library code lets that propagate, and code
+// reporting from inside a C library's callback catches it, stops the C
+// library and rethrows it once out (calib/fit.cc: nlopt_force_stop).
 using ProgressSink = std::function<void(const Progress&)>;
 
 // A number for Progress::detail, to 3 significant digits ("0.0123", "8.59e+06").

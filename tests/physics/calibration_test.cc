@@ -128,7 +128,8 @@ static void CheckCalibrationRecovers(std::uint64_t seed) {
 // few tenths of a mm off, the DM shifted by 0.05 pitch), for the
 // uncertainties' scaling and the progress reports.
 static CalibrationSummary NearFit(int frames, int pokes, std::vector<Progress>* reports = nullptr,
-                                  int model_binning = 0, int model_oversample = 0) {
+                                  int model_binning = 0, int model_oversample = 0,
+                                  const ProgressSink& sink = {}) {
   const Scene nominal = LoadScene(kScene);
   Scene truth = nominal;
   truth.lens.focal_length = *nominal.lens.focal_length * 1.005;
@@ -147,6 +148,7 @@ static CalibrationSummary NearFit(int frames, int pokes, std::vector<Progress>* 
   options.model_binning = model_binning;
   options.model_oversample = model_oversample;
   if (reports) options.progress = [reports](const Progress& p) { reports->push_back(p); };
+  if (sink) options.progress = sink;
   return FitCalibration(nominal, set, rois, options);
 }
 
@@ -195,6 +197,25 @@ TEST_CASE("calibration reports progress once per model evaluation with honest to
   CHECK(reports.back().stage == "calibrate: uncertainties");
   CHECK(reports.back().done == reports.back().total);
   CHECK(reports.back().detail.find("best chi2/dof") != std::string::npos);
+}
+
+// What Ctrl-C from Python does (its progress sink throws): the fit stops
+// within the evaluation whose report threw, NLopt force-stopped, and the
+// exception leaves FitCalibration as thrown.
+TEST_CASE("a progress sink that throws stops the fit within that evaluation") {
+  struct Stop {};
+  std::vector<Progress> after;  // reports once the sink has thrown
+  bool thrown = false;
+  const ProgressSink sink = [&](const Progress& p) {
+    if (thrown) after.push_back(p);
+    if (p.stage == "calibrate: local" && p.done == 5 && !thrown) {
+      thrown = true;
+      throw Stop{};
+    }
+  };
+  CHECK_THROWS_AS(NearFit(4, 2, nullptr, 0, 0, sink), Stop);
+  CHECK(thrown);
+  CHECK(after.empty());  // no further model evaluation reported (each reports once)
 }
 
 TEST_CASE("a binned model fits binned data: 2 x 2 camera pixels per model pixel") {
