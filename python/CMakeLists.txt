@@ -25,4 +25,5 @@ endif()
 set(NLCS_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE PATH
     "Where cmake --install puts the Python module, relative to the prefix")
 install(TARGETS nlcs_python LIBRARY DESTINATION ${NLCS_INSTALL_PYTHONDIR})
+nlcs_install_rpath(nlcs_python ${NLCS_INSTALL_PYTHONDIR})  # cmake/install.cmake: lib/ relative to itself
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nlcs.pyi DESTINATION ${NLCS_INSTALL_PYTHONDIR})

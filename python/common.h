@@ -61,6 +61,8 @@ SampledImage OnGrid(py::array data, const Grid& grid, std::string units, std::st
 // "<what>: expected a C-contiguous float64 or float32 2-D array ..., got ...".
 py::array CheckImageArray(const py::handle& obj, const std::string& what, long rows = -1, long cols = -1);
 bool IsFloat32(const py::array& a);
+// An array's shape as Python prints it: "(3, 4)", "(5,)".
+std::string ShapeText(const py::array& a);
 // A checked array (or SampledImage) as a RealArray<double>: the library's
 // images own their data, so this is the one copy (float32 widened exactly).
 RealArray<double> ToRealArray(const py::handle& obj, const std::string& what, long rows = -1, long cols = -1);
@@ -69,17 +71,20 @@ RealArray<double> ToRealArray(const py::handle& obj, const std::string& what, lo
 // Each report takes the GIL, checks for a pending signal (Ctrl-C) and calls
 // `callback(progress)`. An exception from either (KeyboardInterrupt, or the
 // callback's own) stops the library's work by propagating out of the sink
-// as py::error_already_set, where that is safe: on the thread that made the
-// call, and, with kAtStageStart, only at the report that begins a stage
-// (done = 0). Elsewhere it is kept (the callback is not called again) and
-// raised at the next safe report. kAtStageStart is for library code that
-// reports from inside a C library's callback (the calibration fit's NLopt
-// C API), through which an exception must not unwind.
-enum class StopAt { kAnyReport, kStageStart };
+// as py::error_already_set on the thread that made the call; the library
+// lets it through, or, where it reports from inside a C library's callback
+// (the calibration fit's NLopt objective), stops that library and rethrows
+// it once out (calib/fit.cc). On another thread it is kept (the callback is
+// not called again) and raised at the call's thread's next report.
 class ProgressCallback {
  public:
-  ProgressCallback(py::object callback, StopAt stop);
+  explicit ProgressCallback(py::object callback);
   ProgressSink Sink() const;
+  // Adds to `e`, the exception that ended the call, a note (PEP 678) naming
+  // the last report the library made, heard by the callback or not: "nlcs:
+  // stopped at 'calibrate: global' 3/300" (a progress report is made per
+  // unit of work, so this says how far the work went before it stopped).
+  void NoteStop(py::error_already_set& e) const;
 
  private:
   struct State;
@@ -87,7 +92,22 @@ class ProgressCallback {
 };
 // The sink of `callback` (None: a sink that only checks for Ctrl-C), what
 // every long call installs.
-ProgressSink SinkFor(const py::object& callback, StopAt stop = StopAt::kAnyReport);
+ProgressSink SinkFor(const py::object& callback);
+
+// Runs `work` with the GIL released and the sink of `callback` given to it;
+// an exception from the sink leaves with ProgressCallback::NoteStop's note.
+template <typename Work>
+auto RunWithProgress(const py::object& callback, Work&& work) {
+  const ProgressCallback progress(callback);
+  try {
+    const ProgressSink sink = progress.Sink();
+    py::gil_scoped_release release;
+    return work(sink);
+  } catch (py::error_already_set& e) {
+    progress.NoteStop(e);
+    throw;
+  }
+}
 
 // Provenance of a file written from Python: nlcs's version and commit, the
 // call ("python: nlcs.simulate_to_file(...)"), the time.

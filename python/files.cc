@@ -2,10 +2,14 @@
 // (io/pokes.h), interaction-matrix files (io/imat.h), and the two calls
 // that consume pokes: the interaction-matrix builder (calib/imat.h) and
 // the calibration (calib/calibrate.h), both with a progress callback.
+#include <filesystem>
+#include <memory>
+
 #include "calib/calibrate.h"
 #include "calib/estimate.h"
 #include "calib/imat.h"
 #include "core/error.h"
+#include "core/files.h"
 #include "core/resources.h"
 #include "io/dataset.h"
 #include "io/imat.h"
@@ -13,6 +17,7 @@
 #include "io/result.h"
 #include "python/common.h"
 #include "scene/parse.h"
+#include "sim/dm.h"
 
 namespace nlcs::python {
 namespace {
@@ -78,6 +83,150 @@ ControlRegularization Regularization(const py::object& threshold, const py::obje
     r.tikhonov = tikhonov.cast<double>();
   }
   return r;
+}
+
+
+// A float64 C-contiguous 2-D array (rows x cols when >= 0) as an Eigen matrix; else one-line ValueError.
+Eigen::MatrixXd MatrixArg(const py::handle& obj, const std::string& what, long rows = -1, long cols = -1) {
+  const std::string wanted =
+      rows >= 0 ? Concat("a C-contiguous float64 array of shape (", rows, ", ", cols, ")")
+                : std::string("a C-contiguous float64 2-D array");
+  if (!py::isinstance<py::array>(obj)) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got a ", std::string(py::str(obj.get_type().attr("__name__")))));
+  }
+  const py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (!a.dtype().is(py::dtype::of<double>())) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got dtype ", std::string(py::str(a.dtype())),
+                                 "; convert it with .astype(numpy.float64)"));
+  }
+  if (a.ndim() != 2 || a.shape(0) < 1 || a.shape(1) < 1 || (rows >= 0 && (a.shape(0) != rows || a.shape(1) != cols))) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got shape ", ShapeText(a)));
+  }
+  if (!(a.flags() & py::array::c_style)) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got a non-contiguous array (a slice or a "
+                                 "transpose); pass numpy.ascontiguousarray(...)"));
+  }
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  return Eigen::Map<const RowMajor>(static_cast<const double*>(a.data()), a.shape(0), a.shape(1));
+}
+
+template <typename T>
+bool CopyAs(const py::array& a, std::vector<double>* out) {
+  if (!a.dtype().is(py::dtype::of<T>())) return false;
+  const T* p = static_cast<const T*>(a.data());
+  out->assign(p, p + a.size());
+  return true;
+}
+
+// A camera frame or ROI (ADU, rows x cols): a C-contiguous 2-D array of
+// float64, float32 or a native integer type, copied to double (exact: the
+// journal checks the values are whole ADU in the detector's range).
+std::vector<double> AduArg(const py::handle& obj, const std::string& what, long rows, long cols) {
+  const std::string wanted = Concat("a C-contiguous array of ADU (float64, float32 or integer) of shape (", rows,
+                                    ", ", cols, ")");
+  if (!py::isinstance<py::array>(obj)) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got a ", std::string(py::str(obj.get_type().attr("__name__")))));
+  }
+  const py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() != 2 || a.shape(0) != rows || a.shape(1) != cols) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got shape ", ShapeText(a)));
+  }
+  if (!(a.flags() & py::array::c_style)) {
+    throw py::value_error(Concat(what, ": expected ", wanted, ", got a non-contiguous array (a slice or a "
+                                 "transpose); pass numpy.ascontiguousarray(...)"));
+  }
+  std::vector<double> out;
+  if (CopyAs<double>(a, &out) || CopyAs<float>(a, &out) || CopyAs<std::uint16_t>(a, &out) ||
+      CopyAs<std::uint32_t>(a, &out) || CopyAs<std::uint8_t>(a, &out) || CopyAs<std::uint64_t>(a, &out) ||
+      CopyAs<std::int16_t>(a, &out) || CopyAs<std::int32_t>(a, &out) || CopyAs<std::int64_t>(a, &out)) {
+    return out;
+  }
+  throw py::value_error(Concat(what, ": expected ", wanted, ", got dtype ", std::string(py::str(a.dtype())),
+                               "; convert it with .astype(numpy.float64)"));
+}
+
+// A poke journal written from Python (io/pokes.h PokeWriter), with the plan
+// (for the default applied command) and the lock `nlcs acquire` holds.
+class PythonPokeWriter {
+ public:
+  PythonPokeWriter(PokeWriter writer, std::string path, Eigen::MatrixXd commands, int nx, int ny)
+      : writer_(std::move(writer)), path_(std::move(path)), commands_(std::move(commands)), nx_(nx), ny_(ny),
+        lock_(std::make_unique<FileLock>(path_, "poke file")) {}
+
+  const std::string& path() const { return path_; }
+  int num_planned() const { return writer_.num_planned(); }
+  int num_completed() const { return writer_.num_completed(); }
+  bool complete() const { return writer_.num_completed() == writer_.num_planned(); }
+  bool full_frames() const { return writer_.full_frames(); }
+  const std::vector<Roi>& rois() const { return writer_.rois(); }
+  const Eigen::MatrixXd& commands() const { return commands_; }
+
+  void Append(const py::handle& frame, int num_frames, const py::object& applied, const py::object& utc_time) {
+    Check(num_frames);
+    std::vector<double> adu = AduArg(frame, Concat("frame (poke ", num_completed(), ")"), ny_, nx_);
+    const Eigen::VectorXd command = Applied(applied);
+    const std::string time = utc_time.is_none() ? UtcNow() : utc_time.cast<std::string>();
+    writer_.Append(adu, num_frames, command, time);
+    if (complete()) lock_.reset();
+  }
+
+  void AppendRois(const py::sequence& rois, int num_frames, const py::object& applied, const py::object& utc_time) {
+    Check(num_frames);
+    if (writer_.full_frames()) {
+      throw py::value_error(Concat(path_, ": the journal stores whole detector frames (full_frames=True): "
+                                   "give append() the frame"));
+    }
+    if (rois.size() != writer_.rois().size()) {
+      throw py::value_error(Concat("rois: expected ", writer_.rois().size(), " arrays (one per channel, scene "
+                                   "order), got ", rois.size()));
+    }
+    std::vector<std::vector<double>> sums;
+    for (size_t c = 0; c < rois.size(); ++c) {
+      const long side = writer_.rois()[c].size;
+      sums.push_back(AduArg(rois[c], Concat("rois[", c, "] (poke ", num_completed(), ")"), side, side));
+    }
+    const Eigen::VectorXd command = Applied(applied);
+    const std::string time = utc_time.is_none() ? UtcNow() : utc_time.cast<std::string>();
+    writer_.AppendRois(sums, num_frames, command, time);
+    if (complete()) lock_.reset();
+  }
+
+  void RecordFault(const PokeFault& fault) { writer_.RecordFault(fault); }
+
+ private:
+  void Check(int num_frames) const {
+    if (complete()) {
+      throw InvalidArgument(Concat(path_, ": already complete (", num_planned(), " pokes); nothing to append"));
+    }
+    if (num_frames < 1) throw py::value_error(Concat("num_frames = ", num_frames, ": must be >= 1"));
+  }
+  Eigen::VectorXd Applied(const py::object& applied) const {
+    const long p = num_completed();
+    if (applied.is_none()) return commands_.row(p).transpose();
+    if (!py::isinstance<py::array>(applied)) {
+      throw py::value_error(Concat("applied_command: expected a float64 array of ", commands_.cols(), " values"));
+    }
+    const py::array a = py::reinterpret_borrow<py::array>(applied);
+    if (!a.dtype().is(py::dtype::of<double>()) || a.ndim() != 1 || a.shape(0) != commands_.cols()) {
+      throw py::value_error(Concat("applied_command: expected a float64 array of shape (", commands_.cols(),
+                                   ",), got dtype ", std::string(py::str(a.dtype())), " shape ", ShapeText(a)));
+    }
+    const py::array_t<double> v = py::array_t<double>::ensure(a);
+    return Eigen::Map<const Eigen::VectorXd, Eigen::Unaligned, Eigen::InnerStride<>>(
+        v.data(), v.shape(0), Eigen::InnerStride<>(v.strides(0) / static_cast<py::ssize_t>(sizeof(double))));
+  }
+
+  PokeWriter writer_;
+  std::string path_;
+  Eigen::MatrixXd commands_;
+  int nx_ = 0, ny_ = 0;              // the detector
+  std::unique_ptr<FileLock> lock_;  // released once complete
+};
+
+bool PathExists(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::symlink_status(path, ec).type() != std::filesystem::file_type::not_found &&
+         !ec;
 }
 
 }  // namespace
@@ -154,7 +303,137 @@ void DefineFiles(py::module_& m) {
       .def("applied_command", [](const PokeReader& r, int poke) {
              CheckedIndex(poke, r.num_completed(), "poke");
              return VectorToNumpy(r.AppliedCommand(poke)); },
-           py::arg("poke"), "The command the DM reported for poke `poke` (m of surface per actuator).");
+           py::arg("poke"), "The command the DM reported for poke `poke` (m of surface per actuator).")
+      .def("mean_frame", [](const PokeReader& r, int poke) {
+             CheckedIndex(poke, r.num_completed(), "poke");
+             std::vector<float> frame = [&] { py::gil_scoped_release release; return r.MeanFrame(poke); }();
+             RealArray<float> a = Eigen::Map<const RealArray<float>>(frame.data(), r.header().detector_ny,
+                                                                     r.header().detector_nx);
+             return ToNumpy(std::move(a)); },
+           py::arg("poke"),
+           "Poke `poke`'s detector frame in ADU (float32, (ny, nx)): the stored sum over frames_per_poke, or, "
+           "without full frames, the channels' ROIs on a frame at the bias level.")
+      .def_property_readonly("frames_per_poke", [](const PokeReader& r) { return r.header().frames_per_poke; },
+                             "Frames summed (stored) per poke.")
+      .def_property_readonly("full_frames", &PokeReader::has_full_frames, "Whether whole frames are stored.")
+      .def_property_readonly("integer_counts", [](const PokeReader& r) { return r.header().integer_counts; },
+                             "Whether the frames are stored as integer sums (camera counts), not float32 means.")
+      .def_property_readonly("source", [](const PokeReader& r) { return r.header().source; },
+                             "Where the frames came from ('simulation', a camera's description, ...).");
+
+
+  py::class_<PythonPokeWriter>(m, "PokeWriter",
+      "A poke file (schema nlcs.pokes v2) written from Python, for a lab that drives its own DM and camera: "
+      "the same journal `nlcs acquire` writes, which `nlcs calibrate`, `nlcs imat` and nlcs.Pokes read. "
+      "Each append() stores one poke and leaves the file closed and valid, so a crash keeps every completed "
+      "poke (PokeWriter.resume finishes it); the file is locked against other nlcs processes until complete.")
+      .def(py::init([](const std::string& path, const Scene& scene, const py::handle& commands, double amplitude,
+                       const py::object& patterns, const std::string& pattern, int frames_per_poke,
+                       double settle_time, bool full_frames, bool integer_counts, const std::string& source,
+                       bool force) {
+             PokeAcquisition a;
+             a.commands = MatrixArg(commands, "commands");
+             if (!patterns.is_none()) {
+               a.patterns = MatrixArg(patterns, "patterns", static_cast<long>(a.commands.rows()),
+                                      static_cast<long>(a.commands.cols()));
+             }
+             if (scene.dm.enabled) {
+               const int active = DeformableMirror(scene.dm, Grid::Square(8, 1.0), 2.0).num_actuators();
+               if (a.commands.cols() != active) {
+                 throw py::value_error(Concat("commands: ", a.commands.cols(), " columns, but the scene's DM has ",
+                                              active, " active actuators (one column each)"));
+               }
+             }
+             a.pattern = pattern;
+             a.amplitude = amplitude;
+             a.frames_per_poke = frames_per_poke;
+             a.settle_time = settle_time;
+             a.full_frames = full_frames;
+             a.integer_counts = integer_counts;
+             a.source = source;
+             a.provenance = PythonProvenance(Concat("nlcs.PokeWriter('", path, "', ...)"));
+             Scene calm = scene;
+             calm.turbulence.enabled = false;  // as nlcs acquire records it: pokes are taken without turbulence
+             const PokeHeader header = NewPokeHeader(calm, ScenePokeCamera(calm), a);
+             if (PathExists(path) && !force) {
+               throw IoError(Concat(path, ": already exists; nlcs will not overwrite it (finish it with "
+                                    "nlcs.PokeWriter.resume, replace it with force=True, or choose another name)"));
+             }
+             const OutputTarget target{path, force, {}, "poke file"};
+             CheckOutput(target);
+             PokeWriter w = [&] { py::gil_scoped_release release; return PokeWriter::Create(target, header); }();
+             return std::make_unique<PythonPokeWriter>(std::move(w), path, a.commands, header.detector_nx,
+                                                       header.detector_ny); }),
+           py::arg("path"), py::arg("scene"), py::arg("commands"), py::arg("amplitude"), py::arg("patterns") = py::none(),
+           py::arg("pattern") = "custom", py::arg("frames_per_poke") = 1, py::arg("settle_time") = 0.0,
+           py::arg("full_frames") = false, py::arg("integer_counts") = true, py::arg("source") = "python",
+           py::arg("force") = false,
+           "Creates the poke file `path` (atomically: written under a temporary name, then renamed) for `scene` "
+           "(its channels, ROIs and detector: size, pitch, bias, gain, bit depth; turbulence off, as nlcs acquire "
+           "records it). `commands`: float64 (pokes, actuators), m of DM surface, row 0 the flat; `amplitude`: m "
+           "per unit pattern value; `patterns`: (commands - commands[0]) / amplitude unless given (then it must "
+           "agree to 1e-9). `frames_per_poke`: frames summed into each stored poke; `integer_counts`: the frames "
+           "are camera counts (stored as integer sums), else expected values (float32 means); `full_frames`: "
+           "store whole frames beside the ROIs. An existing file is replaced only with force=True.")
+      .def_static("resume", [](const std::string& path, const py::handle& commands) {
+             const Eigen::MatrixXd c = MatrixArg(commands, "commands");
+             int nx = 0, ny = 0;
+             PokeWriter w = [&] {
+               py::gil_scoped_release release;
+               const PokeReader reader(path);
+               nx = reader.header().detector_nx;
+               ny = reader.header().detector_ny;
+               return PokeWriter::Resume(path, c);
+             }();
+             return std::make_unique<PythonPokeWriter>(std::move(w), path, c, nx, ny); },
+           py::arg("path"), py::arg("commands"),
+           "Reopens the unfinished poke file `path` to append its remaining pokes; `commands` must be its plan "
+           "(IoError otherwise, or if it is complete).")
+      .def_property_readonly("path", &PythonPokeWriter::path, "The file.")
+      .def_property_readonly("num_planned", &PythonPokeWriter::num_planned, "Pokes planned (the flat included).")
+      .def_property_readonly("num_completed", &PythonPokeWriter::num_completed,
+                             "Pokes stored; the next append() stores poke num_completed.")
+      .def_property_readonly("complete", &PythonPokeWriter::complete, "Whether every planned poke is in.")
+      .def_property_readonly("full_frames", &PythonPokeWriter::full_frames, "Whether whole frames are stored.")
+      .def_property_readonly("command", [](const PythonPokeWriter& w) -> py::object {
+             if (w.complete()) return py::none();
+             return VectorToNumpy(w.commands().row(w.num_completed()).transpose()); },
+                             "The planned DM command of the next poke (m of surface per actuator), None once complete.")
+      .def_property_readonly("rois", [](const PythonPokeWriter& w) {
+             py::list out;
+             for (const Roi& r : w.rois()) out.append(py::make_tuple(r.x, r.y, r.size));
+             return out; },
+                             "Each channel's ROI on the detector as (x, y, size), scene order: what append_rois takes.")
+      .def("append", [](PythonPokeWriter& w, const py::handle& frame, int num_frames, const py::object& applied,
+                        const py::object& utc_time) { w.Append(frame, num_frames, applied, utc_time); },
+           py::arg("frame"), py::arg("num_frames") = 1, py::arg("applied_command") = py::none(),
+           py::arg("utc_time") = py::none(),
+           "Stores the next poke: `frame` (ny, nx) is the SUM of `num_frames` camera frames in ADU as the camera "
+           "read them (float or integer dtype; not dark-subtracted), scaled to frames_per_poke frames; the ROIs "
+           "are cut from it. `applied_command`: what the DM reported (m; default the planned command); "
+           "`utc_time`: ISO 8601 (default now). InvalidArgument (nothing stored) for values outside [0, max ADU] "
+           "or not whole ADU with integer_counts.")
+      .def("append_rois", [](PythonPokeWriter& w, const py::sequence& rois, int num_frames, const py::object& applied,
+                             const py::object& utc_time) { w.AppendRois(rois, num_frames, applied, utc_time); },
+           py::arg("rois"), py::arg("num_frames") = 1, py::arg("applied_command") = py::none(),
+           py::arg("utc_time") = py::none(),
+           "The same from the channels' ROIs alone (one (size, size) array per channel, scene order, cut at "
+           "`rois`), for a journal without full frames: the file is the one append() of the whole frame writes.")
+      .def("record_fault", [](PythonPokeWriter& w, int attempt, const std::string& kind, const std::string& message,
+                              bool recovered) {
+             if (attempt < 1) throw py::value_error(Concat("attempt = ", attempt, ": must be >= 1"));
+             w.RecordFault(PokeFault{w.num_completed(), attempt, kind, message, recovered}); },
+           py::arg("attempt"), py::arg("kind"), py::arg("message"), py::arg("recovered") = false,
+           "Records a fault of the next poke's attempt `attempt` ('timeout', 'dropped', 'corrupted', 'dm-refused', "
+           "...) in /entry/faults, kept even if a later attempt succeeds.");
+
+  m.def("compress_pokes", [](const std::string& path) {
+          const PokeCompression c = [&] { py::gil_scoped_release release; return CompressPokeFile(path); }();
+          return py::make_tuple(c.compressed, c.bytes_before, c.bytes_after); },
+        py::arg("path"),
+        "Rewrites the complete poke file `path` compressed, as nlcs acquire does once the last poke is in "
+        "(atomically; the frames are checked against their CRC-32 first). Returns (compressed, bytes_before, "
+        "bytes_after); compressed is False for a file that already was.");
 
   py::class_<ImatRecord>(m, "InteractionMatrices",
                          "Interaction and control matrices (`nlcs imat`, schema nlcs.imat): per measurement "
@@ -207,17 +486,18 @@ void DefineFiles(py::module_& m) {
           o.poke_iterations = poke_iterations;
           o.poke_algorithm = poke_algorithm;
           o.Validate();
-          o.progress = SinkFor(progress);
           const Provenance provenance = PythonProvenance(Concat("nlcs.interaction_matrices(scene, '", pokes_path, "')"));
-          py::gil_scoped_release release;
-          const PokeReader reader(pokes_path);
-          CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, o),
-                         "the interaction matrices", "", force);
-          const PokeFileSource pokes(reader, allow_incomplete);
-          ImatRecord record = MeasureInteractionMatrices(pokes, scene, o);
-          record.input_path = pokes_path;
-          record.provenance = provenance;
-          return record; },
+          return RunWithProgress(progress, [&](const ProgressSink& sink) {
+            o.progress = sink;
+            const PokeReader reader(pokes_path);
+            CheckResources(EstimateInteractionMatrices(scene, reader.num_completed(), reader.header().num_actuators, o),
+                           "the interaction matrices", "", force);
+            const PokeFileSource pokes(reader, allow_incomplete);
+            ImatRecord record = MeasureInteractionMatrices(pokes, scene, o);
+            record.input_path = pokes_path;
+            record.provenance = provenance;
+            return record;
+          }); },
         py::arg("scene"), py::arg("pokes"), py::arg("space") = "both", py::arg("threshold") = py::none(),
         py::arg("modes") = py::none(), py::arg("tikhonov") = py::none(), py::arg("poke_iterations") = 0,
         py::arg("poke_algorithm") = "", py::arg("allow_incomplete") = false, py::arg("force") = false,
@@ -251,12 +531,14 @@ void DefineFiles(py::module_& m) {
           fit.threads = threads;
           fit.seed = seed;
           fit.Validate();
-          // The fit reports from inside NLopt's C callbacks: it stops at the next stage (StopAt).
-          fit.progress = SinkFor(progress, StopAt::kStageStart);
           request.allow_incomplete = allow_incomplete;
           request.force = force;
           request.provenance = PythonProvenance(Concat("nlcs.calibrate('", scene_path, "', '", pokes_path, "')"));
-          const CalibrateOutcome outcome = [&] { py::gil_scoped_release release; return Calibrate(request); }();
+          // The fit stops within the model evaluation whose report raises (calib/fit.h).
+          const CalibrateOutcome outcome = RunWithProgress(progress, [&](const ProgressSink& sink) {
+            request.fit.progress = sink;
+            return Calibrate(request);
+          });
           py::dict d;
           py::dict parameters;
           for (const FitParameter& p : outcome.summary.parameters) {
@@ -286,8 +568,8 @@ void DefineFiles(py::module_& m) {
         "`nlcs calibrate SCENE POKES -o OUTPUT`: fits plane offsets, focal length, centre shifts, rotations, "
         "fluxes and DM registration to the pokes; writes the calibrated scene to `output` and the report "
         "beside it (or to `report`). `progress(nlcs.Progress)` hears each model evaluation; Ctrl-C (or an "
-        "exception from `progress`) stops it when the next stage begins (global, local, uncertainties: "
-        "the fit runs inside NLopt's C code, which an exception must not cross). Returns a dict: parameters {name: {unit, nominal, value, sigma, fitted, at_bound}}, "
+        "exception from `progress`) stops the fit within the evaluation it comes in (NLopt is force-stopped), "
+        "nothing is written, and the exception's note names the last report. Returns a dict: parameters {name: {unit, nominal, value, sigma, fitted, at_bound}}, "
         "initial_reduced_chi2, reduced_chi2, termination, seconds, scene (the calibrated nlcs.Scene), "
         "report, report_path.");
 }

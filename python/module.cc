@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "design/report.h"
 #include "optics/abcd.h"
+#include "optics/fft.h"
 #include "python/common.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
@@ -39,13 +40,11 @@ SampledImage OnGrid(py::array data, const Grid& grid, std::string units, std::st
 
 bool IsFloat32(const py::array& a) { return a.dtype().is(py::dtype::of<float>()); }
 
-namespace {
 std::string ShapeText(const py::array& a) {
   std::string text = "(";
   for (py::ssize_t d = 0; d < a.ndim(); ++d) text += (d ? ", " : "") + std::to_string(a.shape(d));
   return text + (a.ndim() == 1 ? ",)" : ")");
 }
-}  // namespace
 
 py::array CheckImageArray(const py::handle& obj, const std::string& what, long rows, long cols) {
   py::handle source = obj;
@@ -84,13 +83,14 @@ RealArray<double> ToRealArray(const py::handle& obj, const std::string& what, lo
 
 struct ProgressCallback::State {
   py::object callback;  // None: only Ctrl-C is checked
-  StopAt stop = StopAt::kAnyReport;
   std::thread::id caller = std::this_thread::get_id();
   std::mutex mutex;
   // The exception that stops the call: raised (again) at every report where
   // it may be thrown, so that the call stops even if the library goes on
   // after the first; the callback is not called once it is set.
   std::unique_ptr<py::error_already_set> stop_error;
+  Progress last;  // the last report, for NoteStop
+  bool reported = false;
   ~State() {
     py::gil_scoped_acquire gil;
     stop_error.reset();
@@ -98,18 +98,18 @@ struct ProgressCallback::State {
   }
 };
 
-ProgressCallback::ProgressCallback(py::object callback, StopAt stop) : state_(std::make_shared<State>()) {
+ProgressCallback::ProgressCallback(py::object callback) : state_(std::make_shared<State>()) {
   state_->callback = std::move(callback);
-  state_->stop = stop;
 }
 
 ProgressSink ProgressCallback::Sink() const {
   std::shared_ptr<State> state = state_;
   return [state](const Progress& p) {
     py::gil_scoped_acquire gil;
-    const bool may_throw = std::this_thread::get_id() == state->caller &&
-                           (state->stop == StopAt::kAnyReport || p.done == 0);
+    const bool may_throw = std::this_thread::get_id() == state->caller;
     std::lock_guard<std::mutex> lock(state->mutex);
+    state->last = p;
+    state->reported = true;
     if (!state->stop_error) {
       try {
         if (PyErr_CheckSignals() != 0) throw py::error_already_set();
@@ -122,7 +122,14 @@ ProgressSink ProgressCallback::Sink() const {
   };
 }
 
-ProgressSink SinkFor(const py::object& callback, StopAt stop) { return ProgressCallback(callback, stop).Sink(); }
+void ProgressCallback::NoteStop(py::error_already_set& e) const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  if (!state_->reported || !py::hasattr(e.value(), "add_note")) return;  // add_note: Python >= 3.11
+  const Progress& p = state_->last;
+  e.value().attr("add_note")(Concat("nlcs: stopped at '", p.stage, "' ", p.done, "/", p.total));
+}
+
+ProgressSink SinkFor(const py::object& callback) { return ProgressCallback(callback).Sink(); }
 
 Provenance PythonProvenance(const std::string& call) { return {kVersion, kGitCommit, "python: " + call, UtcNow(), {}}; }
 
@@ -418,6 +425,19 @@ PYBIND11_MODULE(nlcs, m) {
       "with pitch and origin); errors are nlcs.Error subclasses carrying the library's one-line message.";
   m.attr("__version__") = nlcs::kVersion;
   m.attr("git_commit") = nlcs::kGitCommit;
+  // Timed FFT plans from the store the nlcs command opens (optics/fft.h), so
+  // that a computation gives the CLI's bits: without it this process times
+  // its own plans, whose other codelets round differently. Nothing is
+  // written until a timed plan needs the store.
+  nlcs::SetFftWisdomStore(nlcs::DefaultFftWisdomStore());
+  m.def("set_fft_wisdom_store", [](const std::string& folder) { nlcs::SetFftWisdomStore(folder); },
+        pybind11::arg("folder"),
+        "Opens `folder` as the FFTW wisdom store (optics/fft.h) for the timed FFT plans made after this call; '' "
+        "closes it (plans are then timed in this process, and their last bits may differ from run to run). "
+        "At import the module opens the store the nlcs command uses: $NLCS_FFTW_WISDOM when set, else "
+        "fftw-wisdom-HOST in $XDG_CACHE_HOME/nlcs or ~/.cache/nlcs; the same store gives the CLI's bits.");
+  m.def("fft_wisdom_store", [] { return nlcs::GetFftWisdomStore(); },
+        "The FFTW wisdom store's folder ('' when none is open).");
   nlcs::python::DefineExceptions(m);
   nlcs::python::DefineScene(m);
   nlcs::python::DefineRuns(m);

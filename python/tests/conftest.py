@@ -13,6 +13,8 @@ import subprocess
 
 import pytest
 
+import nlcs
+
 SOURCE = pathlib.Path(os.environ.get("NLCS_SOURCE_DIR", pathlib.Path(__file__).resolve().parents[2]))
 PAPER = SOURCE / "scenes" / "paper-sim-f300.toml"
 LOOP_LAB = SOURCE / "scenes" / "loop-lab.toml"
@@ -48,7 +50,8 @@ def run_cli(*args, cwd):
 @pytest.fixture(scope="session", autouse=True)
 def fftw_wisdom(tmp_path_factory):
     path = tmp_path_factory.mktemp("wisdom") / "fftw-wisdom"
-    os.environ["NLCS_FFTW_WISDOM"] = str(path)  # this process (getenv) and the CLI's children
+    os.environ["NLCS_FFTW_WISDOM"] = str(path)  # the CLI's children
+    nlcs.set_fft_wisdom_store(str(path))  # this process (it opened $NLCS_FFTW_WISDOM or ~/.cache's at import)
     return path
 
 

@@ -1,5 +1,8 @@
 """Poke files, interaction matrices and calibration from Python against the
 CLI on the small imat scene (a noiseless push-pull set from `nlcs acquire`)."""
+import os
+import signal
+
 import h5py
 import numpy as np
 import pytest
@@ -42,15 +45,11 @@ def test_interaction_matrices_are_the_cli_file(cli_imat, tmp_path):
         # Intensity space (stretched images, no FFT): bit for bit.
         np.testing.assert_array_equal(m.intensity["matrix"], f["entry/intensity/matrix"][...])
         np.testing.assert_array_equal(m.intensity["control"], f["entry/intensity/control"][...])
-        # Phase space: the same calls, but each poke's 40 L-BFGS evaluations run on FFTW
-        # plans that may differ from the CLI process's in their last bits (FFTW picks
-        # codelets by the buffers' alignment, which differs between processes), and the
-        # warm-started retrieval amplifies that to a few 1e-4 of the largest response (seen:
-        # 4.5e-4); 1e-3 still tells another computation: 30 or 50 evaluations per poke instead
-        # of 40 move it by 4.2e-3 and 2.6e-3.
-        cli_phase = f["entry/phase/matrix"][...]
-        difference = np.abs(m.phase["matrix"] - cli_phase).max() / np.abs(cli_phase).max()
-        assert difference < 1e-3, difference
+        # Phase space: the same calls on the same FFTW plans (the module opens the CLI's wisdom
+        # store, conftest.py), so bit for bit too. Without the store this process times its own
+        # plans, and 2 runs of 4 differed by 2.2e-4 of the largest response (docs/package.md).
+        np.testing.assert_array_equal(m.phase["matrix"], f["entry/phase/matrix"][...])
+        np.testing.assert_array_equal(m.phase["control"], f["entry/phase/control"][...])
         for space in ("phase", "intensity"):
             mine = getattr(m, space)
             assert mine["modes_kept"] == 30 and mine["regularization"] == "modes"
@@ -63,7 +62,7 @@ def test_interaction_matrices_are_the_cli_file(cli_imat, tmp_path):
         nlcs.interaction_matrices(scene, str(cli_imat / "pokes.h5"), modes=3, tikhonov=0.1)
 
 
-def test_calibration_stops_at_the_callbacks_exception(cli_imat, tmp_path):
+def test_calibration_stops_within_an_evaluation(cli_imat, tmp_path):
     class Stop(Exception):
         pass
 
@@ -71,14 +70,38 @@ def test_calibration_stops_at_the_callbacks_exception(cli_imat, tmp_path):
 
     def stop_at_three(p):
         reports.append(p)
-        if len(reports) == 3:
+        if p.stage == "calibrate: global" and p.done == 3:
             raise Stop("stopped by the callback")
 
-    # The fit runs inside NLopt's C code: the exception raised at the global stage's third report
-    # ends the call when the next stage (local) begins, and the callback hears nothing after it.
+    # The exception raised at the global stage's third evaluation stops NLopt within that
+    # evaluation (nlopt_force_stop), not when the next stage begins: the exception's note names
+    # the library's last progress report (one per model evaluation), heard by the callback or not.
     out = tmp_path / "calibrated.toml"
-    with pytest.raises(Stop):
-        nlcs.calibrate(str(SCENE), str(cli_imat / "pokes.h5"), str(out), global_evaluations=20,
+    with pytest.raises(Stop) as stopped:
+        nlcs.calibrate(str(SCENE), str(cli_imat / "pokes.h5"), str(out), global_evaluations=200,
                        progress=stop_at_three)
-    assert len(reports) == 3 and reports[0].stage == "calibrate: global" and reports[0].done == 0
+    assert [(p.stage, p.done) for p in reports] == [("calibrate: global", k) for k in range(4)]
+    assert stopped.value.__notes__ == ["nlcs: stopped at 'calibrate: global' 3/200"]
+    assert not out.exists()
+
+
+def test_ctrl_c_stops_calibration_within_an_evaluation(cli_imat, tmp_path):
+    # SIGINT as Ctrl-C sends it, at the fifth evaluation of the local stage: the signal is seen at
+    # the next report (the sink checks for signals before calling back), so at most one more
+    # model evaluation runs before KeyboardInterrupt leaves the call.
+    reports = []
+
+    def interrupt_at_five(p):
+        reports.append(p)
+        if p.stage == "calibrate: local" and p.done == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    out = tmp_path / "calibrated.toml"
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        nlcs.calibrate(str(SCENE), str(cli_imat / "pokes.h5"), str(out), global_evaluations=4,
+                       local_evaluations=2000, progress=interrupt_at_five)
+    note = stopped.value.__notes__[-1]
+    stage, done = note.split("'")[1], int(note.split()[-1].split("/")[0])
+    assert stage == "calibrate: local" and 5 <= done <= 6, note
+    assert reports[-1].stage == "calibrate: local" and reports[-1].done in (5, 6)
     assert not out.exists()
