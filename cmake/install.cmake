@@ -78,6 +78,31 @@ install(TARGETS ${NLCS_LIBRARY_TARGETS} nlcs_all nlcs_dm_plugin_abi nlcs
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/nlcs)
 # The plugin is loaded at run time, never linked: its own folder.
 install(TARGETS nlcs_hw_simulated_dm EXPORT nlcsTargets LIBRARY DESTINATION ${NLCS_INSTALL_PLUGINDIR})
+
+# nlcs_install_rpath(<target> <destination>): the installed <target>, in
+# <destination> under the prefix, finds the nlcs libraries of lib/ (shared
+# ones, in a build with -DBUILD_SHARED_LIBS=ON) through a RUNPATH relative to
+# itself ($ORIGIN/../lib for bin/), so that it runs without LD_LIBRARY_PATH
+# wherever the prefix is moved; the build tree's RPATH is never installed.
+# tests/cli/package.sh checks both.
+function(nlcs_install_rpath target destination)
+  if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}" OR IS_ABSOLUTE "${destination}")
+    set_target_properties(${target} PROPERTIES INSTALL_RPATH "${CMAKE_INSTALL_FULL_LIBDIR}")
+    return()
+  endif()
+  file(RELATIVE_PATH to_lib "/${destination}" "/${CMAKE_INSTALL_LIBDIR}")
+  string(REGEX REPLACE "/$" "" to_lib "${to_lib}")  # CMake gives "../../" upwards
+  if(to_lib STREQUAL "")
+    set_target_properties(${target} PROPERTIES INSTALL_RPATH "$ORIGIN")
+  else()
+    set_target_properties(${target} PROPERTIES INSTALL_RPATH "$ORIGIN/${to_lib}")
+  endif()
+endfunction()
+nlcs_install_rpath(nlcs ${CMAKE_INSTALL_BINDIR})
+nlcs_install_rpath(nlcs_hw_simulated_dm ${NLCS_INSTALL_PLUGINDIR})
+foreach(target IN LISTS NLCS_LIBRARY_TARGETS)
+  nlcs_install_rpath(${target} ${CMAKE_INSTALL_LIBDIR})
+endforeach()
 foreach(target IN LISTS NLCS_LIBRARY_TARGETS)
   string(REGEX REPLACE "^nlcs_([a-z]+).*" "\\1" folder ${target})
   list(APPEND nlcs_header_folders ${folder})

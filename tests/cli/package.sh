@@ -47,7 +47,7 @@ done
 if [ -d "$BUILD/python" ] && ls "$BUILD"/python/nlcs*.so > /dev/null 2>&1; then
   ls "$P"/lib/python3/dist-packages/nlcs*.so > /dev/null 2>&1 || fail "the install lacks the Python module"
   [ -f "$P/lib/python3/dist-packages/nlcs.pyi" ] || fail "the install lacks the Python stubs"
-  PYTHONPATH=$P/lib/python3/dist-packages /usr/bin/python3 -c "
+  env -u LD_LIBRARY_PATH PYTHONPATH=$P/lib/python3/dist-packages /usr/bin/python3 -c "
 import nlcs, sys
 assert nlcs.__file__.startswith(sys.argv[1]), nlcs.__file__
 s = nlcs.Scene.load(sys.argv[2])
@@ -64,7 +64,35 @@ done
 ! grep -rIl -e "$SRC" -e "$BUILD" -e "$WORK/staging" "$P/lib/cmake" "$P/lib/pkgconfig" \
   || fail "the package files above point into the source, build or staging folder"
 
-"$P/bin/nlcs" design "$P/share/nlcs/scenes/paper-sim-f300.toml" --json "${small[@]}" > design.json
+# Without LD_LIBRARY_PATH: every installed program, module and plugin finds
+# what it links through its own RUNPATH, relative to itself ($ORIGIN: the
+# prefix was moved), and the system's folders; none names the build, source
+# or staging folder, and an nlcs library it loads comes from the prefix.
+for f in "$P/bin/nlcs" "$P"/lib/nlcs/plugins/*.so "$P"/lib/python3/dist-packages/nlcs*.so "$P"/lib/libnlcs_*.so; do
+  [ -e "$f" ] || continue
+  readelf -d "$f" > dynamic.out || fail "$f: not an ELF file"
+  runpath=$(sed -n 's/.*(\(RUNPATH\|RPATH\)).*\[\(.*\)\]/\2/p' dynamic.out)
+  for entry in ${runpath//:/ }; do
+    case $entry in
+      '$ORIGIN'|'$ORIGIN/'*) ;;
+      *) fail "$f: RUNPATH entry $entry is not relative to \$ORIGIN" ;;
+    esac
+  done
+  env -u LD_LIBRARY_PATH ldd "$f" > ldd.out || { cat ldd.out; fail "$f: ldd failed"; }
+  ! grep -q "not found" ldd.out || { cat ldd.out; fail "$f: a library is not found without LD_LIBRARY_PATH"; }
+  ! grep -q -e "$BUILD" -e "$SRC" -e "$WORK/staging" ldd.out || { cat ldd.out; fail "$f: loads a library from the build, source or staging folder"; }
+  grep 'libnlcs_' ldd.out > nlcs-libs.out || true
+  ! grep -v -q "=> $P/lib/" nlcs-libs.out || { cat ldd.out; fail "$f: loads an nlcs library from outside the prefix"; }
+done
+# The RUNPATHs the install gives (docs/package.md), which a shared build needs.
+readelf -d "$P/bin/nlcs" > dynamic.out
+grep -q 'R.*PATH.*\[\$ORIGIN/\.\./lib\]' dynamic.out || { cat dynamic.out; fail "bin/nlcs: RUNPATH is not \$ORIGIN/../lib"; }
+if ls "$P"/lib/python3/dist-packages/nlcs*.so > /dev/null 2>&1; then
+  readelf -d "$P"/lib/python3/dist-packages/nlcs*.so > dynamic.out
+  grep -q 'R.*PATH.*\[\$ORIGIN/\.\./\.\.\]' dynamic.out \
+    || { cat dynamic.out; fail "the Python module: RUNPATH is not \$ORIGIN/../.. (lib/)"; }
+fi
+env -u LD_LIBRARY_PATH "$P/bin/nlcs" design "$P/share/nlcs/scenes/paper-sim-f300.toml" --json "${small[@]}" > design.json
 
 # CMake: the version the package provides is accepted, one it does not is refused.
 version=$(pkg-config --modversion nlcs)
