@@ -52,7 +52,7 @@ pkg_check_modules(CFITSIO REQUIRED IMPORTED_TARGET cfitsio>=3.4)
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 find_package(tomlplusplus 3 REQUIRED)
 find_package(NLopt 2.7 REQUIRED)
-find_package(HDF5 1.10 REQUIRED COMPONENTS C)
+find_package(HDF5 1.10 REQUIRED COMPONENTS C HL)  # HL: dimension scales (H5DS, io/h5.cc)
 
 add_subdirectory(core)
 add_subdirectory(optics)

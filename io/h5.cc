@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <hdf5.h>
+#include <hdf5_hl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -340,6 +341,44 @@ std::int64_t Object::IntAttribute(const std::string& name) const {
 }
 
 // ----------------------------------------------------------------- Dataset
+
+void Dataset::AttachScale(const Dataset& scale, unsigned dim) const {
+  const Dims shape = Shape(), scale_shape = scale.Shape();
+  NLCS_CHECK(dim < shape.size() && scale_shape.size() == 1 && scale_shape[0] == shape[dim],
+             "dimension scale ", scale.path(), " does not fit dimension ", dim, " of ", path());
+  const htri_t is_scale = H5DSis_scale(scale.id_->id);
+  if (is_scale < 0) Throw(scale.Where(), "cannot read whether it is a dimension scale");
+  if (is_scale == 0) {
+    const std::string name = scale.path().substr(scale.path().rfind('/') + 1);
+    CheckStatus(H5DSset_scale(scale.id_->id, name.c_str()), scale.Where(),
+                "cannot make it a dimension scale");
+  }
+  CheckStatus(H5DSattach_scale(id_->id, scale.id_->id, dim), Where(),
+              Concat("cannot attach ", scale.path(), " to dimension ", dim));
+}
+
+std::vector<std::string> Dataset::AttachedScales(unsigned dim) const {
+  std::vector<std::string> paths;
+  const int n = H5DSget_num_scales(id_->id, dim);
+  H5Eclear2(H5E_DEFAULT);  // no DIMENSION_LIST is an error to HDF5
+  if (n <= 0) return paths;
+  struct Visit {
+    std::vector<std::string>* paths;
+  } visit{&paths};
+  H5DSiterate_scales(
+      id_->id, dim, nullptr,
+      [](hid_t, unsigned, hid_t scale, void* data) -> herr_t {
+        const ssize_t size = H5Iget_name(scale, nullptr, 0);
+        if (size <= 0) return 0;
+        std::string name(static_cast<size_t>(size), '\0');
+        H5Iget_name(scale, name.data(), name.size() + 1);
+        static_cast<Visit*>(data)->paths->push_back(name);
+        return 0;
+      },
+      &visit);
+  H5Eclear2(H5E_DEFAULT);
+  return paths;
+}
 
 Dims Dataset::Shape() const {
   auto space = Check(H5Dget_space(id_->id), Where(), "cannot read the shape");

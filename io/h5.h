@@ -120,6 +120,17 @@ class Dataset : public Object {
   void WriteStringAt(std::uint64_t index, const std::string& text);
   std::vector<std::string> ReadFixedStrings() const;
 
+  // Makes `scale` (a 1-D dataset whose length is this dataset's dimension
+  // `dim`) an HDF5 dimension scale and attaches it to that dimension
+  // (H5DSset_scale, H5DSattach_scale of HDF5's high-level library): h5py
+  // (`data.dims[dim][0]`), silx and h5web then know the axis of each
+  // dimension. Only attributes change (DIMENSION_LIST here, CLASS, NAME and
+  // REFERENCE_LIST on the scale), so it is safe on a preallocated journal
+  // at creation. The scale is named after its dataset ("x").
+  void AttachScale(const Dataset& scale, unsigned dim) const;
+  // The dimension scales attached to dimension `dim` (their HDF5 paths).
+  std::vector<std::string> AttachedScales(unsigned dim) const;
+
  private:
   friend class Group;
   using Object::Object;

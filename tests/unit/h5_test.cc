@@ -61,6 +61,39 @@ TEST_CASE("HDF5 round trip: groups, attributes, arrays, strings, frames") {
   fs::remove(path);
 }
 
+TEST_CASE("Dimension scales: axes attached to a signal's dimensions, also on a preallocated journal") {
+  const std::string path = Scratch("scales.h5");
+  {
+    const h5::File f = h5::File::Create(path);
+    const h5::Group g = f.CreateGroup("image", "NXdata");
+    const std::vector<double> x = {-1, 0, 1}, y = {-0.5, 0.5}, data(6, 0.0);
+    const h5::Dataset xd = g.Write("x", x.data(), {3}, false), yd = g.Write("y", y.data(), {2}, false);
+    const h5::Dataset d = g.Write("data", data.data(), {2, 3});
+    d.AttachScale(yd, 0);
+    d.AttachScale(xd, 1);
+    // A second dataset on the same scales: the scale is made once, attached twice.
+    g.Write("other", data.data(), {2, 3}).AttachScale(xd, 1);
+    // A journal's preallocated, unfiltered entries: attaching writes attributes only.
+    const h5::Dataset pokes = g.CreatePreallocated<std::uint16_t>("pokes", {4, 2, 3}, 0, false);
+    pokes.AttachScale(xd, 2);
+    const std::uint16_t frame[6] = {1, 2, 3, 4, 5, 6};
+    h5::Dataset(pokes).WriteSlice(3, frame);
+    // A scale that does not fit its dimension is a bug, not a file problem.
+    CHECK_THROWS_AS(d.AttachScale(xd, 0), InternalError);
+  }
+  const h5::File f = h5::File::OpenReadOnly(path);
+  const h5::Group g = f.OpenGroup("image");
+  CHECK(g.OpenDataset("data").AttachedScales(0) == std::vector<std::string>{"/image/y"});
+  CHECK(g.OpenDataset("data").AttachedScales(1) == std::vector<std::string>{"/image/x"});
+  CHECK(g.OpenDataset("other").AttachedScales(0).empty());
+  CHECK(g.OpenDataset("other").AttachedScales(1) == std::vector<std::string>{"/image/x"});
+  CHECK(g.OpenDataset("pokes").AttachedScales(2) == std::vector<std::string>{"/image/x"});
+  CHECK(g.OpenDataset("pokes").ReadSlice<std::uint16_t>(3) == std::vector<std::uint16_t>{1, 2, 3, 4, 5, 6});
+  CHECK(g.OpenDataset("x").StringAttribute("NAME") == "x");
+  CHECK(g.OpenDataset("x").StringAttribute("CLASS") == "DIMENSION_SCALE");
+  fs::remove(path);
+}
+
 TEST_CASE("HDF5 errors name the file and the path") {
   const std::string path = Scratch("errors.h5");
   { h5::File::Create(path).CreateGroup("entry"); }
