@@ -16,12 +16,13 @@ namespace {
 
 using U = std::uint64_t;
 
-void Series(const h5::Group& g, const std::string& name, const std::vector<double>& v, const std::string& units) {
-  g.Write(name, v.data(), {U(v.size())}, false).SetAttribute("units", units);
-}
-void Series(const h5::Group& g, const std::string& name, const std::vector<std::int64_t>& v,
-            const std::string& units) {
-  g.Write(name, v.data(), {U(v.size())}, false).SetAttribute("units", units);
+// One value per frame, its dimension scaled by the frame times `time`.
+template <typename T>
+void Series(const h5::Group& g, const std::string& name, const std::vector<T>& v, const std::string& units,
+            const h5::Dataset& time) {
+  const h5::Dataset d = g.Write(name, v.data(), {U(v.size())}, false);
+  d.SetAttribute("units", units);
+  d.AttachScale(time, 0);
 }
 
 void WriteAll(const h5::File& f, const LoopRecord& r) {
@@ -61,20 +62,30 @@ void WriteAll(const h5::File& f, const LoopRecord& r) {
     iterations.push_back(t.iterations);
     saturated.push_back(t.saturated);
   }
-  const h5::Group g = entry.CreateGroup("telemetry", "NXcollection");
+  // The default plot: the residual (and the open loop's beside it) against time.
+  entry.SetAttribute("default", "telemetry");
+  const h5::Group g = entry.CreateGroup("telemetry", "NXdata");
   g.SetAttribute("axis", "frame");
   g.SetAttribute("time_step_s", 1.0 / r.frame_rate);
-  Series(g, "residual_rms_rad", rad, "rad");
-  Series(g, "residual_rms_waves", waves, "waves");
-  Series(g, "residual_rms_nm", nm, "nm");
-  Series(g, "open_loop_rms_rad", open, "rad");
-  Series(g, "open_loop_rms_nm", open_nm, "nm");
-  Series(g, "fitting_rms_rad", fitting, "rad");  // -1 = not computed
-  Series(g, "strehl", strehl, "1");
-  Series(g, "measured_rms_rad", measured, "rad");
-  Series(g, "iterations", iterations, "1");
-  Series(g, "retrieval_seconds", seconds, "s");
-  Series(g, "saturated_actuators", saturated, "1");
+  g.SetAttribute("signal", "residual_rms_nm");
+  g.SetAttribute("auxiliary_signals", std::vector<std::string>{"open_loop_rms_nm"});
+  g.SetAttribute("axes", std::vector<std::string>{"time"});
+  std::vector<double> times(res.frames.size());
+  for (size_t k = 0; k < times.size(); ++k) times[k] = static_cast<double>(k) / r.frame_rate;
+  const h5::Dataset time = g.Write("time", times.data(), {U(times.size())}, false);
+  time.SetAttribute("units", "s");
+  time.SetAttribute("description", "frame k is at time k / frame_rate_hz");
+  Series(g, "residual_rms_rad", rad, "rad", time);
+  Series(g, "residual_rms_waves", waves, "waves", time);
+  Series(g, "residual_rms_nm", nm, "nm", time);
+  Series(g, "open_loop_rms_rad", open, "rad", time);
+  Series(g, "open_loop_rms_nm", open_nm, "nm", time);
+  Series(g, "fitting_rms_rad", fitting, "rad", time);  // -1 = not computed
+  Series(g, "strehl", strehl, "1", time);
+  Series(g, "measured_rms_rad", measured, "rad", time);
+  Series(g, "iterations", iterations, "1", time);
+  Series(g, "retrieval_seconds", seconds, "s", time);
+  Series(g, "saturated_actuators", saturated, "1", time);
 
   // Eigen is column-major: copy into row-major (frame, actuator) order.
   const Eigen::MatrixXd& c = res.commands;
@@ -85,6 +96,7 @@ void WriteAll(const h5::File& f, const LoopRecord& r) {
   const h5::Dataset dm = entry.Write("dm_command", rows.data(), {U(c.rows()), U(c.cols())});
   dm.SetAttribute("units", "m");
   dm.SetAttribute("plane", "DM surface, per active actuator");
+  dm.AttachScale(time, 0);
 
   if (res.mean_residual.size() > 0) {
     const h5::Dataset mean = entry.Write("mean_residual_phase", res.mean_residual.data(),

@@ -27,13 +27,20 @@ void Sampling(const h5::Object& o, const char* units, double pitch, const char* 
   o.SetAttribute("plane", plane);
 }
 
-void Axes(const h5::Group& g, int nx, int ny, double pitch, bool framed) {
+// The NXdata axes of `g`'s signal `data`: x and y pixel-centre coordinates,
+// attached to the signal's last two dimensions as dimension scales.
+void Axes(const h5::Group& g, const h5::Dataset& data, int nx, int ny, double pitch, bool framed) {
   g.SetAttribute("signal", "data");
   g.SetAttribute("axes", framed ? std::vector<std::string>{".", "y", "x"}
                                 : std::vector<std::string>{"y", "x"});
   const std::vector<double> x = Coordinates(nx, pitch), y = Coordinates(ny, pitch);
-  g.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-  g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
+  const h5::Dataset xd = g.Write("x", x.data(), {x.size()}, false);
+  const h5::Dataset yd = g.Write("y", y.data(), {y.size()}, false);
+  xd.SetAttribute("units", "m");
+  yd.SetAttribute("units", "m");
+  const unsigned first = framed ? 1 : 0;
+  data.AttachScale(yd, first);
+  data.AttachScale(xd, first + 1);
 }
 
 // A reader never hands on a NaN or an infinity: the file is refused instead.
@@ -183,11 +190,11 @@ void RunWriter::WriteHeader(const std::string& name) {
   entry.SetAttribute("title", header.scene_name);
 
   const h5::Group frames = entry.CreateGroup("frames", "NXdata");
-  Axes(frames, header.detector_nx, header.detector_ny, header.pixel_pitch, true);
   const h5::Dims frame_shape = {static_cast<std::uint64_t>(header.detector_ny),
                                 static_cast<std::uint64_t>(header.detector_nx)};
   frames_ = header.noiseless ? frames.CreateFrames<float>("data", frame_shape)
                              : frames.CreateFrames<std::uint16_t>("data", frame_shape);
+  Axes(frames, *frames_, header.detector_nx, header.detector_ny, header.pixel_pitch, true);
   Sampling(*frames_, "ADU", header.pixel_pitch, "detector");
   frames_->SetAttribute("noiseless", static_cast<std::int64_t>(header.noiseless));
 
@@ -206,9 +213,9 @@ void RunWriter::WriteHeader(const std::string& name) {
   }());
   for (const ChannelRecord& c : header.channels) {
     const h5::Group g = channels.CreateGroup(c.name, "NXdata");
-    Axes(g, c.roi.size, c.roi.size, c.pitch, true);
     const std::uint64_t n = static_cast<std::uint64_t>(c.roi.size);
     h5::Dataset d = g.CreateFrames<float>("data", {n, n});
+    Axes(g, d, c.roi.size, c.roi.size, c.pitch, true);
     Sampling(d, "ADU", c.pitch, "detector");
     d.SetAttribute("z_m", c.z);
     for (const h5::Object* o : {static_cast<const h5::Object*>(&g), static_cast<const h5::Object*>(&d)}) {

@@ -29,15 +29,30 @@ void CheckSampling(const h5::Object& o) {
   o.StringAttribute("plane");
 }
 
-void WriteMatrix(const h5::Group& g, const std::string& name, const Eigen::MatrixXd& m,
-                 const std::string& units, double pitch, const char* plane) {
+h5::Dataset WriteMatrix(const h5::Group& g, const std::string& name, const Eigen::MatrixXd& m,
+                        const std::string& units, double pitch, const char* plane) {
   const RowMatrix row_major = m;  // HDF5 is row-major (C order)
-  Sampling(g.Write(name, row_major.data(), {U(m.rows()), U(m.cols())}), units, pitch, plane);
+  const h5::Dataset d = g.Write(name, row_major.data(), {U(m.rows()), U(m.cols())});
+  Sampling(d, units, pitch, plane);
+  return d;
 }
 
-void WriteVector(const h5::Group& g, const std::string& name, const Eigen::VectorXd& v,
-                 const std::string& units, double pitch, const char* plane) {
-  Sampling(g.Write(name, v.data(), {U(v.size())}, false), units, pitch, plane);
+h5::Dataset WriteVector(const h5::Group& g, const std::string& name, const Eigen::VectorXd& v,
+                        const std::string& units, double pitch, const char* plane) {
+  const h5::Dataset d = g.Write(name, v.data(), {U(v.size())}, false);
+  Sampling(d, units, pitch, plane);
+  return d;
+}
+
+// An NXdata axis that numbers the entries of a dimension: 0, 1, ..., n - 1.
+h5::Dataset WriteIndexAxis(const h5::Group& g, const std::string& name, Eigen::Index n,
+                           const std::string& description) {
+  std::vector<std::int64_t> index(static_cast<size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) index[static_cast<size_t>(i)] = i;
+  const h5::Dataset d = g.Write(name, index.data(), {U(n)}, false);
+  d.SetAttribute("units", "1");
+  d.SetAttribute("description", description);
+  return d;
 }
 
 // A reader never hands on a NaN or an infinity: the file is refused instead.
@@ -105,12 +120,27 @@ void WriteSpace(const h5::Group& entry, const InteractionMatrix& m, const ImatRe
   g.SetAttribute("regularization", m.regularization);
   g.SetAttribute("regularization_value", m.regularization_value);
   g.SetAttribute("modes_kept", m.modes_kept);
-  WriteMatrix(g, "matrix", m.matrix, per_m, pitch, plane);
-  WriteVector(g, "reference", m.reference, mu, pitch, plane);
-  WriteVector(g, "singular_values", m.singular_values, per_m, pitch, plane);
-  WriteMatrix(g, "modes", m.modes, "1", pitch, plane);
-  WriteVector(g, "mode_gains", m.mode_gains, m_per, pitch, plane);
-  WriteMatrix(g, "control", m.control, m_per, pitch, plane);
+  const h5::Dataset measurement = WriteIndexAxis(
+      g, "measurement", m.matrix.rows(),
+      phase ? "measurement index: the pupil samples where /entry/pupil/mask is 1, row-major"
+            : "measurement index: plane after plane, the samples where /entry/planes/support is 1, "
+              "row-major");
+  const h5::Dataset actuator = WriteIndexAxis(
+      g, "actuator", m.matrix.cols(), "active actuator index, in the DM's row-major numbering");
+  const h5::Dataset mode = WriteIndexAxis(g, "mode", m.singular_values.size(),
+                                          "SVD mode index, by descending singular value");
+  const h5::Dataset matrix = WriteMatrix(g, "matrix", m.matrix, per_m, pitch, plane);
+  matrix.AttachScale(measurement, 0);
+  matrix.AttachScale(actuator, 1);
+  WriteVector(g, "reference", m.reference, mu, pitch, plane).AttachScale(measurement, 0);
+  WriteVector(g, "singular_values", m.singular_values, per_m, pitch, plane).AttachScale(mode, 0);
+  const h5::Dataset modes = WriteMatrix(g, "modes", m.modes, "1", pitch, plane);
+  modes.AttachScale(actuator, 0);
+  modes.AttachScale(mode, 1);
+  WriteVector(g, "mode_gains", m.mode_gains, m_per, pitch, plane).AttachScale(mode, 0);
+  const h5::Dataset control = WriteMatrix(g, "control", m.control, m_per, pitch, plane);
+  control.AttachScale(actuator, 0);
+  control.AttachScale(measurement, 1);
 }
 
 InteractionMatrix ReadSpace(const h5::Group& entry, const std::string& space, int num_actuators) {
@@ -159,11 +189,15 @@ void WriteAll(const h5::File& f, const ImatRecord& r) {
   std::vector<double> x(grid.nx), y(grid.ny);
   for (int j = 0; j < grid.nx; ++j) x[j] = grid.X(j);
   for (int i = 0; i < grid.ny; ++i) y[i] = grid.Y(i);
-  Sampling(pupil.Write("x", x.data(), {x.size()}, false), "m", grid.dx, "pupil");
-  Sampling(pupil.Write("y", y.data(), {y.size()}, false), "m", grid.dy, "pupil");
+  const h5::Dataset xd = pupil.Write("x", x.data(), {x.size()}, false);
+  const h5::Dataset yd = pupil.Write("y", y.data(), {y.size()}, false);
+  Sampling(xd, "m", grid.dx, "pupil");
+  Sampling(yd, "m", grid.dy, "pupil");
   const h5::Dataset mask = pupil.Write("mask", r.pupil_mask.data(), image);
   Sampling(mask, "1", grid.dx, "pupil");
   mask.SetAttribute("z_m", 0.0);
+  mask.AttachScale(yd, 0);
+  mask.AttachScale(xd, 1);
 
   const h5::Group actuators = entry.CreateGroup("actuators", "NXcollection");
   RowMatrix positions(r.actuator_positions.size(), 2);

@@ -50,12 +50,19 @@ void Sampling(const h5::Object& o, const char* units, double pitch, const char* 
   o.SetAttribute("plane", plane);
 }
 
-void Axes(const h5::Group& g, int nx, int ny, double pitch) {
+// The NXdata axes of `g`'s signal `data` ([poke, y, x]): x and y pixel-centre
+// coordinates, attached to its last two dimensions as dimension scales (only
+// attributes: the journal's preallocated chunks are untouched).
+void Axes(const h5::Group& g, const h5::Dataset& data, int nx, int ny, double pitch) {
   g.SetAttribute("signal", "data");
   g.SetAttribute("axes", std::vector<std::string>{".", "y", "x"});
   const std::vector<double> x = Coordinates(nx, pitch), y = Coordinates(ny, pitch);
-  g.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-  g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
+  const h5::Dataset xd = g.Write("x", x.data(), {x.size()}, false);
+  const h5::Dataset yd = g.Write("y", y.data(), {y.size()}, false);
+  xd.SetAttribute("units", "m");
+  yd.SetAttribute("units", "m");
+  data.AttachScale(yd, 1);
+  data.AttachScale(xd, 2);
 }
 
 // Row-major copy of an Eigen (column-major) matrix.
@@ -168,7 +175,8 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   const double nan_d = std::numeric_limits<double>::quiet_NaN();
 
   const h5::Group entry = CreateNlcsEntry(f, kPokeSchema, kPokeSchemaVersion, h.provenance.nlcs_version);
-  entry.SetAttribute("default", "pokes");
+  // The default plot: the full frames, else the first channel's ROIs.
+  entry.SetAttribute("default", h.full_frames ? "pokes" : "channels");
   entry.SetAttribute("title", h.scene_name);
   entry.SetAttribute("pattern", h.pattern);
   entry.SetAttribute("source", h.source);
@@ -220,10 +228,10 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   entry.SetAttribute("compressed", h.compressed ? 1 : 0);
   const h5::Group pokes = entry.CreateGroup("pokes", h.full_frames ? "NXdata" : "NXcollection");
   if (h.full_frames) {
-    Axes(pokes, h.detector_nx, h.detector_ny, h.pixel_pitch);
     const h5::Dataset data = frames(pokes, static_cast<std::uint64_t>(h.detector_ny),
                                     static_cast<std::uint64_t>(h.detector_nx));
     Sampling(data, "ADU", h.pixel_pitch, "detector");
+    Axes(pokes, data, h.detector_nx, h.detector_ny, h.pixel_pitch);
   }
   // One checksummed chunk per poke: storing a poke rewrites its chunk in place.
   const h5::Dataset applied = pokes.CreatePreallocated<double>("applied_command", {np, k}, nan_d);
@@ -237,13 +245,13 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   pokes.CreateFixedStrings("utc_time", np, kTimeWidth);
   // Beside HDF5's Fletcher-32: each poke's CRC-32, column 0 the whole
   // frame's (-1 without full frames), column 1 + c channel c's ROI; -1 until acquired.
-  pokes
-      .CreatePreallocated<std::int64_t>(
-          "crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())}, std::int64_t{-1})
-      .SetAttribute("description",
-                    Concat("CRC-32 (zlib) of each poke's ", h5::TypeName(storage),
-                           " little-endian data: column 0 /entry/pokes/data (-1 when not "
-                           "stored), column 1 + c /entry/channels/<order[c]>/data"));
+  const h5::Dataset crc = pokes.CreatePreallocated<std::int64_t>(
+      "crc32", {np, 1 + static_cast<std::uint64_t>(h.channels.size())}, std::int64_t{-1});
+  crc.SetAttribute("description",
+                   Concat("CRC-32 (zlib) of each poke's ", h5::TypeName(storage),
+                          " little-endian data: column 0 /entry/pokes/data (-1 when not "
+                          "stored), column 1 + c /entry/channels/<order[c]>/data"));
+  crc.SetAttribute("units", "1");
 
   const h5::Group plan = entry.CreateGroup("plan", "NXcollection");
   const std::vector<double> commands = RowMajor(h.commands), patterns = RowMajor(h.patterns);
@@ -261,12 +269,13 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   std::vector<std::string> names;
   for (const ChannelRecord& c : h.channels) names.push_back(c.name);
   channels.SetAttribute("order", names);
+  if (!names.empty()) channels.SetAttribute("default", names.front());
   for (const ChannelRecord& c : h.channels) {
     const h5::Group g = channels.CreateGroup(c.name, "NXdata");
-    Axes(g, c.roi.size, c.roi.size, c.pitch);
     const std::uint64_t n = static_cast<std::uint64_t>(c.roi.size);
     const h5::Dataset d = frames(g, n, n);
     Sampling(d, "ADU", c.pitch, "detector");
+    Axes(g, d, c.roi.size, c.roi.size, c.pitch);
     WriteChannelAttributes(g, c);
     WriteChannelAttributes(d, c);
   }
@@ -275,9 +284,8 @@ void WriteFile(const h5::File& f, const PokeHeader& h) {
   const std::uint64_t cap = static_cast<std::uint64_t>(FaultCapacity(planned));
   faults.SetAttribute("num_faults", std::int64_t{0});
   faults.SetAttribute("capacity", static_cast<std::int64_t>(cap));
-  faults.CreatePreallocated<std::int64_t>("poke", {cap}, -1, true, false);
-  faults.CreatePreallocated<std::int64_t>("attempt", {cap}, -1, true, false);
-  faults.CreatePreallocated<std::int64_t>("recovered", {cap}, -1, true, false);
+  for (const char* name : {"poke", "attempt", "recovered"})
+    faults.CreatePreallocated<std::int64_t>(name, {cap}, -1, true, false).SetAttribute("units", "1");
   faults.CreateFixedStrings("kind", cap, kKindWidth);
   faults.CreateFixedStrings("message", cap, kMessageWidth);
 

@@ -12,14 +12,31 @@
 namespace nlcs {
 namespace {
 
+// The NXdata group's axes: the grid's sample coordinates (m), `y` then `x`.
+struct GridAxes {
+  h5::Dataset x, y;
+};
+GridAxes WriteGridAxes(const h5::Group& g, const Grid& grid) {
+  std::vector<double> x(grid.nx), y(grid.ny);
+  for (int j = 0; j < grid.nx; ++j) x[j] = grid.X(j);
+  for (int i = 0; i < grid.ny; ++i) y[i] = grid.Y(i);
+  GridAxes axes{g.Write("x", x.data(), {x.size()}, false), g.Write("y", y.data(), {y.size()}, false)};
+  axes.x.SetAttribute("units", "m");
+  axes.y.SetAttribute("units", "m");
+  g.SetAttribute("axes", std::vector<std::string>{"y", "x"});
+  return axes;
+}
+
 void WriteImage(const h5::Group& g, const std::string& name, const RealArray<double>& image,
-                const Grid& grid, const char* units) {
+                const Grid& grid, const GridAxes& axes, const char* units) {
   const h5::Dataset d = g.Write(name, image.data(), {static_cast<std::uint64_t>(image.rows()),
                                                      static_cast<std::uint64_t>(image.cols())});
   d.SetAttribute("units", units);
   d.SetAttribute("pitch_m", grid.dx);
   d.SetAttribute("plane", "pupil");
   d.SetAttribute("z_m", 0.0);
+  d.AttachScale(axes.y, 0);
+  d.AttachScale(axes.x, 1);
 }
 
 void WriteAll(const h5::File& f, const ResultRecord& r) {
@@ -32,16 +49,12 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
 
   const h5::Group phase = entry.CreateGroup("phase", "NXdata");
   phase.SetAttribute("signal", "unwrapped");
-  phase.SetAttribute("axes", std::vector<std::string>{"y", "x"});
-  std::vector<double> x(r.grid.nx), y(r.grid.ny);
-  for (int j = 0; j < r.grid.nx; ++j) x[j] = r.grid.X(j);
-  for (int i = 0; i < r.grid.ny; ++i) y[i] = r.grid.Y(i);
-  phase.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-  phase.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
-  WriteImage(phase, "unwrapped", r.phase_unwrapped, r.grid, "rad");
-  WriteImage(phase, "wrapped", r.phase_wrapped, r.grid, "rad");
-  WriteImage(phase, "amplitude", r.amplitude, r.grid, "1");
-  WriteImage(phase, "mask", r.mask, r.grid, "1");
+  phase.SetAttribute("auxiliary_signals", std::vector<std::string>{"wrapped", "amplitude", "mask"});
+  const GridAxes phase_axes = WriteGridAxes(phase, r.grid);
+  WriteImage(phase, "unwrapped", r.phase_unwrapped, r.grid, phase_axes, "rad");
+  WriteImage(phase, "wrapped", r.phase_wrapped, r.grid, phase_axes, "rad");
+  WriteImage(phase, "amplitude", r.amplitude, r.grid, phase_axes, "1");
+  WriteImage(phase, "mask", r.mask, r.grid, phase_axes, "1");
   phase.SetAttribute("unwrapper", r.unwrapper);
   phase.SetAttribute("unwrap", r.unwrap);
 
@@ -75,10 +88,7 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
   if (r.residual) {
     const h5::Group residual = entry.CreateGroup("residual", "NXdata");
     residual.SetAttribute("signal", "data");
-    residual.SetAttribute("axes", std::vector<std::string>{"y", "x"});
-    residual.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-    residual.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
-    WriteImage(residual, "data", *r.residual, r.grid, "rad");
+    WriteImage(residual, "data", *r.residual, r.grid, WriteGridAxes(residual, r.grid), "rad");
     residual.SetAttribute("rms_waves", r.residual_rms_waves);
     residual.SetAttribute("rms_waves_no_tilt", r.residual_rms_waves_no_tilt);
   }
