@@ -129,6 +129,12 @@ add_test(NAME cli:overwrite
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/overwrite.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-overwrite)
 set_tests_properties(cli:info cli:overwrite PROPERTIES LABELS cli)
+# Every kind of file against the tables of docs/hdf5-schema.md, both ways;
+# default plot, axes, dimension scales, units (issue 19, item 2).
+add_test(NAME cli:schema
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/schema.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-schema)
+set_tests_properties(cli:schema PROPERTIES LABELS cli COST 15)
 
 # Every writer onto a full file system (issue 16): mounts its own tmpfs
 # (root); exit 77 = skipped when it cannot.

@@ -19,13 +19,19 @@ def time_dependent(name):
     return leaf in ("utc_time", "seconds") or leaf.endswith("_seconds")
 
 
-def as_bytes(value):
-    """A value's type and exact bytes (NaN payloads and signed zeros included)."""
+def as_bytes(value, f):
+    """A value's type and exact bytes (NaN payloads and signed zeros
+    included); an object reference (a dimension scale's DIMENSION_LIST and
+    REFERENCE_LIST) as the path it points to in `f`."""
     if isinstance(value, (bytes, str)):
         return ("text", value.encode() if isinstance(value, str) else value)
+    if isinstance(value, h5py.Reference):
+        return ("reference", f[value].name if value else None)
     a = np.asarray(value)
-    if a.dtype.kind == "O":  # variable-length strings
-        return ("objects", a.shape, [x.encode() if isinstance(x, str) else bytes(x) for x in a.ravel()])
+    if a.dtype.names:  # compound (REFERENCE_LIST: dataset reference, dimension)
+        return ("records", a.shape, [tuple(as_bytes(r[n], f) for n in a.dtype.names) for r in a.ravel()])
+    if a.dtype.kind == "O":  # variable-length strings, references, or arrays of them
+        return ("objects", a.shape, [as_bytes(x, f) for x in a.ravel()])
     return (a.dtype.str, a.shape, a.tobytes())
 
 
@@ -45,7 +51,7 @@ def differences(path_a, path_b):
                 found.append(f"{name}: a dataset in one file, a group in the other")
                 continue
             if isinstance(x, h5py.Dataset) and not time_dependent(name):
-                if as_bytes(x[()]) != as_bytes(y[()]):
+                if as_bytes(x[()], a) != as_bytes(y[()], b):
                     diff = ""
                     if x.dtype.kind in "fiu" and x.shape == y.shape:
                         d = np.abs(x[()].astype(float) - y[()].astype(float))
@@ -54,7 +60,7 @@ def differences(path_a, path_b):
             for key in sorted(set(x.attrs) ^ set(y.attrs)):
                 found.append(f"{name} attribute {key}: only in one file")
             for key in sorted(set(x.attrs) & set(y.attrs)):
-                if not time_dependent(key) and as_bytes(x.attrs[key]) != as_bytes(y.attrs[key]):
+                if not time_dependent(key) and as_bytes(x.attrs[key], a) != as_bytes(y.attrs[key], b):
                     found.append(f"{name} attribute {key}: differs ({x.attrs[key]!r} vs {y.attrs[key]!r})"[:300])
     return found
 
