@@ -30,9 +30,13 @@ for space in ("phase", "intensity"):
     g = e[space]
     m, c = g["matrix"], g["control"]
     assert m.shape[1] == 32 and c.shape == (32, m.shape[0]), (m.shape, c.shape)
-    for d in g.values():
-        for a in ("units", "pitch_m", "plane"):
+    for name, d in g.items():
+        # The NXdata axes number rows and columns (units = 1); the matrices carry the sampling.
+        wanted = ("units",) if name in ("measurement", "actuator", "mode") else ("units", "pitch_m", "plane")
+        for a in wanted:
             assert a in d.attrs, (d.name, a)
+    for name, dim in (("measurement", 0), ("actuator", 1)):
+        assert [s.name for s in m.dims[dim].values()] == [g[name].name], (m.name, dim)
     s = g["singular_values"][()]
     assert np.all(np.diff(s) <= 0) and abs(g.attrs["condition_number"] - s[0] / s[-1]) < 1e-6 * s[0] / s[-1]
     assert g.attrs["regularization"] == "modes" and g.attrs["modes_kept"] == 30
