@@ -13,26 +13,41 @@
 namespace nlcs {
 namespace {
 
+// The NXdata group's axes: the grid's sample coordinates (m), `y` then `x`.
+struct GridAxes {
+  h5::Dataset x, y;
+};
+GridAxes WriteGridAxes(const h5::Group& g, const Grid& grid) {
+  std::vector<double> x(grid.nx), y(grid.ny);
+  for (int j = 0; j < grid.nx; ++j) x[j] = grid.X(j);
+  for (int i = 0; i < grid.ny; ++i) y[i] = grid.Y(i);
+  GridAxes axes{g.Write("x", x.data(), {x.size()}, false), g.Write("y", y.data(), {y.size()}, false)};
+  axes.x.SetAttribute("units", "m");
+  axes.y.SetAttribute("units", "m");
+  g.SetAttribute("axes", std::vector<std::string>{"y", "x"});
+  return axes;
+}
+
 void WriteImage(const h5::Group& g, const std::string& name, const RealArray<double>& image,
-                const Grid& grid, const char* units) {
+                const Grid& grid, const GridAxes& axes, const char* units) {
   const h5::Dataset d = g.Write(name, image.data(), {static_cast<std::uint64_t>(image.rows()),
                                                      static_cast<std::uint64_t>(image.cols())});
   d.SetAttribute("units", units);
   d.SetAttribute("pitch_m", grid.dx);
   d.SetAttribute("plane", "pupil");
   d.SetAttribute("z_m", 0.0);
+  d.AttachScale(axes.y, 0);
+  d.AttachScale(axes.x, 1);
 }
 
 // /entry/solver_input: the planes and the pupil amplitude the solver was
 // given, as [plane, y, x] stacks on the retrieval grid (docs/hdf5-schema.md).
-void WriteSolverInput(const h5::Group& entry, const ResultRecord& r, const std::vector<double>& x,
-                      const std::vector<double>& y) {
+void WriteSolverInput(const h5::Group& entry, const ResultRecord& r) {
   const h5::Group g = entry.CreateGroup("solver_input", "NXdata");
   g.SetAttribute("signal", "amplitude");
-  g.SetAttribute("axes", std::vector<std::string>{".", "y", "x"});
+  const GridAxes axes = WriteGridAxes(g, r.grid);
+  g.SetAttribute("axes", std::vector<std::string>{".", "y", "x"});  // [plane, y, x] stacks
   g.SetAttribute("wavelength_m", r.wavelength);
-  g.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-  g.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
   const size_t n = r.solver_planes.size(), cells = static_cast<size_t>(r.grid.nx) * r.grid.ny;
   std::vector<double> amplitude(n * cells), weight(n * cells), z_eff(n), scale(n), focal_distance(n);
   std::vector<std::int64_t> focal(n);
@@ -61,6 +76,8 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r, const std::
     d.SetAttribute("pitch_m", r.grid.dx);
     d.SetAttribute("plane", "z_eff");
     d.SetAttribute("long_name", what);
+    d.AttachScale(axes.y, 1);
+    d.AttachScale(axes.x, 2);
   }
   g.Write("z_eff", z_eff.data(), {n}, false).SetAttribute("units", "m");
   g.Write("scale", scale.data(), {n}, false).SetAttribute("units", "1");
@@ -69,7 +86,7 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r, const std::
   NLCS_CHECK(r.pupil_amplitude.rows() == r.grid.ny && r.pupil_amplitude.cols() == r.grid.nx,
              "pupil amplitude of ", r.pupil_amplitude.cols(), " x ", r.pupil_amplitude.rows(), " on ",
              r.grid.Describe());
-  WriteImage(g, "pupil_amplitude", r.pupil_amplitude, r.grid, "1");
+  WriteImage(g, "pupil_amplitude", r.pupil_amplitude, r.grid, axes, "1");
 }
 
 void WriteAll(const h5::File& f, const ResultRecord& r) {
@@ -82,16 +99,12 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
 
   const h5::Group phase = entry.CreateGroup("phase", "NXdata");
   phase.SetAttribute("signal", "unwrapped");
-  phase.SetAttribute("axes", std::vector<std::string>{"y", "x"});
-  std::vector<double> x(r.grid.nx), y(r.grid.ny);
-  for (int j = 0; j < r.grid.nx; ++j) x[j] = r.grid.X(j);
-  for (int i = 0; i < r.grid.ny; ++i) y[i] = r.grid.Y(i);
-  phase.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-  phase.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
-  WriteImage(phase, "unwrapped", r.phase_unwrapped, r.grid, "rad");
-  WriteImage(phase, "wrapped", r.phase_wrapped, r.grid, "rad");
-  WriteImage(phase, "amplitude", r.amplitude, r.grid, "1");
-  WriteImage(phase, "mask", r.mask, r.grid, "1");
+  phase.SetAttribute("auxiliary_signals", std::vector<std::string>{"wrapped", "amplitude", "mask"});
+  const GridAxes phase_axes = WriteGridAxes(phase, r.grid);
+  WriteImage(phase, "unwrapped", r.phase_unwrapped, r.grid, phase_axes, "rad");
+  WriteImage(phase, "wrapped", r.phase_wrapped, r.grid, phase_axes, "rad");
+  WriteImage(phase, "amplitude", r.amplitude, r.grid, phase_axes, "1");
+  WriteImage(phase, "mask", r.mask, r.grid, phase_axes, "1");
   phase.SetAttribute("unwrapper", r.unwrapper);
   phase.SetAttribute("unwrap", r.unwrap);
 
@@ -122,14 +135,11 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
     summary.Write("cost_history", r.cost_history.data(), {r.cost_history.size()}, false)
         .SetAttribute("units", "1");
   }
-  if (!r.solver_planes.empty()) WriteSolverInput(entry, r, x, y);
+  if (!r.solver_planes.empty()) WriteSolverInput(entry, r);
   if (r.residual) {
     const h5::Group residual = entry.CreateGroup("residual", "NXdata");
     residual.SetAttribute("signal", "data");
-    residual.SetAttribute("axes", std::vector<std::string>{"y", "x"});
-    residual.Write("x", x.data(), {x.size()}, false).SetAttribute("units", "m");
-    residual.Write("y", y.data(), {y.size()}, false).SetAttribute("units", "m");
-    WriteImage(residual, "data", *r.residual, r.grid, "rad");
+    WriteImage(residual, "data", *r.residual, r.grid, WriteGridAxes(residual, r.grid), "rad");
     residual.SetAttribute("rms_waves", r.residual_rms_waves);
     residual.SetAttribute("rms_waves_no_tilt", r.residual_rms_waves_no_tilt);
   }
