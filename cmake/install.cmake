@@ -14,7 +14,7 @@ include(CMakePackageConfigHelpers)
 # The library layers, each above every layer it links: the order a static
 # link line needs, and nlcs.pc's Libs. Checked below against the targets.
 set(NLCS_LIBRARY_TARGETS
-  nlcs_control nlcs_calib nlcs_pipeline nlcs_hw_aravis nlcs_hw_simulated nlcs_hw
+  nlcs_sweep nlcs_control nlcs_calib nlcs_pipeline nlcs_hw_aravis nlcs_hw_simulated nlcs_hw
   nlcs_sensor nlcs_retrieval nlcs_io nlcs_sim nlcs_design nlcs_scene nlcs_optics nlcs_core)
 
 # Every library of a layer folder must be in the list (a new layer or back end
@@ -122,6 +122,9 @@ install(FILES ${PROJECT_BINARY_DIR}/package/nlcsConfig.cmake ${PROJECT_BINARY_DI
 set(NLCS_PC_REQUIRES "eigen3 >= 3.4, fftw3 >= 3.3, fftw3f >= 3.3, cfitsio >= 3.4, nlopt >= 2.7, tomlplusplus >= 3, nlohmann_json >= 3, hdf5, libpng, zlib")
 if(NLCS_WITH_ARAVIS)
   string(APPEND NLCS_PC_REQUIRES ", aravis-0.8 >= 0.8")
+endif()
+if(NLCS_WITH_MPI)  # nlcs_sweep calls MPI
+  string(APPEND NLCS_PC_REQUIRES ", mpi-cxx")
 endif()
 set(NLCS_PC_LIBS "-L\${libdir}")
 foreach(target IN LISTS NLCS_LIBRARY_TARGETS)

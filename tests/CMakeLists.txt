@@ -240,3 +240,13 @@ get_property(nlcs_command_tests DIRECTORY PROPERTY TESTS)
 set_property(TEST ${nlcs_command_tests} APPEND PROPERTY ENVIRONMENT
              "NLCS_FFTW_WISDOM=${CMAKE_CURRENT_BINARY_DIR}/fftw-wisdom")
 
+
+# Studies (issue 20): the study file and its points, bad studies with
+# file:line:column; `nlcs sweep` in turn, with --jobs 2 and under mpirun -np 2
+# giving the same rows, resumed after a killed worker (exit 77 skips the MPI
+# part only when nlcs is built without MPI).
+nlcs_add_test(sweep_unit_tests LABEL unit SOURCES unit/sweep_test.cc LIBS nlcs::sweep)
+add_test(NAME cli:sweep
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/sweep.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-sweep)
+set_tests_properties(cli:sweep PROPERTIES LABELS cli SKIP_RETURN_CODE 77 COST 30)

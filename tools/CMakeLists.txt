@@ -10,8 +10,8 @@ add_custom_target(nlcs_version_header
   COMMENT "Looking up the git commit for tools/version.h"
   VERBATIM)
 add_executable(nlcs nlcs_main.cc acquire_command.cc arguments.cc channels_command.cc design_command.cc imat_command.cc info_command.cc
-  retrieve_command.cc simulate_command.cc calibrate_command.cc loop_command.cc)
+  retrieve_command.cc simulate_command.cc calibrate_command.cc loop_command.cc sweep_command.cc)
 target_include_directories(nlcs PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 add_dependencies(nlcs nlcs_version_header)
-target_link_libraries(nlcs PRIVATE nlcs::control nlcs::hw_simulated nlcs::hw_aravis nlcs::hw nlcs::calib nlcs::pipeline nlcs::sim nlcs::io nlcs::design nlcs::scene nlcs::optics
+target_link_libraries(nlcs PRIVATE nlcs::sweep nlcs::control nlcs::hw_simulated nlcs::hw_aravis nlcs::hw nlcs::calib nlcs::pipeline nlcs::sim nlcs::io nlcs::design nlcs::scene nlcs::optics
                                    Boost::program_options)

@@ -22,5 +22,6 @@ int RunAcquire(const std::vector<std::string>& args);
 int RunImat(const std::vector<std::string>& args);
 int RunCalibrate(const std::vector<std::string>& args);
 int RunLoop(const std::vector<std::string>& args);
+int RunSweep(const std::vector<std::string>& args);
 
 }  // namespace nlcs::cli

@@ -10,6 +10,7 @@ packages=(
   python3-numpy python3-scipy python3-h5py
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-matplotlib  # python/: the module, its tests, examples/
   libaravis-dev libusb-1.0-0-dev aravis-tools  # hw/aravis_camera; its .pc needs libusb's; the GigE simulator for tests/cli/aravis.sh
+  libopenmpi-dev openmpi-bin  # sweep/: nlcs sweep over MPI ranks (mpirun)
   clang libclang-rt-14-dev llvm  # fuzz/: libFuzzer + sanitizer runtimes, llvm-symbolizer for reports
 )
 missing=()

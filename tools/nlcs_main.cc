@@ -44,6 +44,8 @@ constexpr Subcommand kSubcommands[] = {
                   "write the calibrated scene", nlcs::cli::RunCalibrate},
     {"loop", "the closed AO loop (turbulence, DM, sensor, warm-started retrieval, integrator) "
              "with per-frame telemetry to HDF5", nlcs::cli::RunLoop},
+    {"sweep", "a study over many points (axes over scene keys x seeds), resumable: in turn, --jobs N "
+              "processes or mpirun ranks; summary table (HDF5 + CSV), --plot", nlcs::cli::RunSweep},
 };
 
 void PrintUsage(std::ostream& out) {

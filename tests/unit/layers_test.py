@@ -41,7 +41,8 @@ ALLOWED = {
     "pipeline": {"sensor", "sim", "io", "retrieval", "scene", "optics", "core"},
     "calib": {"sensor", "sim", "io", "retrieval", "scene", "optics", "core"},
     "control": {"sensor", "calib", "sim", "io", "retrieval", "scene", "optics", "core"},
-    "sweep": {"control", "calib", "pipeline", "sensor", "sim", "io", "retrieval", "scene",
+    # and design: a study's points may run `nlcs design` (sweep/point.cc)
+    "sweep": {"control", "calib", "pipeline", "design", "sensor", "sim", "io", "retrieval", "scene",
               "optics", "core"},
     "tools": ANY,
     "python": ANY,

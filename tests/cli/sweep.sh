@@ -1,0 +1,190 @@
+#!/usr/bin/env bash
+# CLI end-to-end for `nlcs sweep` (issue 20): a 6-point study (tests/scenes/
+# sweep-small.study.toml, two of its points refused by the scene) run in this
+# process, with --jobs 2, and under mpirun -np 2 must give the same summary
+# rows (time columns aside); a worker killed mid-study (SIGKILL to a --jobs
+# child, and to MPI rank 1) is recorded or left without a marker, and the
+# rerun redoes it, keeps the finished points and counts nothing twice; a
+# changed study is refused; --plot draws an SVG. Every process this script
+# starts is killed on exit, pass or fail; everything is written under WORK.
+set -euo pipefail
+NLCS=$1 SRC=$2 WORK=$3
+PY=/usr/bin/python3
+STUDY=$SRC/tests/scenes/sweep-small.study.toml
+rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
+export NLCS_FFTW_WISDOM=$WORK/wisdom  # timed plans shared by every run below (optics/fft.h)
+export TMPDIR=$WORK/tmp && mkdir -p "$TMPDIR"
+fail() { echo "FAIL: $*"; exit 1; }
+BACKGROUND=()
+cleanup() {
+  for pid in "${BACKGROUND[@]}"; do kill -9 -- "-$pid" 2>/dev/null || true; done
+}
+trap cleanup EXIT
+
+# Rows of two summaries equal, but for the time columns.
+same_rows() {
+  $PY - "$1" "$2" <<'PY' || fail "$1 and $2 differ"
+import csv, sys
+def rows(path):
+    with open(path, newline="") as f:
+        r = list(csv.reader(f))
+    drop = {i for i, name in enumerate(r[0]) if name in ("time_s", "solver_seconds")}
+    return [[v for i, v in enumerate(row) if i not in drop] for row in r]
+a, b = rows(sys.argv[1]), rows(sys.argv[2])
+if a != b:
+    for x, y in zip(a, b):
+        if x != y:
+            print("first difference:\n ", x, "\n ", y)
+            break
+    sys.exit(1)
+PY
+}
+
+"$NLCS" sweep --help | grep -q "usage: nlcs sweep STUDY.toml -o DIR"
+"$NLCS" --help | grep -q "sweep"
+set +e
+"$NLCS" sweep "$STUDY" > usage.log 2>&1; code=$?
+set -e
+[ $code -eq 2 ] && grep -q "missing -o DIR" usage.log || fail "no -o: expected exit 2, got $code"
+
+# 1. In this process.
+"$NLCS" sweep "$STUDY" -o serial -q > serial.log 2> serial.err || { cat serial.log serial.err; fail "serial sweep"; }
+grep -q "6 points (0 kept from an earlier run, 6 run now): 4 ok, 2 failed" serial.log || { cat serial.log; fail "serial counts"; }
+grep -q "warning: 2 point(s) failed" serial.err || fail "no warning about the failed points"
+for p in 0000 0001 0002 0003; do
+  for f in run.h5 result.h5 scene.toml point.json measured.png retrieved.png residual.png; do
+    [ -s serial/points/$p/$f ] || fail "serial/points/$p/$f missing"
+  done
+done
+[ -z "$(find serial -name '*.tmp.*')" ] || fail "temporary file left behind"
+$PY - <<'PY' || fail "serial summary"
+import csv, json, h5py, math
+rows = list(csv.DictReader(open("serial/summary.csv")))
+assert [r["point"] for r in rows] == [str(i) for i in range(6)], rows
+assert [r["seed"] for r in rows] == ["1", "2"] * 3
+assert [r["status"] for r in rows] == ["ok"] * 4 + ["failed"] * 2
+for r in rows[4:]:
+    # The scene's own one-line error about the refused flux.
+    assert "saturates" in r["error"] and "source.photons_per_frame" in r["error"], r["error"]
+    assert r["residual_rms_waves"] == ""
+for r in rows[:4]:
+    assert r["error"] == ""
+    # loop-small's residual is some hundredths of a wave; a broken retrieval gives ~0.3 or NaN.
+    assert 0 < float(r["residual_rms_waves"]) < 0.2, r
+# The two seeds differ (the seed reached the scene); the same seed at two fluxes too.
+assert rows[0]["residual_rms_waves"] != rows[1]["residual_rms_waves"]
+m = json.load(open("serial/points/0001/point.json"))
+assert m["seed"] == 2 and m["status"] == "ok" and m["axes"][0]["key"] == "source.photons_per_frame"
+assert "turbulence.seed=2" in m["overrides"] and "simulation.noise_seed=2" in m["overrides"]
+assert m["provenance"]["git_commit"] and m["provenance"]["command_line"].startswith("nlcs sweep")
+assert "seed = 2" in open("serial/points/0001/scene.toml").read()
+with h5py.File("serial/summary.h5") as f:
+    assert f.attrs["default"] == b"entry" or f.attrs["default"] == "entry"
+    e = f["entry"]
+    assert e.attrs["NX_class"] in (b"NXentry", "NXentry")
+    d = e["summary"]
+    assert d.attrs["NX_class"] in (b"NXdata", "NXdata")
+    assert d.attrs["signal"] in (b"residual_rms_waves", "residual_rms_waves")
+    for name in ("point", "seed", "source.photons_per_frame", "status", "error", "residual_rms_waves",
+                 "z4", "iterations", "time_s", "warnings"):
+        assert d[name].shape == (6,), name
+    assert d["source.photons_per_frame"].attrs["key"] in (b"source.photons_per_frame", "source.photons_per_frame")
+    assert list(d["source.photons_per_frame"][:]) == [1e6, 1e6, 1e7, 1e7, 1e19, 1e19]
+    assert d["residual_rms_waves"].attrs["units"] in (b"waves", "waves")
+    assert [s.decode() if isinstance(s, bytes) else s for s in d["status"][:]] == ["ok"] * 4 + ["failed"] * 2
+    csv_res = [float(r["residual_rms_waves"]) for r in rows[:4]]
+    assert list(d["residual_rms_waves"][:4]) == csv_res
+    assert all(math.isnan(v) for v in d["residual_rms_waves"][4:])
+PY
+
+# 2. The same command again: everything kept, nothing run, the same table.
+cp serial/summary.csv serial-first.csv
+"$NLCS" sweep "$STUDY" -o serial -q > again.log
+grep -q "6 points (6 kept from an earlier run, 0 run now): 4 ok, 2 failed" again.log || { cat again.log; fail "rerun"; }
+cmp -s serial/summary.csv serial-first.csv || fail "a rerun with nothing to do changed the summary"
+
+# 3. A changed study is refused with one line; the folder is untouched.
+set +e
+"$NLCS" sweep "$STUDY" -o serial -q --set 'lens.focal_length="510 mm"' > changed.log 2>&1; code=$?
+set -e
+[ $code -eq 1 ] && [ "$(wc -l < changed.log)" -eq 1 ] && grep -q "holds the points of another study.*--force" changed.log \
+  || { cat changed.log; fail "a changed study: expected one line and exit 1, got $code"; }
+cmp -s serial/summary.csv serial-first.csv || fail "a refused study changed the summary"
+
+# 4. Two worker processes: the same rows.
+"$NLCS" sweep "$STUDY" -o jobs --jobs 2 -q > jobs.log 2>&1 || { cat jobs.log; fail "--jobs 2"; }
+same_rows serial/summary.csv jobs/summary.csv
+
+# 5. A worker killed mid-study: its point is recorded as crashed, the rerun redoes it.
+setsid "$NLCS" sweep "$STUDY" -o killed --jobs 2 -q > killed.log 2>&1 &
+BACKGROUND+=($!)
+parent=$!
+victim=""
+for _ in $(seq 1 600); do
+  victim=$(pgrep -P "$parent" | head -1 || true)
+  [ -n "$victim" ] && break
+  sleep 0.02
+done
+[ -n "$victim" ] || fail "no worker process appeared"
+kill -9 "$victim"
+wait "$parent" || true
+crashed=$($PY -c "
+import csv; rows = list(csv.DictReader(open('killed/summary.csv')))
+print(sum('killed by signal 9' in r['error'] for r in rows))")
+[ "$crashed" -eq 1 ] || { cat killed/summary.csv; fail "expected 1 point killed by signal 9, found $crashed"; }
+"$NLCS" sweep "$STUDY" -o killed --jobs 2 -q > resumed.log 2>&1
+grep -q "6 points (5 kept from an earlier run, 1 run now): 4 ok, 2 failed" resumed.log || { cat resumed.log; fail "resume"; }
+same_rows serial/summary.csv killed/summary.csv
+
+# 6. The plot, of a finished folder.
+"$NLCS" sweep --plot -o serial > plot.log
+grep -q "wrote serial/residual_rms_waves-vs-source.photons_per_frame.svg" plot.log || { cat plot.log; fail "plot"; }
+$PY - <<'PY' || fail "plot is not an SVG with a line"
+import xml.etree.ElementTree as ET
+root = ET.parse("serial/residual_rms_waves-vs-source.photons_per_frame.svg").getroot()
+ns = "{http://www.w3.org/2000/svg}"
+assert root.tag == ns + "svg"
+assert len(root.findall(ns + "polyline")) == 1
+assert len(root.findall(ns + "circle")) == 2   # the two fluxes that ran, each a mean over 2 seeds
+PY
+set +e
+"$NLCS" sweep --plot -o serial --metric nothing > badplot.log 2>&1; code=$?
+set -e
+[ $code -eq 1 ] && grep -q "metric 'nothing' is not one of the study's: residual_rms_waves" badplot.log \
+  || { cat badplot.log; fail "an unknown metric: got $code"; }
+
+# 7. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
+if ! ldd "$NLCS" | grep -q libmpi; then
+  echo "nlcs is built without MPI: the MPI part is skipped"
+  exit 77
+fi
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+MPIRUN=(mpirun --oversubscribe -np 2 --mca btl self,vader --mca oob_tcp_if_include lo
+        --mca btl_vader_single_copy_mechanism none)
+"${MPIRUN[@]}" "$NLCS" sweep "$STUDY" -o mpi -q > mpi.log 2>&1 || { cat mpi.log; fail "mpirun -np 2"; }
+grep -q "6 points (0 kept from an earlier run, 6 run now, over 2 MPI ranks): 4 ok, 2 failed" mpi.log \
+  || { cat mpi.log; fail "mpi counts"; }
+same_rows serial/summary.csv mpi/summary.csv
+
+setsid "${MPIRUN[@]}" "$NLCS" sweep "$STUDY" -o mpi-killed -q > mpi-killed.log 2>&1 &
+BACKGROUND+=($!)
+launcher=$!
+rank1=""
+for _ in $(seq 1 1000); do
+  for pid in $(pgrep -f "nlcs sweep $STUDY -o mpi-killed" || true); do
+    if tr '\0' '\n' < /proc/$pid/environ 2>/dev/null | grep -qx "OMPI_COMM_WORLD_RANK=1"; then rank1=$pid; fi
+  done
+  # Kill it once it is running a point (its first marker written or not).
+  [ -n "$rank1" ] && [ -d mpi-killed/points ] && break
+  sleep 0.02
+done
+[ -n "$rank1" ] || fail "no MPI rank 1 appeared"
+kill -9 "$rank1"
+wait "$launcher" && fail "mpirun went on after a rank was killed" || true
+before=$(ls mpi-killed/points/*/point.json 2>/dev/null | wc -l)
+[ "$before" -lt 6 ] || fail "every point finished before rank 1 was killed"
+"${MPIRUN[@]}" "$NLCS" sweep "$STUDY" -o mpi-killed -q > mpi-resumed.log 2>&1 || { cat mpi-resumed.log; fail "MPI resume"; }
+grep -q "6 points ($before kept from an earlier run, $((6 - before)) run now, over 2 MPI ranks): 4 ok, 2 failed" \
+  mpi-resumed.log || { cat mpi-resumed.log; fail "MPI resume counts (before: $before)"; }
+same_rows serial/summary.csv mpi-killed/summary.csv
+echo "cli:sweep passed"
