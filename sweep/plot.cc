@@ -154,6 +154,15 @@ std::string PlotSweep(const PlotRequest& request) {
                                    "): choose them with --x and --lines"));
     }
   }
+  for (size_t r = 1; r < rows.size(); ++r) {
+    const std::string& v = rows[r][cx];
+    char* end = nullptr;
+    std::strtod(v.c_str(), &end);
+    if (v.empty() || end != v.c_str() + v.size()) {
+      throw InvalidArgument(Concat("axis ", x, " has values that are not numbers (", v,
+                                   "); plot against a numeric axis (--x) and give this one as --lines"));
+    }
+  }
   const bool log_x = axis_info[x].value("log", false);
   // line value -> x value -> samples.
   std::map<std::string, std::map<double, std::vector<double>>> groups;

@@ -153,7 +153,20 @@ set -e
 [ $code -eq 1 ] && grep -q "metric 'nothing' is not one of the study's: residual_rms_waves" badplot.log \
   || { cat badplot.log; fail "an unknown metric: got $code"; }
 
-# 7. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
+# 7. A design study: the command's own metrics and outputs.
+"$NLCS" sweep "$SRC/tests/scenes/sweep-design.study.toml" -o design -q > design.log
+for f in design.json design.svg scene.toml point.json; do [ -s design/points/0001/$f ] || fail "design/points/0001/$f"; done
+$PY - <<'PY' || fail "design summary"
+import csv
+rows = list(csv.DictReader(open("design/summary.csv")))
+assert [r["status"] for r in rows] == ["ok", "ok"], rows
+# The shipped 60 mm design is feasible; at 45 mm the far plane nears focus and nlcs design warns.
+assert rows[0]["feasible"] == "1" and rows[0]["design_warnings"] == "0", rows[0]
+assert rows[1]["feasible"] == "0" and int(rows[1]["design_warnings"]) > 0, rows[1]
+assert float(rows[0]["sensor_length_m"]) > 0.04
+PY
+
+# 8. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
 if ! ldd "$NLCS" | grep -q libmpi; then
   echo "nlcs is built without MPI: the MPI part is skipped"
   exit 77
