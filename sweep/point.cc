@@ -13,6 +13,7 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "core/format.h"
+#include "control/run.h"
 #include "core/log.h"
 #include "design/report.h"
 #include "io/json.h"
@@ -71,7 +72,7 @@ void RunRunPoint(const Study& study, const Scene& scene, const std::string& dir,
                  const Provenance& provenance, json& metrics, json& warnings) {
   const std::vector<std::string> inputs = SceneSourceFiles(study.scene_path);
   const OutputTarget run_target{dir + "/run.h5", true, inputs, "dataset"};
-  SimulateToFile(scene, run_target, study.frames, false, provenance);
+  SimulateToFile(scene, run_target, study.frames > 0 ? study.frames : 1, false, provenance);
   RetrieveRequest request;
   request.dataset_path = run_target.path;
   request.png_dir = dir;
@@ -90,6 +91,32 @@ void RunRunPoint(const Study& study, const Scene& scene, const std::string& dir,
   for (const std::string& w : r.warnings) {
     if (std::find(warnings.begin(), warnings.end(), w) == warnings.end()) warnings.push_back(w);
   }
+}
+
+// The closed loop as `nlcs loop` runs it with its defaults; the seed is also
+// the loop's detector-noise seed. A diverged loop is a failed point (its
+// telemetry written).
+void RunLoopPoint(const Study& study, const StudyPoint& point, const Scene& scene, const std::string& dir,
+                  const Provenance& provenance, json& metrics, std::string& error) {
+  LoopRunRequest request;
+  request.scene_path = study.scene_path;
+  request.inputs = SceneSourceFiles(study.scene_path);
+  request.output_path = dir + "/loop.h5";
+  request.png_dir = dir;
+  request.force = true;  // the point's own, emptied folder
+  request.loop.num_frames = study.frames > 0 ? study.frames : 100;
+  if (point.seed) request.loop.noise_seed = static_cast<std::uint64_t>(*point.seed);
+  request.provenance = provenance;
+  const LoopRunOutcome outcome = RunClosedLoop(scene, request);
+  const LoopResult& r = outcome.record.result;
+  const LoopStatistics s = SummarizeLoop(r);
+  metrics["residual_rms_waves"] = s.residual_rms / (2.0 * M_PI);
+  metrics["open_loop_rms_waves"] = s.open_loop_rms / (2.0 * M_PI);
+  metrics["strehl"] = s.strehl;
+  metrics["diverged"] = r.diverged ? 1 : 0;
+  metrics["loop_frames"] = static_cast<long>(s.frames);
+  metrics["retrieval_seconds"] = s.retrieval_seconds;
+  if (r.diverged) error = OneLine(Concat("the loop diverged: ", r.divergence_reason, " (telemetry in loop.h5)"));
 }
 
 void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, json& warnings) {
@@ -112,6 +139,14 @@ void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, j
 }  // namespace
 
 std::vector<MetricColumn> MetricColumns(const std::string& command) {
+  if (command == "loop") {
+    return {{"residual_rms_waves", "waves", "closed-loop residual, mean RMS over the second half of the frames"},
+            {"open_loop_rms_waves", "waves", "the same frames' open-loop RMS"},
+            {"strehl", "", "exp(-residual^2), the residual in rad"},
+            {"diverged", "", "1 when the loop diverged and was stopped"},
+            {"loop_frames", "", "frames run"},
+            {"retrieval_seconds", "s", "retrieval time per frame"}};
+  }
   if (command == "design") {
     return {{"feasible", "", "1 when the design has no warning and its ROIs fit"},
             {"design_warnings", "", "warnings of nlcs design"},
@@ -176,6 +211,8 @@ json RunPoint(const Study& study, const StudyPoint& point, const std::string& ou
     WriteFileAtomically({dir + "/scene.toml", true, {}, "resolved scene"}, SceneToToml(scene));
     if (study.command == "design") {
       RunDesignPoint(scene, dir, metrics, warnings);
+    } else if (study.command == "loop") {
+      RunLoopPoint(study, point, scene, dir, p, metrics, error);
     } else {
       RunRunPoint(study, scene, dir, p, metrics, warnings);
     }

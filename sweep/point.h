@@ -24,7 +24,9 @@ struct MetricColumn {
 // terms Z2..Z11 of the retrieved wavefront (Noll, waves RMS), the solver's
 // iterations, final cost and time; design: feasibility, warnings, the
 // smallest sampling margin over the channels (detector sampling limit /
-// pixel pitch; below 1 is undersampled) and the sensor's length.
+// pixel pitch; below 1 is undersampled) and the sensor's length; loop: the
+// closed-loop residual and its open loop (second half of the frames),
+// Strehl, divergence, frames, retrieval time per frame.
 std::vector<MetricColumn> MetricColumns(const std::string& command);
 
 // DIR/points/0007 for point 7 (four digits, more when needed).
@@ -33,7 +35,8 @@ std::string PointFolder(const std::string& out_dir, int index);
 // Runs `point` into its folder (emptied first: what an interrupted attempt
 // left is removed): its resolved scene.toml, then for run
 // run.h5, result.h5 and the pictures `nlcs run` writes, for design
-// design.json and design.svg. Finally writes point.json atomically. A bad
+// design.json and design.svg, for loop loop.h5 and the pictures of `nlcs
+// loop --png`. Finally writes point.json atomically. A bad
 // input (a value the scene refuses, a retrieval that fails) does not throw:
 // the marker records status "failed" and the error's one line. Returns the
 // marker.

@@ -298,7 +298,7 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     bool known = false;
     for (const char* k : kStudyCommands) known = known || study.command == k;
     if (!known) {
-      Fail(Where(*c, path), Concat("study.command = \"", study.command, "\": must be \"run\" or \"design\""));
+      Fail(Where(*c, path), Concat("study.command = \"", study.command, "\": must be \"run\", \"design\" or \"loop\""));
     }
   }
   if (const toml::node* c = s.get("combine")) {

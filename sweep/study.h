@@ -2,11 +2,11 @@
 //
 //   [study]
 //   scene = "../paper-sim-f300.toml"    # relative to the study file
-//   command = "run"                     # run | design (what each point does)
+//   command = "run"                     # run | design | loop (what each point does)
 //   combine = "cross"                   # cross (every combination) | zip (i-th with i-th)
 //   seeds = [1, 2, 3]                   # or {from = 1, count = 10}; absent: the scene's seeds
 //   seed_keys = ["turbulence.seed", "simulation.noise_seed"]   # the default
-//   frames = 1                          # run: frames simulated per point
+//   frames = 1                          # run: frames simulated (default 1); loop: loop frames (100)
 //   [[axis]]
 //   key = "source.photons_per_frame"    # any scene key (a value of the schema)
 //   log = {from = 1e5, to = 1e9, count = 5}   # or values = [...] or range = {from, to, count}
@@ -47,7 +47,7 @@ struct Study {
   bool zip = false;  // combine = "zip"
   std::vector<std::int64_t> seeds;  // empty: one point per combination, the scene's own seeds
   std::vector<std::string> seed_keys = {"turbulence.seed", "simulation.noise_seed"};
-  int frames = 1;
+  int frames = 0;  // 0: the command's default (run 1, loop 100)
   std::vector<StudyAxis> axes;
   // Scene overrides for every point: [set], then the command line's --set.
   std::vector<std::string> overrides;
@@ -64,7 +64,7 @@ struct StudyPoint {
   std::vector<std::string> overrides;  // Study::overrides, then the axes' and seeds' values
 };
 
-inline constexpr const char* kStudyCommands[] = {"run", "design"};
+inline constexpr const char* kStudyCommands[] = {"run", "design", "loop"};
 
 // Reads and checks the study file: its keys, the values of each axis, the
 // base scene with the fixed overrides, and every axis and seed key against

@@ -166,6 +166,20 @@ assert rows[1]["feasible"] == "0" and int(rows[1]["design_warnings"]) > 0, rows[
 assert float(rows[0]["sensor_length_m"]) > 0.04
 PY
 
+# A loop study: the loop's telemetry and curves per point, its residual and Strehl in the table.
+"$NLCS" sweep "$SRC/tests/scenes/sweep-loop.study.toml" -o loop --jobs 2 -q > loop.log
+for f in loop.h5 residual.png strehl.png point.json; do [ -s loop/points/0001/$f ] || fail "loop/points/0001/$f"; done
+$PY - <<'PY' || fail "loop summary"
+import csv
+rows = list(csv.DictReader(open("loop/summary.csv")))
+assert [r["status"] for r in rows] == ["ok", "ok"], rows
+for r in rows:
+    # The closed loop corrects: below its open loop, Strehl in (0, 1].
+    assert float(r["residual_rms_waves"]) < float(r["open_loop_rms_waves"]), r
+    assert 0 < float(r["strehl"]) <= 1 and r["diverged"] == "0" and r["loop_frames"] == "10", r
+assert rows[0]["residual_rms_waves"] != rows[1]["residual_rms_waves"]  # the seeds reached the loop
+PY
+
 # 8. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
 if ! ldd "$NLCS" | grep -q libmpi; then
   echo "nlcs is built without MPI: the MPI part is skipped"

@@ -96,7 +96,7 @@ TEST_CASE("bad studies name file:line:column") {
        "exactly one of"},
       {"[[axis]]\nkey = \"lens.focal_length\"\nrange = {from = \"1 parsec\", to = 2, count = 2}\n", ":5:17",
        "unknown length unit"},
-      {"command = \"fly\"\n", ":3:11", "must be \"run\" or \"design\""},
+      {"command = \"fly\"\n", ":3:11", "must be \"run\", \"design\" or \"loop\""},
       {"seeds = [1, 1]\n", ":3:13", "given twice"},
       {"frames = 0\n", ":3:10", "must be >= 1"},
       {"colour = 1\n", ":3:10", "unknown key study.colour"},
