@@ -89,7 +89,9 @@ std::vector<double> Ticks(double lo, double hi) {
   const double p = std::pow(10.0, std::floor(std::log10(raw)));
   const double step = raw / p < 1.5 ? p : raw / p < 3.5 ? 2 * p : raw / p < 7.5 ? 5 * p : 10 * p;
   std::vector<double> t;
-  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) t.push_back(v);
+  for (long k = std::lround(std::ceil(lo / step)); k * step <= hi + 1e-9 * step; ++k) {
+    t.push_back(k == 0 ? 0.0 : k * step);  // whole multiples: no "-0" or 0.30000000000000004
+  }
   return t;
 }
 
