@@ -2,7 +2,9 @@
 # `nlcs sweep` wall time on 1 and on 2 MPI ranks (issue 20, item 5): a study of
 # 8 points of the small closed-loop scene (tests/scenes/loop-small.toml, 2
 # fluxes x 4 seeds), each way in a fresh folder of a scratch directory after
-# one warm-up run that fills the FFT wisdom store; prints both times and
+# one warm-up run that fills the FFT wisdom store (400 iterations per stage,
+# so that a point takes seconds and mpirun's start-up is small beside it);
+# prints both times and
 # their ratio. usage: bench/sweep_ranks.sh BUILD_DIR
 set -euo pipefail
 BUILD=$(cd "$1" && pwd)
@@ -18,7 +20,7 @@ seeds = {from = 1, count = 4}
 key = "source.photons_per_frame"
 values = [1e6, 1e7]
 [set]
-"retrieval.iterations" = 40
+"retrieval.iterations" = 400
 TOML
 export NLCS_FFTW_WISDOM=$WORK/wisdom OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 MPIRUN=(mpirun --oversubscribe --mca btl self,vader --mca oob_tcp_if_include lo

@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # CLI end-to-end for `nlcs sweep` (issue 20): a 6-point study (tests/scenes/
-# sweep-small.study.toml, two of its points refused by the scene) run in this
+# studies/small.toml, two of its points refused by the scene) run in this
 # process, with --jobs 2, and under mpirun -np 2 must give the same summary
 # rows (time columns aside); a worker killed mid-study (SIGKILL to a --jobs
 # child, and to MPI rank 1) is recorded or left without a marker, and the
 # rerun redoes it, keeps the finished points and counts nothing twice; a
-# changed study is refused; --plot draws an SVG. Every process this script
+# changed study is refused; --plot draws an SVG; design and loop studies
+# write their commands' outputs and metrics. Every process this script
 # starts is killed on exit, pass or fail; everything is written under WORK.
 set -euo pipefail
 NLCS=$1 SRC=$2 WORK=$3
 PY=/usr/bin/python3
-STUDY=$SRC/tests/scenes/sweep-small.study.toml
+STUDY=$SRC/tests/scenes/studies/small.toml
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
 export NLCS_FFTW_WISDOM=$WORK/wisdom  # timed plans shared by every run below (optics/fft.h)
 export TMPDIR=$WORK/tmp && mkdir -p "$TMPDIR"
@@ -154,7 +155,7 @@ set -e
   || { cat badplot.log; fail "an unknown metric: got $code"; }
 
 # 7. A design study: the command's own metrics and outputs.
-"$NLCS" sweep "$SRC/tests/scenes/sweep-design.study.toml" -o design -q > design.log
+"$NLCS" sweep "$SRC/tests/scenes/studies/design.toml" -o design -q > design.log
 for f in design.json design.svg scene.toml point.json; do [ -s design/points/0001/$f ] || fail "design/points/0001/$f"; done
 $PY - <<'PY' || fail "design summary"
 import csv
@@ -167,7 +168,7 @@ assert float(rows[0]["sensor_length_m"]) > 0.04
 PY
 
 # A loop study: the loop's telemetry and curves per point, its residual and Strehl in the table.
-"$NLCS" sweep "$SRC/tests/scenes/sweep-loop.study.toml" -o loop --jobs 2 -q > loop.log
+"$NLCS" sweep "$SRC/tests/scenes/studies/loop.toml" -o loop --jobs 2 -q > loop.log
 for f in loop.h5 residual.png strehl.png point.json; do [ -s loop/points/0001/$f ] || fail "loop/points/0001/$f"; done
 $PY - <<'PY' || fail "loop summary"
 import csv

@@ -49,7 +49,7 @@ TEST_CASE("a study crosses its axes, the last fastest, with the seeds fastest of
                                                    "simulation.noise_seed=9"});
 }
 
-TEST_CASE("zip takes the i-th values together; a log range keeps powers of ten exact") {
+TEST_CASE("zip takes the i-th values together, and a log range keeps powers of ten exact") {
   test::ScratchFolder dir("sweep-zip");
   const Study s = LoadStudy(StudyFile(dir,
                                       "combine = \"zip\"\nseeds = {from = 3, count = 2}\n"
