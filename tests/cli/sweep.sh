@@ -112,6 +112,19 @@ set -e
   || { cat changed.log; fail "a changed study: expected one line and exit 1, got $code"; }
 cmp -s serial/summary.csv serial-first.csv || fail "a refused study changed the summary"
 
+# --force starts the changed study over: the old points go, every point runs again.
+cp -r serial forced
+"$NLCS" sweep "$STUDY" -o forced -q --force --set 'retrieval.iterations=20' > forced.log 2>&1
+grep -q "6 points (0 kept from an earlier run, 6 run now): 4 ok, 2 failed" forced.log || { cat forced.log; fail "--force"; }
+grep -q "retrieval.iterations=20" forced/points/0000/point.json || fail "--force kept an old point"
+# A folder of other files (no study.json) is not taken over.
+mkdir -p other && echo keep > other/notes.txt
+set +e
+"$NLCS" sweep "$STUDY" -o other -q > other.log 2>&1; code=$?
+set -e
+[ $code -eq 1 ] && grep -q "already holds files (notes.txt) and no study.json" other.log && [ "$(cat other/notes.txt)" = keep ] \
+  || { cat other.log; fail "a foreign folder: got $code"; }
+
 # 4. Two worker processes: the same rows.
 "$NLCS" sweep "$STUDY" -o jobs --jobs 2 -q > jobs.log 2>&1 || { cat jobs.log; fail "--jobs 2"; }
 same_rows serial/summary.csv jobs/summary.csv
