@@ -102,13 +102,15 @@ void Prepare(Coordinator& c) {
   const std::string hash = HashText(c.study.canonical);
   std::error_code ec;
   if (fs::exists(study_json, ec)) {
-    const json old = json::parse(ReadRegularFile(study_json, "study record", 1u << 20), nullptr, false);
+    const json old =
+        json::parse(ReadRegularFile(study_json, "study record", 1u << 20), nullptr, false);
     const std::string old_hash = old.is_object() ? old.value("study_hash", "") : "";
     if (old_hash != hash) {
       if (!c.options.force) {
-        throw IoError(Concat(dir, " holds the points of another study (", study_json, ": hash ",
-                             old_hash.empty() ? "unreadable" : old_hash, ", this study's is ", hash,
-                             "); give another -o, or --force to start over (its points are removed)"));
+        throw IoError(
+            Concat(dir, " holds the points of another study (", study_json, ": hash ",
+                   old_hash.empty() ? "unreadable" : old_hash, ", this study's is ", hash,
+                   "); give another -o, or --force to start over (its points are removed)"));
       }
       fs::remove_all(fs::path(dir) / "points", ec);
       if (ec) throw IoError(Concat(dir, "/points: cannot remove it (", ec.message(), ")"));
@@ -121,14 +123,16 @@ void Prepare(Coordinator& c) {
       const std::string name = entry.path().filename().string();
       if (name == ".sweep.lock") continue;
       if (!c.options.force) {
-        throw IoError(Concat(dir, " already holds files (", name,
-                             ") and no study.json: it is not a sweep folder; give another -o, or --force "
-                             "to use it anyway"));
+        throw IoError(
+            Concat(dir, " already holds files (", name,
+                   ") and no study.json: it is not a sweep folder; give another -o, or --force "
+                   "to use it anyway"));
       }
       break;
     }
   }
-  WriteFileAtomically({study_json, true, {}, "study record"}, DumpJson(StudyJson(c.study, int(c.points.size()))));
+  WriteFileAtomically({study_json, true, {}, "study record"},
+                      DumpJson(StudyJson(c.study, int(c.points.size()))));
   c.markers.assign(c.points.size(), std::nullopt);
   for (const StudyPoint& p : c.points) {
     std::optional<json> m = ReadMarker(dir, p.index);
@@ -154,7 +158,8 @@ int DefaultThreads(int concurrent) {
 
 void RunInTurn(Coordinator& c) {
   SetPointThreads(c.options.threads_per_point);
-  for (int i : c.pending) c.Finished(i, RunPoint(c.study, c.points[i], c.options.out_dir, c.options.provenance));
+  for (int i : c.pending)
+    c.Finished(i, RunPoint(c.study, c.points[i], c.options.out_dir, c.options.provenance));
 }
 
 // The marker of point `index` after its worker process ended with `status`.
@@ -169,8 +174,8 @@ json AfterChild(Coordinator& c, int index, pid_t pid, int status) {
   if (m) return *m;
   if (WIFSIGNALED(status)) {
     const int sig = WTERMSIG(status);
-    why = Concat("point ", index, ": its worker process (pid ", pid, ") was killed by signal ", sig, " (",
-                 strsignal(sig), "); rerun the sweep to redo it");
+    why = Concat("point ", index, ": its worker process (pid ", pid, ") was killed by signal ", sig,
+                 " (", strsignal(sig), "); rerun the sweep to redo it");
   } else if (why.empty()) {
     why = Concat("point ", index, ": its worker process (pid ", pid, ") exited with status ",
                  WEXITSTATUS(status), " without writing its marker; rerun the sweep to redo it");
@@ -189,7 +194,8 @@ void RunInChildren(Coordinator& c) {
       std::fflush(stdout);
       std::fflush(stderr);
       const pid_t pid = fork();
-      if (pid < 0) throw IoError(Concat("cannot start a worker process (fork: ", std::strerror(errno), ")"));
+      if (pid < 0)
+        throw IoError(Concat("cannot start a worker process (fork: ", std::strerror(errno), ")"));
       if (pid == 0) {
         // The worker: dies with the coordinator; runs its point; leaves at
         // once (no exit handlers, no flushing of the parent's buffers twice).
@@ -227,7 +233,8 @@ void RunInChildren(Coordinator& c) {
 constexpr int kTagRequest = 1, kTagReply = 2;
 
 // Ranks other than 0: ask for a point, run it, report it, ask again.
-void MpiWorker(const Study& study, const std::vector<StudyPoint>& points, const SweepOptions& options) {
+void MpiWorker(const Study& study, const std::vector<StudyPoint>& points,
+               const SweepOptions& options) {
   int message[2] = {-1, 0};  // the point just finished (-1: none yet)
   while (true) {
     MPI_Send(message, 2, MPI_INT, 0, kTagRequest, MPI_COMM_WORLD);
@@ -270,15 +277,17 @@ void MpiDispatch(Coordinator& c, int size) {
   auto finished = [&](int index, int rank) {
     std::optional<json> m = ReadMarker(c.options.out_dir, index);
     if (!m) {
-      m = WriteCrashMarker(c.study, c.points[index], c.options.out_dir,
-                           Concat("point ", index, ": rank ", rank, " ran it but its marker is missing; is ",
-                                  c.options.out_dir, " on a file system every rank shares?"));
+      m = WriteCrashMarker(
+          c.study, c.points[index], c.options.out_dir,
+          Concat("point ", index, ": rank ", rank, " ran it but its marker is missing; is ",
+                 c.options.out_dir, " on a file system every rank shares?"));
     }
     c.Finished(index, *m);
   };
   int active = size - 1, message[2] = {0, 0};
   MPI_Request request = MPI_REQUEST_NULL;
-  if (active > 0) MPI_Irecv(message, 2, MPI_INT, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &request);
+  if (active > 0)
+    MPI_Irecv(message, 2, MPI_INT, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &request);
   while (true) {
     bool idle = true;
     if (active > 0) {
@@ -376,7 +385,8 @@ bool BuiltWithMpi() {
 SweepOutcome RunSweep(const Study& study, const SweepOptions& given) {
   if (given.jobs < 1) throw InvalidArgument(Concat("jobs = ", given.jobs, ": must be >= 1"));
   if (given.threads_per_point < 0) {
-    throw InvalidArgument(Concat("threads per point = ", given.threads_per_point, ": must be >= 0"));
+    throw InvalidArgument(
+        Concat("threads per point = ", given.threads_per_point, ": must be >= 0"));
   }
   SweepOptions options = given;
   if (options.threads_per_point == 0 && UnderMpiLauncher()) {
@@ -390,13 +400,17 @@ SweepOutcome RunSweep(const Study& study, const SweepOptions& given) {
   if (UnderMpiLauncher()) {
 #ifdef NLCS_HAVE_MPI
     if (options.jobs > 1) {
-      throw UsageError("--jobs does not combine with mpirun: each rank runs one point at a time; start more ranks");
+      throw UsageError(
+          "--jobs does not combine with mpirun: each rank runs one point at a time; start more "
+          "ranks");
     }
     return RunMpi(c);
 #else
     throw UsageError(
-        "started by mpirun, but this nlcs was built without MPI: install libopenmpi-dev and openmpi-bin "
-        "(tools/install-deps.sh) and rebuild, or run nlcs sweep without mpirun (--jobs N uses the cores of "
+        "started by mpirun, but this nlcs was built without MPI: install libopenmpi-dev and "
+        "openmpi-bin "
+        "(tools/install-deps.sh) and rebuild, or run nlcs sweep without mpirun (--jobs N uses the "
+        "cores of "
         "one machine)");
 #endif
   }

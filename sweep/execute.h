@@ -31,12 +31,12 @@ struct SweepOptions {
 };
 
 struct SweepOutcome {
-  int points = 0;   // in the study
-  int kept = 0;     // finished before this run
-  int ran = 0;      // run now
-  int ok = 0;       // of all points, status ok
-  int failed = 0;   // of all points, status failed
-  int ranks = 1;    // MPI ranks (1 without MPI)
+  int points = 0;           // in the study
+  int kept = 0;             // finished before this run
+  int ran = 0;              // run now
+  int ok = 0;               // of all points, status ok
+  int failed = 0;           // of all points, status failed
+  int ranks = 1;            // MPI ranks (1 without MPI)
   bool coordinator = true;  // this process wrote the summary (rank 0)
 };
 

@@ -1,12 +1,11 @@
 #include "sweep/plot.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -62,11 +61,16 @@ std::vector<std::vector<std::string>> ParseCsv(const std::string& text) {
 std::string Xml(const std::string& s) {
   std::string out;
   for (char c : s) {
-    if (c == '<') out += "&lt;";
-    else if (c == '>') out += "&gt;";
-    else if (c == '&') out += "&amp;";
-    else if (c == '"') out += "&quot;";
-    else out += c;
+    if (c == '<')
+      out += "&lt;";
+    else if (c == '>')
+      out += "&gt;";
+    else if (c == '&')
+      out += "&amp;";
+    else if (c == '"')
+      out += "&quot;";
+    else
+      out += c;
   }
   return out;
 }
@@ -99,7 +103,8 @@ std::vector<double> Ticks(double lo, double hi) {
 
 std::string PlotSweep(const PlotRequest& request) {
   const std::string& dir = request.out_dir;
-  const json study = json::parse(ReadRegularFile(dir + "/study.json", "study record", 1u << 20), nullptr, false);
+  const json study =
+      json::parse(ReadRegularFile(dir + "/study.json", "study record", 1u << 20), nullptr, false);
   if (!study.is_object() || !study.contains("axes") || !study.contains("metrics")) {
     throw IoError(Concat(dir, "/study.json: not a study record of nlcs sweep"));
   }
@@ -117,7 +122,8 @@ std::string PlotSweep(const PlotRequest& request) {
     axis_info[a["key"]] = a;
   }
   if (axes.empty()) throw InvalidArgument("the study has no axis to plot against");
-  const std::string metric = request.metric.empty() ? study["metrics"][0]["name"].get<std::string>() : request.metric;
+  const std::string metric =
+      request.metric.empty() ? study["metrics"][0]["name"].get<std::string>() : request.metric;
   std::string units;
   std::string metric_list;
   bool known_metric = false;
@@ -141,8 +147,10 @@ std::string PlotSweep(const PlotRequest& request) {
       throw InvalidArgument(Concat("axis '", k, "' is not one of the study's: ", list));
     }
   }
-  if (!line.empty() && line == x) throw InvalidArgument("the line axis must differ from the x axis");
-  const int cx = column(x), cl = line.empty() ? -1 : column(line), cm = column(metric), cs = column("status");
+  if (!line.empty() && line == x)
+    throw InvalidArgument("the line axis must differ from the x axis");
+  const int cx = column(x), cl = line.empty() ? -1 : column(line), cm = column(metric),
+            cs = column("status");
   if (cx < 0 || cm < 0 || cs < 0 || (!line.empty() && cl < 0)) {
     throw IoError(Concat(dir, "/summary.csv lacks the columns of study.json; rerun the sweep"));
   }
@@ -151,9 +159,9 @@ std::string PlotSweep(const PlotRequest& request) {
     std::set<std::string> seen;
     for (size_t r = 1; r < rows.size(); ++r) seen.insert(rows[r][column(a)]);
     if (seen.size() > 1) {
-      throw InvalidArgument(Concat("axis ", a, " has ", seen.size(), " values; the plot shows two axes (x ", x,
-                                   line.empty() ? "" : Concat(", lines ", line),
-                                   "): choose them with --x and --lines"));
+      throw InvalidArgument(Concat(
+          "axis ", a, " has ", seen.size(), " values; the plot shows two axes (x ", x,
+          line.empty() ? "" : Concat(", lines ", line), "): choose them with --x and --lines"));
     }
   }
   for (size_t r = 1; r < rows.size(); ++r) {
@@ -161,8 +169,9 @@ std::string PlotSweep(const PlotRequest& request) {
     char* end = nullptr;
     std::strtod(v.c_str(), &end);
     if (v.empty() || end != v.c_str() + v.size()) {
-      throw InvalidArgument(Concat("axis ", x, " has values that are not numbers (", v,
-                                   "); plot against a numeric axis (--x) and give this one as --lines"));
+      throw InvalidArgument(
+          Concat("axis ", x, " has values that are not numbers (", v,
+                 "); plot against a numeric axis (--x) and give this one as --lines"));
     }
   }
   const bool log_x = axis_info[x].value("log", false);
@@ -171,14 +180,17 @@ std::string PlotSweep(const PlotRequest& request) {
   std::vector<std::string> line_order;
   for (size_t r = 1; r < rows.size(); ++r) {
     const auto& row = rows[r];
-    if (row.size() != header.size() || row[cs] != "ok" || row[cm].empty() || row[cx].empty()) continue;
-    const double xv = std::strtod(row[cx].c_str(), nullptr), yv = std::strtod(row[cm].c_str(), nullptr);
+    if (row.size() != header.size() || row[cs] != "ok" || row[cm].empty() || row[cx].empty())
+      continue;
+    const double xv = std::strtod(row[cx].c_str(), nullptr),
+                 yv = std::strtod(row[cm].c_str(), nullptr);
     if (!std::isfinite(xv) || !std::isfinite(yv) || (log_x && xv <= 0)) continue;
     const std::string lv = cl >= 0 ? row[cl] : "";
     if (!groups.count(lv)) line_order.push_back(lv);
     groups[lv][xv].push_back(yv);
   }
-  if (groups.empty()) throw InvalidArgument(Concat("no point with status ok has a number for ", metric, " and ", x));
+  if (groups.empty())
+    throw InvalidArgument(Concat("no point with status ok has a number for ", metric, " and ", x));
   std::vector<std::vector<Stat>> lines;
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   for (const std::string& lv : line_order) {
@@ -201,21 +213,31 @@ std::string PlotSweep(const PlotRequest& request) {
     }
     lines.push_back(s);
   }
-  if (x1 == x0) { x0 -= 0.5; x1 += 0.5; }
-  if (y1 == y0) { y0 -= 0.5 * std::max(1e-12, std::abs(y0)); y1 += 0.5 * std::max(1e-12, std::abs(y1)); }
+  if (x1 == x0) {
+    x0 -= 0.5;
+    x1 += 0.5;
+  }
+  if (y1 == y0) {
+    y0 -= 0.5 * std::max(1e-12, std::abs(y0));
+    y1 += 0.5 * std::max(1e-12, std::abs(y1));
+  }
   const double pad = 0.05 * (y1 - y0);
   y0 -= pad;
   y1 += pad;
   const double W = 640, H = 420, L = 80, R = 170, T = 30, B = 60;
-  auto px = [&](double v) { return L + ((log_x ? std::log10(v) : v) - x0) / (x1 - x0) * (W - L - R); };
+  auto px = [&](double v) {
+    return L + ((log_x ? std::log10(v) : v) - x0) / (x1 - x0) * (W - L - R);
+  };
   auto py = [&](double v) { return H - B - (v - y0) / (y1 - y0) * (H - T - B); };
-  static const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"};
+  static const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e",
+                                   "#9467bd", "#8c564b", "#e377c2", "#17becf"};
   std::ostringstream svg;
-  svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" viewBox=\"0 0 "
-      << W << " " << H << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
+  svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
+      << "\" viewBox=\"0 0 " << W << " " << H
+      << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
   svg << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  svg << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\"" << H - T - B
-      << "\" fill=\"none\" stroke=\"black\"/>\n";
+  svg << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\""
+      << H - T - B << "\" fill=\"none\" stroke=\"black\"/>\n";
   // Ticks: decades on a log axis, nice numbers otherwise.
   std::vector<double> xt;
   if (log_x) {
@@ -224,20 +246,22 @@ std::string PlotSweep(const PlotRequest& request) {
     xt = Ticks(x0, x1);
   }
   for (double t : xt) {
-    svg << "<line x1=\"" << px(t) << "\" y1=\"" << H - B << "\" x2=\"" << px(t) << "\" y2=\"" << H - B + 5
-        << "\" stroke=\"black\"/><text x=\"" << px(t) << "\" y=\"" << H - B + 18 << "\" text-anchor=\"middle\">"
-        << G(t) << "</text>\n";
+    svg << "<line x1=\"" << px(t) << "\" y1=\"" << H - B << "\" x2=\"" << px(t) << "\" y2=\""
+        << H - B + 5 << "\" stroke=\"black\"/><text x=\"" << px(t) << "\" y=\"" << H - B + 18
+        << "\" text-anchor=\"middle\">" << G(t) << "</text>\n";
   }
   for (double t : Ticks(y0, y1)) {
     svg << "<line x1=\"" << L - 5 << "\" y1=\"" << py(t) << "\" x2=\"" << L << "\" y2=\"" << py(t)
-        << "\" stroke=\"black\"/><text x=\"" << L - 8 << "\" y=\"" << py(t) + 4 << "\" text-anchor=\"end\">" << G(t)
-        << "</text>\n";
+        << "\" stroke=\"black\"/><text x=\"" << L - 8 << "\" y=\"" << py(t) + 4
+        << "\" text-anchor=\"end\">" << G(t) << "</text>\n";
   }
   const std::string x_unit = axis_info[x].value("unit", "");
-  svg << "<text x=\"" << L + (W - L - R) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">" << Xml(x)
-      << (x_unit.empty() ? "" : " (" + x_unit + ")") << (log_x ? ", log scale" : "") << "</text>\n";
-  svg << "<text transform=\"translate(18," << T + (H - T - B) / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
-      << Xml(metric) << (units.empty() ? "" : " (" + units + ")") << "</text>\n";
+  svg << "<text x=\"" << L + (W - L - R) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">"
+      << Xml(x) << (x_unit.empty() ? "" : " (" + x_unit + ")") << (log_x ? ", log scale" : "")
+      << "</text>\n";
+  svg << "<text transform=\"translate(18," << T + (H - T - B) / 2
+      << ") rotate(-90)\" text-anchor=\"middle\">" << Xml(metric)
+      << (units.empty() ? "" : " (" + units + ")") << "</text>\n";
   svg << "<text x=\"" << L << "\" y=\"" << T - 10 << "\">" << Xml(metric)
       << ": mean over seeds, bars +/- 1 standard deviation</text>\n";
   for (size_t k = 0; k < lines.size(); ++k) {
@@ -247,18 +271,18 @@ std::string PlotSweep(const PlotRequest& request) {
     svg << "\"/>\n";
     for (const Stat& s : lines[k]) {
       if (s.n > 1) {
-        svg << "<line x1=\"" << px(s.x) << "\" y1=\"" << py(s.mean - s.sd) << "\" x2=\"" << px(s.x) << "\" y2=\""
-            << py(s.mean + s.sd) << "\" stroke=\"" << colour << "\"/>\n";
+        svg << "<line x1=\"" << px(s.x) << "\" y1=\"" << py(s.mean - s.sd) << "\" x2=\"" << px(s.x)
+            << "\" y2=\"" << py(s.mean + s.sd) << "\" stroke=\"" << colour << "\"/>\n";
       }
-      svg << "<circle cx=\"" << px(s.x) << "\" cy=\"" << py(s.mean) << "\" r=\"3\" fill=\"" << colour
-          << "\"><title>" << Xml(x) << " = " << G(s.x) << ": " << G(s.mean) << " +/- " << G(s.sd) << " (" << s.n
-          << " seeds)</title></circle>\n";
+      svg << "<circle cx=\"" << px(s.x) << "\" cy=\"" << py(s.mean) << "\" r=\"3\" fill=\""
+          << colour << "\"><title>" << Xml(x) << " = " << G(s.x) << ": " << G(s.mean) << " +/- "
+          << G(s.sd) << " (" << s.n << " seeds)</title></circle>\n";
     }
     if (!line.empty()) {
       const double ly = T + 15 + 18 * k;
-      svg << "<line x1=\"" << W - R + 10 << "\" y1=\"" << ly << "\" x2=\"" << W - R + 30 << "\" y2=\"" << ly
-          << "\" stroke=\"" << colour << "\" stroke-width=\"2\"/><text x=\"" << W - R + 35 << "\" y=\"" << ly + 4
-          << "\">" << Xml(line_order[k]) << "</text>\n";
+      svg << "<line x1=\"" << W - R + 10 << "\" y1=\"" << ly << "\" x2=\"" << W - R + 30
+          << "\" y2=\"" << ly << "\" stroke=\"" << colour << "\" stroke-width=\"2\"/><text x=\""
+          << W - R + 35 << "\" y=\"" << ly + 4 << "\">" << Xml(line_order[k]) << "</text>\n";
     }
   }
   if (!line.empty()) {

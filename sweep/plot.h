@@ -10,10 +10,10 @@ namespace nlcs {
 
 struct PlotRequest {
   std::string out_dir;
-  std::string metric;   // a metric column; empty: the command's first (run: residual_rms_waves)
-  std::string x_key;    // an axis key; empty: the first axis
-  std::string line_key; // an axis key; empty: the second axis, if any
-  bool force = true;    // replace an earlier plot of the same name
+  std::string metric;    // a metric column; empty: the command's first (run: residual_rms_waves)
+  std::string x_key;     // an axis key; empty: the first axis
+  std::string line_key;  // an axis key; empty: the second axis, if any
+  bool force = true;     // replace an earlier plot of the same name
 };
 
 // Writes DIR/<metric>-vs-<x>.svg and returns its path. Each marker is the

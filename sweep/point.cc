@@ -10,10 +10,10 @@
 #include <mutex>
 #include <new>
 
+#include "control/run.h"
 #include "core/error.h"
 #include "core/files.h"
 #include "core/format.h"
-#include "control/run.h"
 #include "core/log.h"
 #include "design/report.h"
 #include "io/json.h"
@@ -59,9 +59,12 @@ json Skeleton(const Study& study, const StudyPoint& point) {
 json ProvenanceJson(const Provenance& p) {
   char host[256] = {};
   gethostname(host, sizeof host - 1);
-  return {{"nlcs_version", p.nlcs_version}, {"git_commit", p.git_commit},
-          {"command_line", p.command_line}, {"utc_time", UtcNow()},
-          {"host", host},                   {"pid", static_cast<long>(getpid())}};
+  return {{"nlcs_version", p.nlcs_version},
+          {"git_commit", p.git_commit},
+          {"command_line", p.command_line},
+          {"utc_time", UtcNow()},
+          {"host", host},
+          {"pid", static_cast<long>(getpid())}};
 }
 
 void WriteMarker(const std::string& out_dir, int index, const json& marker) {
@@ -81,9 +84,11 @@ void RunRunPoint(const Study& study, const Scene& scene, const std::string& dir,
   const ResultRecord r = RetrieveFromDataset(request, provenance);
   WriteResult({dir + "/result.h5", true, inputs, "result"}, r);
   metrics["residual_rms_waves"] = r.residual ? json(r.residual_rms_waves) : json(nullptr);
-  metrics["residual_rms_waves_no_tilt"] = r.residual ? json(r.residual_rms_waves_no_tilt) : json(nullptr);
+  metrics["residual_rms_waves_no_tilt"] =
+      r.residual ? json(r.residual_rms_waves_no_tilt) : json(nullptr);
   for (int j = kFirstZernike; j <= kLastZernike; ++j) {
-    metrics[Concat("z", j)] = j <= int(r.zernike_waves.size()) ? json(r.zernike_waves[j - 1]) : json(nullptr);
+    metrics[Concat("z", j)] =
+        j <= int(r.zernike_waves.size()) ? json(r.zernike_waves[j - 1]) : json(nullptr);
   }
   metrics["iterations"] = r.iterations;
   metrics["final_cost"] = r.final_cost;
@@ -96,8 +101,9 @@ void RunRunPoint(const Study& study, const Scene& scene, const std::string& dir,
 // The closed loop as `nlcs loop` runs it with its defaults; the seed is also
 // the loop's detector-noise seed. A diverged loop is a failed point (its
 // telemetry written).
-void RunLoopPoint(const Study& study, const StudyPoint& point, const Scene& scene, const std::string& dir,
-                  const Provenance& provenance, json& metrics, std::string& error) {
+void RunLoopPoint(const Study& study, const StudyPoint& point, const Scene& scene,
+                  const std::string& dir, const Provenance& provenance, json& metrics,
+                  std::string& error) {
   LoopRunRequest request;
   request.scene_path = study.scene_path;
   request.inputs = SceneSourceFiles(study.scene_path);
@@ -116,7 +122,8 @@ void RunLoopPoint(const Study& study, const StudyPoint& point, const Scene& scen
   metrics["diverged"] = r.diverged ? 1 : 0;
   metrics["loop_frames"] = static_cast<long>(s.frames);
   metrics["retrieval_seconds"] = s.retrieval_seconds;
-  if (r.diverged) error = OneLine(Concat("the loop diverged: ", r.divergence_reason, " (telemetry in loop.h5)"));
+  if (r.diverged)
+    error = OneLine(Concat("the loop diverged: ", r.divergence_reason, " (telemetry in loop.h5)"));
 }
 
 void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, json& warnings) {
@@ -129,7 +136,8 @@ void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, j
   }
   const bool feasible = report.warnings.empty() && report.layout.roi_problems.empty();
   metrics["feasible"] = feasible ? 1 : 0;
-  metrics["design_warnings"] = static_cast<int>(report.warnings.size() + report.layout.roi_problems.size());
+  metrics["design_warnings"] =
+      static_cast<int>(report.warnings.size() + report.layout.roi_problems.size());
   metrics["sampling_margin"] = std::isfinite(margin) ? json(margin) : json(nullptr);
   metrics["sensor_length_m"] = report.layout.footprint.sensor_length;
   for (const std::string& w : report.warnings) warnings.push_back(w);
@@ -140,7 +148,8 @@ void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, j
 
 std::vector<MetricColumn> MetricColumns(const std::string& command) {
   if (command == "loop") {
-    return {{"residual_rms_waves", "waves", "closed-loop residual, mean RMS over the second half of the frames"},
+    return {{"residual_rms_waves", "waves",
+             "closed-loop residual, mean RMS over the second half of the frames"},
             {"open_loop_rms_waves", "waves", "the same frames' open-loop RMS"},
             {"strehl", "", "exp(-residual^2), the residual in rad"},
             {"diverged", "", "1 when the loop diverged and was stopped"},
@@ -148,16 +157,18 @@ std::vector<MetricColumn> MetricColumns(const std::string& command) {
             {"retrieval_seconds", "s", "retrieval time per frame"}};
   }
   if (command == "design") {
-    return {{"feasible", "", "1 when the design has no warning and its ROIs fit"},
-            {"design_warnings", "", "warnings of nlcs design"},
-            {"sampling_margin", "", "smallest detector sampling limit / pixel pitch over the channels"},
-            {"sensor_length_m", "m", "lens to the far end of the splitter"}};
+    return {
+        {"feasible", "", "1 when the design has no warning and its ROIs fit"},
+        {"design_warnings", "", "warnings of nlcs design"},
+        {"sampling_margin", "", "smallest detector sampling limit / pixel pitch over the channels"},
+        {"sensor_length_m", "m", "lens to the far end of the splitter"}};
   }
   std::vector<MetricColumn> c = {
       {"residual_rms_waves", "waves", "residual against truth, RMS over the pupil"},
       {"residual_rms_waves_no_tilt", "waves", "the same without tip and tilt"}};
   for (int j = kFirstZernike; j <= kLastZernike; ++j) {
-    c.push_back({Concat("z", j), "waves", Concat("Zernike Z", j, " (Noll) of the retrieved wavefront, RMS")});
+    c.push_back({Concat("z", j), "waves",
+                 Concat("Zernike Z", j, " (Noll) of the retrieved wavefront, RMS")});
   }
   c.push_back({"iterations", "", "solver iterations"});
   c.push_back({"final_cost", "", "solver's final cost"});
@@ -220,9 +231,11 @@ json RunPoint(const Study& study, const StudyPoint& point, const std::string& ou
     // A value of an axis the scene refuses: named by its place in the study.
     error = OneLine(e.what());
     for (size_t a = 0; a < study.axes.size(); ++a) {
-      const std::string prefix = Concat("--set ", point.overrides[study.overrides.size() + a], ": ");
+      const std::string prefix =
+          Concat("--set ", point.overrides[study.overrides.size() + a], ": ");
       if (error.rfind(prefix, 0) == 0) {
-        error = Concat(study.axes[a].where, ": axis ", study.axes[a].key, ": ", error.substr(prefix.size()));
+        error = Concat(study.axes[a].where, ": axis ", study.axes[a].key, ": ",
+                       error.substr(prefix.size()));
       }
     }
   } catch (const InternalError& e) {
@@ -239,7 +252,8 @@ json RunPoint(const Study& study, const StudyPoint& point, const std::string& ou
   marker["error"] = error;
   marker["metrics"] = metrics;
   marker["warnings"] = warnings;
-  marker["time_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  marker["time_s"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   marker["provenance"] = ProvenanceJson(provenance);
   WriteMarker(out_dir, point.index, marker);
   return marker;

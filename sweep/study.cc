@@ -22,7 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr std::uintmax_t kMaxStudyBytes = 1u << 20;  // a study is a page of text
-constexpr size_t kMaxPoints = 1000000;                // a study beyond this is a mistake
+constexpr size_t kMaxPoints = 1000000;               // a study beyond this is a mistake
 
 // "file:line:col" of a node (toml++ keeps source positions).
 std::string Where(const toml::node& node, const std::string& file) {
@@ -78,14 +78,17 @@ class StudyReader {
 
   long long Integer(const toml::node& node, const std::string& key, long long min) const {
     const auto* i = node.as_integer();
-    if (i == nullptr) Fail(Where(node, file_), Concat(key, " = ", ShowNode(node), ": expected an integer"));
-    if (i->get() < min) Fail(Where(node, file_), Concat(key, " = ", i->get(), ": must be >= ", min));
+    if (i == nullptr)
+      Fail(Where(node, file_), Concat(key, " = ", ShowNode(node), ": expected an integer"));
+    if (i->get() < min)
+      Fail(Where(node, file_), Concat(key, " = ", i->get(), ": must be >= ", min));
     return i->get();
   }
 
   std::string String(const toml::node& node, const std::string& key) const {
     const auto* s = node.as_string();
-    if (s == nullptr) Fail(Where(node, file_), Concat(key, " = ", ShowNode(node), ": expected a string"));
+    if (s == nullptr)
+      Fail(Where(node, file_), Concat(key, " = ", ShowNode(node), ": expected a string"));
     return s->get();
   }
 
@@ -103,8 +106,9 @@ class StudyReader {
         Fail(Where(node, file_), Concat(key, " = \"", s->get(), "\": ", e.what()));
       }
     }
-    Fail(Where(node, file_), Concat(key, " = ", ShowNode(node), ": expected a number or a quantity "
-                                                                 "such as \"60 mm\""));
+    Fail(Where(node, file_), Concat(key, " = ", ShowNode(node),
+                                    ": expected a number or a quantity "
+                                    "such as \"60 mm\""));
   }
 
  private:
@@ -122,7 +126,8 @@ const KeySpec* FindKey(const std::string& key) {
 
 // The scene's own message for an unknown key (with its "did you mean"),
 // by trying it as an override of the base scene.
-std::string UnknownKeyMessage(const Study& study, const std::string& key, const std::string& value) {
+std::string UnknownKeyMessage(const Study& study, const std::string& key,
+                              const std::string& value) {
   std::vector<std::string> probe = study.overrides;
   probe.push_back(key + "=" + value);
   try {
@@ -187,26 +192,31 @@ StudyAxis ReadAxis(const toml::table& t, const toml::node& node, Study& study, c
   StudyAxis axis;
   axis.where = Where(node, r.file());
   const toml::node* key = t.get("key");
-  if (key == nullptr) Fail(axis.where, Concat(name, ": missing key = \"section.key\", the scene key it varies"));
+  if (key == nullptr)
+    Fail(axis.where, Concat(name, ": missing key = \"section.key\", the scene key it varies"));
   axis.key = r.String(*key, name + ".key");
   axis.where = Where(*key, r.file());
   const KeySpec* spec = FindKey(axis.key);
   int given = 0;
   for (const char* k : {"values", "range", "log"}) given += t.contains(k) ? 1 : 0;
   if (given != 1) {
-    Fail(axis.where, Concat(name, " (", axis.key, "): give exactly one of values = [...], range = "
+    Fail(axis.where, Concat(name, " (", axis.key,
+                            "): give exactly one of values = [...], range = "
                             "{from, to, count} or log = {from, to, count}"));
   }
   if (spec == nullptr) {
     const toml::node* first = nullptr;
-    if (const auto* values = t.get("values"); values && values->is_array() && !values->as_array()->empty()) {
+    if (const auto* values = t.get("values");
+        values && values->is_array() && !values->as_array()->empty()) {
       first = values->as_array()->get(0);
     }
-    Fail(axis.where, Concat(name, ": ", UnknownKeyMessage(study, axis.key, first ? ShowNode(*first) : "0")));
+    Fail(axis.where,
+         Concat(name, ": ", UnknownKeyMessage(study, axis.key, first ? ShowNode(*first) : "0")));
   }
   if (spec->type != ValueType::kInteger && spec->type != ValueType::kQuantity &&
       !t.contains("values")) {
-    Fail(axis.where, Concat(name, " (", axis.key, "): range and log need a numeric key; give values = [...]"));
+    Fail(axis.where,
+         Concat(name, " (", axis.key, "): range and log need a numeric key; give values = [...]"));
   }
   axis.unit = spec->type == ValueType::kQuantity || spec->type == ValueType::kQuantityList
                   ? SiUnit(spec->dimension)
@@ -233,7 +243,9 @@ StudyAxis ReadAxis(const toml::table& t, const toml::node& node, Study& study, c
   const double from = r.Number(*range.get("from"), rname + ".from", *spec);
   const double to = r.Number(*range.get("to"), rname + ".to", *spec);
   const long long count = r.Integer(*range.get("count"), rname + ".count", 1);
-  if (count > 100000) Fail(Where(*range.get("count"), r.file()), Concat(rname, ".count = ", count, ": at most 100000"));
+  if (count > 100000)
+    Fail(Where(*range.get("count"), r.file()),
+         Concat(rname, ".count = ", count, ": at most 100000"));
   if (log && (from <= 0 || to <= 0)) {
     Fail(Where(range_node, r.file()), Concat(rname, ": from and to must be > 0 for a log range"));
   }
@@ -241,8 +253,9 @@ StudyAxis ReadAxis(const toml::table& t, const toml::node& node, Study& study, c
   for (long long i = 0; i < count; ++i) {
     const double u = count == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(count - 1);
     // Powers of ten stay exact: 10^(5 + 1) is 1e6, not its neighbour.
-    const double x = log ? std::pow(10.0, std::log10(from) + u * (std::log10(to) - std::log10(from)))
-                         : from + u * (to - from);
+    const double x =
+        log ? std::pow(10.0, std::log10(from) + u * (std::log10(to) - std::log10(from)))
+            : from + u * (to - from);
     axis.values.push_back(NumberValue(i == count - 1 ? to : x, *spec));
   }
   return axis;
@@ -287,7 +300,9 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
   const toml::table& s = r.Table(*study_node, "study");
   r.OnlyKeys(s, {"scene", "command", "combine", "seeds", "seed_keys", "frames"}, "study");
   const toml::node* scene = s.get("scene");
-  if (scene == nullptr) Fail(Where(*study_node, path), "study.scene: missing; the base scene file, relative to the study file");
+  if (scene == nullptr)
+    Fail(Where(*study_node, path),
+         "study.scene: missing; the base scene file, relative to the study file");
   const std::string scene_rel = r.String(*scene, "study.scene");
   study.scene_path = fs::path(scene_rel).is_absolute()
                          ? scene_rel
@@ -298,13 +313,15 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     bool known = false;
     for (const char* k : kStudyCommands) known = known || study.command == k;
     if (!known) {
-      Fail(Where(*c, path), Concat("study.command = \"", study.command, "\": must be \"run\", \"design\" or \"loop\""));
+      Fail(Where(*c, path), Concat("study.command = \"", study.command,
+                                   "\": must be \"run\", \"design\" or \"loop\""));
     }
   }
   if (const toml::node* c = s.get("combine")) {
     const std::string combine = r.String(*c, "study.combine");
     if (combine != "cross" && combine != "zip") {
-      Fail(Where(*c, path), Concat("study.combine = \"", combine, "\": must be \"cross\" or \"zip\""));
+      Fail(Where(*c, path),
+           Concat("study.combine = \"", combine, "\": must be \"cross\" or \"zip\""));
     }
     study.zip = combine == "zip";
   }
@@ -314,7 +331,8 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
   std::vector<std::string> seed_where;
   if (const toml::node* k = s.get("seed_keys")) {
     const toml::array* a = k->as_array();
-    if (a == nullptr || a->empty()) Fail(Where(*k, path), "study.seed_keys: expected a non-empty array of scene keys");
+    if (a == nullptr || a->empty())
+      Fail(Where(*k, path), "study.seed_keys: expected a non-empty array of scene keys");
     study.seed_keys.clear();
     for (size_t i = 0; i < a->size(); ++i) {
       study.seed_keys.push_back(r.String(*a->get(i), Concat("study.seed_keys[", i + 1, "]")));
@@ -328,7 +346,8 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
       for (size_t i = 0; i < a->size(); ++i) {
         const long long seed = r.Integer(*a->get(i), Concat("study.seeds[", i + 1, "]"), 0);
         if (!seen.insert(seed).second) {
-          Fail(Where(*a->get(i), path), Concat("study.seeds[", i + 1, "] = ", seed, ": given twice"));
+          Fail(Where(*a->get(i), path),
+               Concat("study.seeds[", i + 1, "] = ", seed, ": given twice"));
         }
         study.seeds.push_back(seed);
       }
@@ -363,8 +382,9 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
   // named by its place in the study file.
   std::string base_toml;
   try {
-    base_toml = SceneToToml(LoadScene(study.scene_path, study.overrides,
-                                      study.command == "design" ? RoiRule::kReport : RoiRule::kMustFit));
+    base_toml =
+        SceneToToml(LoadScene(study.scene_path, study.overrides,
+                              study.command == "design" ? RoiRule::kReport : RoiRule::kMustFit));
   } catch (const SceneError& e) {
     const std::string m = e.what();
     for (const auto& [o, where] : set_where) {
@@ -378,22 +398,26 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     if (spec == nullptr || spec->type != ValueType::kInteger) {
       const std::string where = seed_where.empty() ? Where(*study_node, path) : seed_where[i];
       Fail(where, Concat("study.seed_keys: ", study.seed_keys[i],
-                         spec ? " is not an integer key" : Concat(" ", UnknownKeyMessage(study, study.seed_keys[i], "1"))));
+                         spec ? " is not an integer key"
+                              : Concat(" ", UnknownKeyMessage(study, study.seed_keys[i], "1"))));
     }
   }
   if (const toml::node* axes = root.get("axis")) {
     const toml::array* a = axes->as_array();
-    if (a == nullptr) Fail(Where(*axes, path), "axis: write each axis as [[axis]] with key and values");
+    if (a == nullptr)
+      Fail(Where(*axes, path), "axis: write each axis as [[axis]] with key and values");
     std::set<std::string> keys;
     for (size_t i = 0; i < a->size(); ++i) {
       const toml::node& n = *a->get(i);
       study.axes.push_back(ReadAxis(r.Table(n, Concat("axis[", i + 1, "]")), n, study, r, i));
       if (!keys.insert(study.axes.back().key).second) {
-        Fail(study.axes.back().where, Concat("axis[", i + 1, "]: ", study.axes.back().key, " is already an axis"));
+        Fail(study.axes.back().where,
+             Concat("axis[", i + 1, "]: ", study.axes.back().key, " is already an axis"));
       }
       for (const std::string& k : study.seed_keys) {
         if (k == study.axes.back().key) {
-          Fail(study.axes.back().where, Concat("axis[", i + 1, "]: ", k, " is a seed key; vary it with study.seeds"));
+          Fail(study.axes.back().where,
+               Concat("axis[", i + 1, "]: ", k, " is a seed key; vary it with study.seeds"));
         }
       }
     }
@@ -415,7 +439,8 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     }
   }
   if (combos * std::max<size_t>(1, study.seeds.size()) > kMaxPoints) {
-    Fail(Where(*study_node, path), Concat("the study has more than ", kMaxPoints, " points; split it"));
+    Fail(Where(*study_node, path),
+         Concat("the study has more than ", kMaxPoints, " points; split it"));
   }
   // What decides the results: the base scene, resolved, and each point's overrides.
   std::ostringstream canonical;

@@ -6,7 +6,8 @@
 //   combine = "cross"                   # cross (every combination) | zip (i-th with i-th)
 //   seeds = [1, 2, 3]                   # or {from = 1, count = 10}; absent: the scene's seeds
 //   seed_keys = ["turbulence.seed", "simulation.noise_seed"]   # the default
-//   frames = 1                          # run: frames simulated (default 1); loop: loop frames (100)
+//   frames = 1                          # run: frames simulated (default 1); loop: loop frames
+//   (100)
 //   [[axis]]
 //   key = "source.photons_per_frame"    # any scene key (a value of the schema)
 //   log = {from = 1e5, to = 1e9, count = 5}   # or values = [...] or range = {from, to, count}
@@ -44,7 +45,7 @@ struct Study {
   std::string path;        // the study file as given
   std::string scene_path;  // the base scene, resolved against the study file's folder
   std::string command = "run";
-  bool zip = false;  // combine = "zip"
+  bool zip = false;                 // combine = "zip"
   std::vector<std::int64_t> seeds;  // empty: one point per combination, the scene's own seeds
   std::vector<std::string> seed_keys = {"turbulence.seed", "simulation.noise_seed"};
   int frames = 0;  // 0: the command's default (run 1, loop 100)

@@ -79,9 +79,8 @@ std::vector<Column> Table(const Study& study, const std::vector<std::optional<js
     cols[c++].strings.push_back(m ? (*m)["status"].get<std::string>() : "pending");
     cols[c++].strings.push_back(m ? (*m).value("error", "") : "");
     for (const MetricColumn& metric : metrics) {
-      cols[c++].numbers.push_back(m && (*m)["metrics"].contains(metric.name)
-                                      ? Number((*m)["metrics"][metric.name])
-                                      : kNaN);
+      cols[c++].numbers.push_back(
+          m && (*m)["metrics"].contains(metric.name) ? Number((*m)["metrics"][metric.name]) : kNaN);
     }
     cols[c++].numbers.push_back(m && m->contains("time_s") ? Number((*m)["time_s"]) : kNaN);
     cols[c++].numbers.push_back(m ? double((*m)["warnings"].size()) : kNaN);
@@ -156,7 +155,8 @@ void WriteH5(const Study& study, const std::vector<Column>& cols, const std::str
 
 std::vector<std::string> SummaryColumns(const Study& study) {
   std::vector<std::string> names;
-  for (const Column& c : Table(study, std::vector<std::optional<json>>(ExpandPoints(study).size()))) {
+  for (const Column& c :
+       Table(study, std::vector<std::optional<json>>(ExpandPoints(study).size()))) {
     names.push_back(c.name);
   }
   return names;

@@ -38,21 +38,23 @@ int RunSweep(const std::vector<std::string>& args) {
       "--plot draws a metric against an axis (mean and standard deviation over\n"
       "the seeds) into DIR/<metric>-vs-<axis>.svg; without a study, of a finished\n"
       "folder.\n\noptions");
-  options.add_options()
-      ("help,h", "show this help")
-      ("output,o", po::value(&out_dir), "the sweep folder (required)")
-      ("jobs,j", po::value(&sweep.jobs)->default_value(1),
-       "points at a time on this machine, each in a worker process (1: in this process)")
-      ("threads-per-point", po::value(&sweep.threads_per_point)->default_value(0),
-       "OpenMP threads of each point (0: the cores shared among the points running at once)")
-      ("set", po::value(&overrides)->composing(), "override a scene key for every point (repeatable)")
-      ("force", "start over in a folder that holds another study's points (they are removed)")
-      ("plot", "draw the plot after the run (or, without a study, of DIR)")
-      ("metric", po::value(&plot.metric), "--plot: the metric (default: the command's first, "
-                                          "run: residual_rms_waves)")
-      ("x", po::value(&plot.x_key), "--plot: the axis along x (default: the first)")
-      ("lines", po::value(&plot.line_key), "--plot: one line per value of this axis (default: the "
-                                           "second, if any)");
+  options.add_options()("help,h", "show this help")("output,o", po::value(&out_dir),
+                                                    "the sweep folder (required)")(
+      "jobs,j", po::value(&sweep.jobs)->default_value(1),
+      "points at a time on this machine, each in a worker process (1: in this process)")(
+      "threads-per-point", po::value(&sweep.threads_per_point)->default_value(0),
+      "OpenMP threads of each point (0: the cores shared among the points running at once)")(
+      "set", po::value(&overrides)->composing(),
+      "override a scene key for every point (repeatable)")(
+      "force", "start over in a folder that holds another study's points (they are removed)")(
+      "plot", "draw the plot after the run (or, without a study, of DIR)")(
+      "metric", po::value(&plot.metric),
+      "--plot: the metric (default: the command's first, "
+      "run: residual_rms_waves)")("x", po::value(&plot.x_key),
+                                  "--plot: the axis along x (default: the first)")(
+      "lines", po::value(&plot.line_key),
+      "--plot: one line per value of this axis (default: the "
+      "second, if any)");
   po::variables_map vm;
   if (!ParseArguments(args, options, "study", &study_path, &vm)) return kExitOk;
   if (out_dir.empty()) throw po::error("missing -o DIR, the sweep folder");
@@ -78,13 +80,16 @@ int RunSweep(const std::vector<std::string>& args) {
     progress.Finish();
     coordinator = o.coordinator;
     if (coordinator) {
-      std::printf("%d points (%d kept from an earlier run, %d run now%s): %d ok, %d failed\n", o.points, o.kept,
-                  o.ran, o.ranks > 1 ? (", over " + std::to_string(o.ranks) + " MPI ranks").c_str() : "", o.ok,
-                  o.failed);
-      std::printf("summary in %s/summary.h5 and %s/summary.csv\n", out_dir.c_str(), out_dir.c_str());
+      std::printf("%d points (%d kept from an earlier run, %d run now%s): %d ok, %d failed\n",
+                  o.points, o.kept, o.ran,
+                  o.ranks > 1 ? (", over " + std::to_string(o.ranks) + " MPI ranks").c_str() : "",
+                  o.ok, o.failed);
+      std::printf("summary in %s/summary.h5 and %s/summary.csv\n", out_dir.c_str(),
+                  out_dir.c_str());
       if (o.failed > 0) {
-        std::fprintf(stderr, "warning: %d point(s) failed; their errors are in the summary's error column\n",
-                     o.failed);
+        std::fprintf(
+            stderr, "warning: %d point(s) failed; their errors are in the summary's error column\n",
+            o.failed);
       }
     }
   }

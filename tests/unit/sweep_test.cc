@@ -21,11 +21,12 @@ std::string StudyFile(const test::ScratchFolder& dir, const std::string& body) {
 
 TEST_CASE("a study crosses its axes, the last fastest, with the seeds fastest of all") {
   test::ScratchFolder dir("sweep-cross");
-  const Study s = LoadStudy(StudyFile(dir,
-                                      "seeds = [7, 9]\n"
-                                      "[[axis]]\nkey = \"lens.focal_length\"\nvalues = [\"300 mm\", \"350 mm\"]\n"
-                                      "[[axis]]\nkey = \"retrieval.iterations\"\nrange = {from = 10, to = 30, count = 3}\n"
-                                      "[set]\n\"retrieval.algorithm\" = \"gs\"\n"));
+  const Study s = LoadStudy(StudyFile(
+      dir,
+      "seeds = [7, 9]\n"
+      "[[axis]]\nkey = \"lens.focal_length\"\nvalues = [\"300 mm\", \"350 mm\"]\n"
+      "[[axis]]\nkey = \"retrieval.iterations\"\nrange = {from = 10, to = 30, count = 3}\n"
+      "[set]\n\"retrieval.algorithm\" = \"gs\"\n"));
   CHECK(s.command == "run");
   REQUIRE(s.axes.size() == 2);
   CHECK(s.axes[0].unit == "m");
@@ -44,17 +45,19 @@ TEST_CASE("a study crosses its axes, the last fastest, with the seeds fastest of
   std::string joined;
   for (const std::string& o : p[3].overrides) joined += o + ";";
   CAPTURE(joined);
-  CHECK(p[3].overrides == std::vector<std::string>{"retrieval.algorithm='gs'", "lens.focal_length='300 mm'",
+  CHECK(p[3].overrides == std::vector<std::string>{"retrieval.algorithm='gs'",
+                                                   "lens.focal_length='300 mm'",
                                                    "retrieval.iterations=20", "turbulence.seed=9",
                                                    "simulation.noise_seed=9"});
 }
 
 TEST_CASE("zip takes the i-th values together, and a log range keeps powers of ten exact") {
   test::ScratchFolder dir("sweep-zip");
-  const Study s = LoadStudy(StudyFile(dir,
-                                      "combine = \"zip\"\nseeds = {from = 3, count = 2}\n"
-                                      "[[axis]]\nkey = \"source.photons_per_frame\"\nlog = {from = 1e5, to = 1e9, count = 5}\n"
-                                      "[[axis]]\nkey = \"retrieval.iterations\"\nvalues = [1, 2, 3, 4, 5]\n"));
+  const Study s = LoadStudy(StudyFile(
+      dir,
+      "combine = \"zip\"\nseeds = {from = 3, count = 2}\n"
+      "[[axis]]\nkey = \"source.photons_per_frame\"\nlog = {from = 1e5, to = 1e9, count = 5}\n"
+      "[[axis]]\nkey = \"retrieval.iterations\"\nvalues = [1, 2, 3, 4, 5]\n"));
   CHECK(s.axes[0].log);
   for (int i = 0; i < 5; ++i) CHECK(*s.axes[0].values[i].number == std::pow(10.0, 5 + i));
   CHECK(s.axes[0].values[1].toml == "1e+06");
@@ -87,15 +90,19 @@ TEST_CASE("bad studies name file:line:column") {
     const char* says;
   };
   const Case cases[] = {
-      {"[[axis]]\nkey = \"source.photons\"\nvalues = [1e5]\n", ":4:7", "axis[1]: unknown key source.photons"},
+      {"[[axis]]\nkey = \"source.photons\"\nvalues = [1e5]\n", ":4:7",
+       "axis[1]: unknown key source.photons"},
       // The scene's own suggestion.
-      {"[[axis]]\nkey = \"lens.focal_lenght\"\nvalues = [1]\n", ":4:7", "(did you mean lens.focal_length?)"},
-      {"[[axis]]\nkey = \"lens.focal_length\"\nlog = {from = 0, to = 1, count = 3}\n", ":5:7", "must be > 0"},
+      {"[[axis]]\nkey = \"lens.focal_lenght\"\nvalues = [1]\n", ":4:7",
+       "(did you mean lens.focal_length?)"},
+      {"[[axis]]\nkey = \"lens.focal_length\"\nlog = {from = 0, to = 1, count = 3}\n", ":5:7",
+       "must be > 0"},
       {"[[axis]]\nkey = \"lens.focal_length\"\nvalues = []\n", ":5:10", "non-empty"},
-      {"[[axis]]\nkey = \"lens.focal_length\"\nvalues = [1]\nrange = {from = 1, to = 2, count = 2}\n", ":4:7",
-       "exactly one of"},
-      {"[[axis]]\nkey = \"lens.focal_length\"\nrange = {from = \"1 parsec\", to = 2, count = 2}\n", ":5:17",
-       "unknown length unit"},
+      {"[[axis]]\nkey = \"lens.focal_length\"\nvalues = [1]\nrange = {from = 1, to = 2, count = "
+       "2}\n",
+       ":4:7", "exactly one of"},
+      {"[[axis]]\nkey = \"lens.focal_length\"\nrange = {from = \"1 parsec\", to = 2, count = 2}\n",
+       ":5:17", "unknown length unit"},
       {"command = \"fly\"\n", ":3:11", "must be \"run\", \"design\" or \"loop\""},
       {"seeds = [1, 1]\n", ":3:13", "given twice"},
       {"frames = 0\n", ":3:10", "must be >= 1"},
@@ -106,7 +113,8 @@ TEST_CASE("bad studies name file:line:column") {
        ":8:7", "zipped axes need as many"},
       {"[[axis]]\nkey = \"turbulence.seed\"\nvalues = [1]\n", ":4:7", "is a seed key"},
       {"seed_keys = [\"lens.focal_length\"]\n", ":3:14", "not an integer key"},
-      {"[[axis]]\nkey = \"retrieval.iterations\"\nvalues = [1\n", ":5:", ""},  // a TOML syntax error
+      {"[[axis]]\nkey = \"retrieval.iterations\"\nvalues = [1\n",
+       ":5:", ""},  // a TOML syntax error
   };
   for (const Case& c : cases) {
     CAPTURE(c.body);
