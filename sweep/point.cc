@@ -1,5 +1,6 @@
 #include "sweep/point.h"
 
+#include <omp.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -10,6 +11,8 @@
 #include <mutex>
 #include <new>
 
+#include "calib/fit.h"
+#include "calib/simulated_pokes.h"
 #include "control/run.h"
 #include "core/error.h"
 #include "core/files.h"
@@ -23,6 +26,7 @@
 #include "scene/layout.h"
 #include "scene/parse.h"
 #include "scene/sources.h"
+#include "sim/system.h"
 
 namespace nlcs {
 namespace {
@@ -144,6 +148,74 @@ void RunDesignPoint(const Scene& scene, const std::string& dir, json& metrics, j
   for (const std::string& w : report.layout.roi_problems) warnings.push_back(w);
 }
 
+// The point's scene is the built sensor (the truth): push-pull pokes of its
+// DM simulated from it without turbulence (as `nlcs acquire`), each the mean
+// of the study's frames with the scene's detector noise (seeded by
+// simulation.noise_seed); then the fit of `nlcs calibrate` from the nominal
+// scene (the point's scene with [calibrate.nominal]). Only the flat and the
+// pokes the fit uses are simulated (those `nlcs calibrate` loads).
+void RunCalibratePoint(const Study& study, const StudyPoint& point, Scene truth,
+                       const std::string& dir, json& metrics, json& warnings) {
+  const StudyCalibration& c = study.calibration;
+  truth.turbulence.enabled = false;  // calibration pokes are taken without turbulence
+  std::vector<std::string> nominal_overrides = point.overrides;
+  nominal_overrides.insert(nominal_overrides.end(), c.nominal.begin(), c.nominal.end());
+  const Scene nominal = LoadScene(study.scene_path, nominal_overrides);
+  WriteFileAtomically({dir + "/nominal.toml", true, {}, "nominal scene"}, SceneToToml(nominal));
+
+  const int frames = study.frames > 0 ? study.frames : 1;
+  CalibrationFitOptions fit;
+  fit.max_pokes = c.max_pokes;
+  fit.global_evaluations = c.global_evaluations;
+  fit.local_evaluations = c.local_evaluations;
+  fit.frames_per_poke = frames;
+  fit.seed = point.seed ? static_cast<std::uint64_t>(*point.seed) : 1;
+  fit.threads = std::max(1, omp_get_max_threads());  // the point's share of the machine
+  fit.Validate();
+
+  const SystemSimulator sim(truth, 1);
+  if (!sim.dm()) throw SceneError("calibrate point: the scene has no [dm] to poke");
+  const Eigen::MatrixXd all = PushPullPatterns(sim.dm()->num_actuators());
+  const std::vector<int> chosen = CalibrationPokes(nominal, all, fit);
+  Eigen::MatrixXd patterns(1 + static_cast<Eigen::Index>(chosen.size()), all.cols());
+  patterns.row(0) = all.row(0);
+  for (size_t i = 0; i < chosen.size(); ++i) {
+    patterns.row(1 + static_cast<Eigen::Index>(i)) = all.row(chosen[i]);
+  }
+  const PokeSet pokes =
+      SimulatePokes(sim, patterns, c.amplitude, "pushpull", {frames, truth.simulation.noise_seed});
+  std::vector<Roi> rois;
+  for (const ChannelLayout& ch : sim.layout().channels) rois.push_back(ch.roi);
+  fit.max_pokes = static_cast<int>(chosen.size());  // the simulated ones are the chosen ones
+  const CalibrationSummary s = FitCalibration(nominal, pokes, rois, fit);
+  WriteFileAtomically({dir + "/calibrated.toml", true, {}, "calibrated scene"},
+                      SceneToToml(s.calibrated));
+  WriteFileAtomically({dir + "/calibrated.report.txt", true, {}, "calibration report"},
+                      CalibrationReport(s));
+
+  const FitParameter& f = s.Get("focal_length");
+  metrics["focal_length_m"] = f.value;
+  metrics["focal_length_error_m"] = f.value - *truth.lens.focal_length;
+  metrics["focal_length_sigma_m"] = std::isfinite(f.sigma) ? json(f.sigma) : json(nullptr);
+  // Plane distances: each channel's reduced length (lens to detector, the
+  // paper's z, z_offset included) of the calibrated scene against the truth's.
+  const SensorLayout fitted = DeriveLayout(s.calibrated), built = DeriveLayout(truth);
+  NLCS_CHECK(fitted.channels.size() == built.channels.size());
+  double plane_error = 0.0;
+  for (size_t i = 0; i < built.channels.size(); ++i) {
+    plane_error = std::max(plane_error, std::abs(fitted.channels[i].reduced_length -
+                                                 built.channels[i].reduced_length));
+  }
+  metrics["plane_error_max_m"] = plane_error;
+  metrics["initial_reduced_chi2"] = s.initial_reduced_chi2;
+  metrics["reduced_chi2"] = s.reduced_chi2;
+  metrics["evaluations"] = s.global_evaluations + s.local_evaluations;
+  metrics["fit_seconds"] = s.seconds;
+  for (const FitParameter& p : s.parameters) {
+    if (p.at_bound) warnings.push_back(Concat(p.name, " is at a bound of its search range"));
+  }
+}
+
 }  // namespace
 
 std::vector<MetricColumn> MetricColumns(const std::string& command) {
@@ -155,6 +227,19 @@ std::vector<MetricColumn> MetricColumns(const std::string& command) {
             {"diverged", "", "1 when the loop diverged and was stopped"},
             {"loop_frames", "", "frames run"},
             {"retrieval_seconds", "s", "retrieval time per frame"}};
+  }
+  if (command == "calibrate") {
+    // The error first: the table's signal and the plot's default metric.
+    return {{"focal_length_error_m", "m",
+             "fitted focal length minus the point's scene's (the truth's)"},
+            {"plane_error_max_m", "m",
+             "largest |fitted - true| plane distance (lens to detector) over the channels"},
+            {"focal_length_m", "m", "fitted lens focal length"},
+            {"focal_length_sigma_m", "m", "the fit's 1-sigma on the focal length"},
+            {"initial_reduced_chi2", "", "chi^2 per dof at the nominal scene"},
+            {"reduced_chi2", "", "chi^2 per dof at the fitted values"},
+            {"evaluations", "", "model evaluations, global and local stages"},
+            {"fit_seconds", "s", "the fit's time"}};
   }
   if (command == "design") {
     return {
@@ -224,6 +309,8 @@ json RunPoint(const Study& study, const StudyPoint& point, const std::string& ou
       RunDesignPoint(scene, dir, metrics, warnings);
     } else if (study.command == "loop") {
       RunLoopPoint(study, point, scene, dir, p, metrics, error);
+    } else if (study.command == "calibrate") {
+      RunCalibratePoint(study, point, scene, dir, metrics, warnings);
     } else {
       RunRunPoint(study, scene, dir, p, metrics, warnings);
     }

@@ -26,7 +26,10 @@ struct MetricColumn {
 // smallest sampling margin over the channels (detector sampling limit /
 // pixel pitch; below 1 is undersampled) and the sensor's length; loop: the
 // closed-loop residual and its open loop (second half of the frames),
-// Strehl, divergence, frames, retrieval time per frame.
+// Strehl, divergence, frames, retrieval time per frame; calibrate: the
+// fitted focal length, its error against the point's scene (the truth) and
+// 1-sigma, the largest plane-distance error, chi^2 per dof at the nominal
+// and fitted values, the fit's evaluations and time.
 std::vector<MetricColumn> MetricColumns(const std::string& command);
 
 // DIR/points/0007 for point 7 (four digits, more when needed).
@@ -36,7 +39,8 @@ std::string PointFolder(const std::string& out_dir, int index);
 // left is removed): its resolved scene.toml, then for run
 // run.h5, result.h5 and the pictures `nlcs run` writes, for design
 // design.json and design.svg, for loop loop.h5 and the pictures of `nlcs
-// loop --png`. Finally writes point.json atomically. A bad
+// loop --png`, for calibrate nominal.toml (where the fit starts),
+// calibrated.toml and calibrated.report.txt. Finally writes point.json atomically. A bad
 // input (a value the scene refuses, a retrieval that fails) does not throw:
 // the marker records status "failed" and the error's one line. Returns the
 // marker.

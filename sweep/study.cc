@@ -261,6 +261,78 @@ StudyAxis ReadAxis(const toml::table& t, const toml::node& node, Study& study, c
   return axis;
 }
 
+// [calibrate] of a calibrate study: its keys, each checked where it is
+// written; the nominal overrides against the base scene.
+void ReadCalibration(const toml::table& t, Study& study, const StudyReader& r) {
+  const std::string& path = r.file();
+  r.OnlyKeys(t, {"amplitude", "max_pokes", "global_evaluations", "local_evaluations", "nominal"},
+             "calibrate");
+  StudyCalibration& c = study.calibration;
+  if (const toml::node* a = t.get("amplitude")) {
+    KeySpec length;
+    length.dimension = Dimension::kLength;
+    c.amplitude = r.Number(*a, "calibrate.amplitude", length);
+    if (!(c.amplitude > 0)) {
+      Fail(Where(*a, path), Concat("calibrate.amplitude = ", ShowNode(*a),
+                                   ": must be > 0 (DM surface per push-pull, e.g. \"100 nm\")"));
+    }
+  }
+  if (const toml::node* n = t.get("max_pokes")) {
+    c.max_pokes = static_cast<int>(r.Integer(*n, "calibrate.max_pokes", 1));
+  }
+  if (const toml::node* n = t.get("global_evaluations")) {
+    c.global_evaluations = static_cast<int>(r.Integer(*n, "calibrate.global_evaluations", 0));
+  }
+  if (const toml::node* n = t.get("local_evaluations")) {
+    c.local_evaluations = static_cast<int>(r.Integer(*n, "calibrate.local_evaluations", 1));
+  }
+  for (const auto& [key, most] : std::initializer_list<std::pair<const char*, long long>>{
+           {"max_pokes", 10000}, {"global_evaluations", 1000000}, {"local_evaluations", 1000000}}) {
+    if (const toml::node* n = t.get(key); n && n->as_integer()->get() > most) {
+      Fail(Where(*n, path),
+           Concat("calibrate.", key, " = ", n->as_integer()->get(), ": at most ", most));
+    }
+  }
+  const toml::node* nominal = t.get("nominal");
+  if (nominal == nullptr) return;
+  const toml::table& n = r.Table(*nominal, "calibrate.nominal");
+  std::vector<std::pair<std::string, std::string>> where;  // override, where
+  for (const auto& [k, v] : n) {
+    if (v.is_table()) {
+      Fail(Where(v, path), Concat("calibrate.nominal.", k.str(), ": write the full key, e.g. \"",
+                                  k.str(), ".key\" = value (quoted, with its dots)"));
+    }
+    c.nominal.push_back(Concat(k.str(), "=", ShowNode(v)));
+    where.emplace_back(c.nominal.back(), Where(v, path));
+  }
+  std::vector<std::string> overrides = study.overrides;
+  overrides.insert(overrides.end(), c.nominal.begin(), c.nominal.end());
+  try {
+    LoadScene(study.scene_path, overrides);
+  } catch (const SceneError& e) {
+    const std::string m = e.what();
+    for (const auto& [o, at] : where) {
+      const std::string prefix = "--set " + o + ": ";
+      if (m.rfind(prefix, 0) == 0) Fail(at, Concat("calibrate.nominal: ", m.substr(prefix.size())));
+    }
+    Fail(Where(*nominal, path), Concat("calibrate.nominal: ", m));
+  }
+}
+
+// A calibrate study's base scene has what the fit needs: a DM to poke and
+// a thin lens whose focal length is fitted.
+void CheckCalibrable(const Study& study, const std::string& where) {
+  const Scene scene = LoadScene(study.scene_path, study.overrides);
+  if (!scene.dm.enabled) {
+    Fail(where, Concat("command = \"calibrate\": the scene ", study.scene_path,
+                       " has no [dm] to poke; add one or choose another command"));
+  }
+  if (!scene.lens.focal_length) {
+    Fail(where, Concat("command = \"calibrate\": the scene ", study.scene_path,
+                       " has no lens.focal_length to fit; give one"));
+  }
+}
+
 }  // namespace
 
 std::string ShortestText(double v) {
@@ -292,7 +364,7 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
   StudyReader r(root, path);
   Study study;
   study.path = path;
-  r.OnlyKeys(root, {"study", "axis", "set"}, "");
+  r.OnlyKeys(root, {"study", "axis", "set", "calibrate"}, "");
   const toml::node* study_node = root.get("study");
   if (study_node == nullptr) {
     Fail(Concat(path, ":1:1"), "missing [study] table (with scene = \"SCENE.toml\")");
@@ -314,7 +386,7 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     for (const char* k : kStudyCommands) known = known || study.command == k;
     if (!known) {
       Fail(Where(*c, path), Concat("study.command = \"", study.command,
-                                   "\": must be \"run\", \"design\" or \"loop\""));
+                                   "\": must be \"run\", \"design\", \"loop\" or \"calibrate\""));
     }
   }
   if (const toml::node* c = s.get("combine")) {
@@ -393,6 +465,15 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
     }
     Fail(Where(*scene, path), Concat("study.scene: ", m));
   }
+  if (const toml::node* c = root.get("calibrate")) {
+    if (study.command != "calibrate") {
+      Fail(Where(*c, path),
+           Concat("calibrate: only for command = \"calibrate\" (this study's is \"", study.command,
+                  "\")"));
+    }
+    ReadCalibration(r.Table(*c, "calibrate"), study, r);
+  }
+  if (study.command == "calibrate") CheckCalibrable(study, Where(*s.get("command"), path));
   for (size_t i = 0; i < study.seed_keys.size(); ++i) {
     const KeySpec* spec = FindKey(study.seed_keys[i]);
     if (spec == nullptr || spec->type != ValueType::kInteger) {
@@ -444,7 +525,16 @@ Study LoadStudy(const std::string& path, const std::vector<std::string>& cli_ove
   }
   // What decides the results: the base scene, resolved, and each point's overrides.
   std::ostringstream canonical;
-  canonical << "command=" << study.command << "\nframes=" << study.frames << "\n" << base_toml;
+  canonical << "command=" << study.command << "\nframes=" << study.frames << "\n";
+  if (study.command == "calibrate") {
+    const StudyCalibration& c = study.calibration;
+    canonical << "calibrate: amplitude=" << ShortestText(c.amplitude)
+              << " max_pokes=" << c.max_pokes << " global_evaluations=" << c.global_evaluations
+              << " local_evaluations=" << c.local_evaluations << " nominal:";
+    for (const std::string& o : c.nominal) canonical << " " << o;
+    canonical << "\n";
+  }
+  canonical << base_toml;
   for (const StudyPoint& p : ExpandPoints(study)) {
     canonical << "\npoint " << p.index << ":";
     for (const std::string& o : p.overrides) canonical << " " << o;

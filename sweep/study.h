@@ -2,17 +2,24 @@
 //
 //   [study]
 //   scene = "../paper-sim-f300.toml"    # relative to the study file
-//   command = "run"                     # run | design | loop (what each point does)
+//   command = "run"                     # run | design | loop | calibrate (what each point does)
 //   combine = "cross"                   # cross (every combination) | zip (i-th with i-th)
 //   seeds = [1, 2, 3]                   # or {from = 1, count = 10}; absent: the scene's seeds
 //   seed_keys = ["turbulence.seed", "simulation.noise_seed"]   # the default
 //   frames = 1                          # run: frames simulated (default 1); loop: loop frames
-//   (100)
+//   (100); calibrate: frames averaged per poke (1)
 //   [[axis]]
 //   key = "source.photons_per_frame"    # any scene key (a value of the schema)
 //   log = {from = 1e5, to = 1e9, count = 5}   # or values = [...] or range = {from, to, count}
 //   [set]                               # fixed overrides of the scene, as --set
 //   "retrieval.iterations" = 200
+//   [calibrate]                         # only with command = "calibrate"
+//   amplitude = "100 nm"                # push-pull poke amplitude (DM surface)
+//   max_pokes = 4                       # pokes fitted besides the flat
+//   global_evaluations = 300            # the fit's budgets (nlcs calibrate's defaults)
+//   local_evaluations = 2000
+//   [calibrate.nominal]                 # the drawing the fit starts from, as --set on
+//   "lens.focal_length" = "500 mm"      # the point's scene (the built sensor, the truth)
 //
 // Points are the axes' combinations (cross: the first axis varies slowest;
 // zip: axes of one length taken together) times the seeds (fastest),
@@ -41,6 +48,20 @@ struct StudyAxis {
   std::string where;  // "study.toml:7:7", for messages
 };
 
+// What a calibrate point does beyond its scene ([calibrate] of the study
+// file): the simulated acquisition and the fit's budgets. The point's scene
+// is the built sensor (the truth the pokes are simulated from); the fit
+// starts from that scene with `nominal` applied after the point's own
+// overrides (the drawing's values), as `nlcs calibrate` starts from the
+// drawing's scene. Without `nominal` the fit starts at the truth.
+struct StudyCalibration {
+  double amplitude = 50e-9;  // m of DM surface per unit push-pull pattern (nlcs acquire's default)
+  int max_pokes = 4;         // CalibrationFitOptions::max_pokes
+  int global_evaluations = 300;
+  int local_evaluations = 2000;
+  std::vector<std::string> nominal;  // "key=value" overrides, in file order
+};
+
 struct Study {
   std::string path;        // the study file as given
   std::string scene_path;  // the base scene, resolved against the study file's folder
@@ -48,7 +69,8 @@ struct Study {
   bool zip = false;                 // combine = "zip"
   std::vector<std::int64_t> seeds;  // empty: one point per combination, the scene's own seeds
   std::vector<std::string> seed_keys = {"turbulence.seed", "simulation.noise_seed"};
-  int frames = 0;  // 0: the command's default (run 1, loop 100)
+  int frames = 0;                // 0: the command's default (run 1, loop 100, calibrate 1 per poke)
+  StudyCalibration calibration;  // command = "calibrate" only
   std::vector<StudyAxis> axes;
   // Scene overrides for every point: [set], then the command line's --set.
   std::vector<std::string> overrides;
@@ -65,7 +87,7 @@ struct StudyPoint {
   std::vector<std::string> overrides;  // Study::overrides, then the axes' and seeds' values
 };
 
-inline constexpr const char* kStudyCommands[] = {"run", "design", "loop"};
+inline constexpr const char* kStudyCommands[] = {"run", "design", "loop", "calibrate"};
 
 // Reads and checks the study file: its keys, the values of each axis, the
 // base scene with the fixed overrides, and every axis and seed key against

@@ -6,7 +6,8 @@
 # child, and to MPI rank 1) is recorded or left without a marker, and the
 # rerun redoes it, keeps the finished points and counts nothing twice; a
 # changed study is refused; --plot draws an SVG; design and loop studies
-# write their commands' outputs and metrics. Every process this script
+# write their commands' outputs and metrics; a calibrate study recovers the
+# built sensor's focal length and planes, the same in turn and with --jobs 2. Every process this script
 # starts is killed on exit, pass or fail; everything is written under WORK.
 set -euo pipefail
 NLCS=$1 SRC=$2 WORK=$3
@@ -29,7 +30,7 @@ import csv, sys
 def rows(path):
     with open(path, newline="") as f:
         r = list(csv.reader(f))
-    drop = {i for i, name in enumerate(r[0]) if name in ("time_s", "solver_seconds")}
+    drop = {i for i, name in enumerate(r[0]) if name in ("time_s", "solver_seconds", "fit_seconds")}
     return [[v for i, v in enumerate(row) if i not in drop] for row in r]
 a, b = rows(sys.argv[1]), rows(sys.argv[2])
 if a != b:
@@ -193,6 +194,52 @@ for r in rows:
     assert 0 < float(r["strehl"]) <= 1 and r["diverged"] == "0" and r["loop_frames"] == "10", r
 assert rows[0]["residual_rms_waves"] != rows[1]["residual_rms_waves"]  # the seeds reached the loop
 PY
+
+# A calibrate study: simulated pokes of a built sensor fitted from the drawing, per point.
+"$NLCS" sweep "$SRC/tests/scenes/studies/calibrate.toml" -o calib -q > calib.log 2>&1 || { cat calib.log; fail "calibrate study"; }
+for f in scene.toml nominal.toml calibrated.toml calibrated.report.txt point.json; do
+  [ -s calib/points/0001/$f ] || fail "calib/points/0001/$f"
+done
+$PY - <<'PY' || fail "calibrate summary"
+import csv, json, h5py, tomllib
+rows = list(csv.DictReader(open("calib/summary.csv")))
+assert [r["status"] for r in rows] == ["ok", "ok"], rows
+names = ("focal_length_m", "focal_length_error_m", "focal_length_sigma_m", "plane_error_max_m",
+         "initial_reduced_chi2", "reduced_chi2", "evaluations", "fit_seconds")
+for r in rows:
+    # The truth is the study's built sensor: f = 492 mm, planes off by up to 3 mm,
+    # the fit starting at the drawing's 500 mm. Issue 6's tolerances, which
+    # nlcs calibrate meets on this sensor at 4e7 photons (tests/cli/calibrate.sh):
+    # f within 0.2 %, every plane within 0.1 mm. The fit moved from the 8 mm
+    # and 3 mm it started off: its chi^2 per dof fell.
+    assert abs(float(r["focal_length_error_m"])) < 0.002 * 0.492, r
+    assert abs(float(r["focal_length_m"]) - 0.492 - float(r["focal_length_error_m"])) < 1e-12, r
+    assert 0 < float(r["focal_length_sigma_m"]) < 1e-3, r
+    assert 0 <= float(r["plane_error_max_m"]) < 1e-4, r
+    assert float(r["reduced_chi2"]) < float(r["initial_reduced_chi2"]), r
+    assert int(r["evaluations"]) > 150 and float(r["fit_seconds"]) > 0, r
+m = json.load(open("calib/points/0001/point.json"))
+assert m["command"] == "calibrate" and set(names) <= set(m["metrics"]), m
+assert "lens.focal_length='492 mm'" in m["overrides"]
+def focal(name):  # the scene's focal length, SceneToToml writing SI ("0.5 m")
+    value, unit = tomllib.load(open(f"calib/points/0001/{name}", "rb"))["lens"]["focal_length"].split()
+    assert unit == "m", unit
+    return float(value)
+assert focal("nominal.toml") == 0.5 and focal("scene.toml") == 0.492  # the drawing; the truth
+assert focal("calibrated.toml") == float(rows[1]["focal_length_m"])
+with h5py.File("calib/summary.h5") as f:
+    d = f["entry"]["summary"]
+    for name in names:
+        assert d[name].shape == (2,), name
+    assert d["focal_length_error_m"].attrs["units"] in (b"m", "m")
+    assert list(d["focal_length_m"][:]) == [float(r["focal_length_m"]) for r in rows]
+print("calibrate study: f error", [r["focal_length_error_m"] for r in rows], "m, planes",
+      [r["plane_error_max_m"] for r in rows], "m, chi2/dof", [(r["initial_reduced_chi2"], r["reduced_chi2"]) for r in rows],
+      "fit s", [r["fit_seconds"] for r in rows])
+PY
+"$NLCS" sweep "$SRC/tests/scenes/studies/calibrate.toml" -o calib-jobs --jobs 2 -q > calib-jobs.log 2>&1 \
+  || { cat calib-jobs.log; fail "calibrate study --jobs 2"; }
+same_rows calib/summary.csv calib-jobs/summary.csv
 
 # 8. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
 if ! ldd "$NLCS" | grep -q libmpi; then

@@ -103,7 +103,7 @@ TEST_CASE("bad studies name file:line:column") {
        ":4:7", "exactly one of"},
       {"[[axis]]\nkey = \"lens.focal_length\"\nrange = {from = \"1 parsec\", to = 2, count = 2}\n",
        ":5:17", "unknown length unit"},
-      {"command = \"fly\"\n", ":3:11", "must be \"run\", \"design\" or \"loop\""},
+      {"command = \"fly\"\n", ":3:11", "must be \"run\", \"design\", \"loop\" or \"calibrate\""},
       {"seeds = [1, 1]\n", ":3:13", "given twice"},
       {"frames = 0\n", ":3:10", "must be >= 1"},
       {"colour = 1\n", ":3:10", "unknown key study.colour"},
@@ -113,6 +113,9 @@ TEST_CASE("bad studies name file:line:column") {
        ":8:7", "zipped axes need as many"},
       {"[[axis]]\nkey = \"turbulence.seed\"\nvalues = [1]\n", ":4:7", "is a seed key"},
       {"seed_keys = [\"lens.focal_length\"]\n", ":3:14", "not an integer key"},
+      // [calibrate] belongs to calibrate studies, and a calibrate study needs a DM to poke.
+      {"[calibrate]\nmax_pokes = 2\n", ":3:1", "only for command = \"calibrate\""},
+      {"command = \"calibrate\"\n", ":3:11", "has no [dm] to poke"},
       {"[[axis]]\nkey = \"retrieval.iterations\"\nvalues = [1\n",
        ":5:", ""},  // a TOML syntax error
   };
@@ -128,6 +131,71 @@ TEST_CASE("bad studies name file:line:column") {
   // A missing study file names the file.
   const std::string missing = dir / "none.toml";
   CHECK(test::MessageOf<IoError>([&] { LoadStudy(missing); }).find(missing) != std::string::npos);
+}
+
+TEST_CASE("a calibrate study reads its [calibrate] keys and names a bad one's file:line:column") {
+  test::ScratchFolder dir("sweep-calibrate");
+  const std::string head =
+      "[study]\nscene = \"" + kScenes + "/calib-small.toml\"\ncommand = \"calibrate\"\n";
+  {
+    const std::string path = dir.Write(
+        "good.toml", head +
+                         "frames = 4\n[calibrate]\namplitude = \"100 nm\"\nmax_pokes = 6\n"
+                         "global_evaluations = 0\nlocal_evaluations = 50\n[calibrate.nominal]\n"
+                         "\"lens.focal_length\" = \"500 mm\"\n");
+    const Study s = LoadStudy(path);
+    CHECK(s.command == "calibrate");
+    CHECK(s.frames == 4);
+    CHECK(s.calibration.amplitude == doctest::Approx(100e-9).epsilon(1e-12));
+    CHECK(s.calibration.max_pokes == 6);
+    CHECK(s.calibration.global_evaluations == 0);
+    CHECK(s.calibration.local_evaluations == 50);
+    CHECK(s.calibration.nominal == std::vector<std::string>{"lens.focal_length='500 mm'"});
+    // The calibration's settings decide the results: another budget, another study.
+    const std::string other = dir.Write(
+        "other.toml", head +
+                          "frames = 4\n[calibrate]\namplitude = \"100 nm\"\nmax_pokes = 6\n"
+                          "global_evaluations = 0\nlocal_evaluations = 51\n[calibrate.nominal]\n"
+                          "\"lens.focal_length\" = \"500 mm\"\n");
+    CHECK(HashText(LoadStudy(other).canonical) != HashText(s.canonical));
+    // The defaults: nlcs acquire's amplitude, nlcs calibrate's budgets, no nominal.
+    const Study d = LoadStudy(dir.Write("default.toml", head));
+    CHECK(d.calibration.amplitude == doctest::Approx(50e-9).epsilon(1e-12));
+    CHECK(d.calibration.max_pokes == 4);
+    CHECK(d.calibration.global_evaluations == 300);
+    CHECK(d.calibration.local_evaluations == 2000);
+    CHECK(d.calibration.nominal.empty());
+  }
+  struct Case {
+    const char* body;
+    const char* where;
+    const char* says;
+  };
+  const Case cases[] = {
+      {"[calibrate]\ncolour = 1\n", ":5:10", "unknown key calibrate.colour"},
+      {"[calibrate]\namplitude = \"-5 nm\"\n", ":5:13", "calibrate.amplitude"},
+      {"[calibrate]\namplitude = \"5 parsec\"\n", ":5:13", "unknown length unit"},
+      {"[calibrate]\namplitude = true\n", ":5:13", "expected a number or a quantity"},
+      {"[calibrate]\nmax_pokes = 0\n", ":5:13", "calibrate.max_pokes = 0: must be >= 1"},
+      {"[calibrate]\nmax_pokes = 1.5\n", ":5:13", "expected an integer"},
+      {"[calibrate]\nglobal_evaluations = -1\n", ":5:22", "must be >= 0"},
+      {"[calibrate]\nlocal_evaluations = 0\n", ":5:21", "must be >= 1"},
+      {"[calibrate]\nlocal_evaluations = 99999999\n", ":5:21", "at most 1000000"},
+      {"[calibrate.nominal]\n\"lens.focal_lenght\" = \"500 mm\"\n",
+       ":5:", "calibrate.nominal: unknown key lens.focal_lenght"},
+      {"[calibrate.nominal]\n\"lens.focal_length\" = \"-1 mm\"\n", ":5:23", "calibrate.nominal: "},
+      {"[calibrate.nominal]\nlens = {focal_length = 1}\n", ":5:8", "write the full key"},
+      {"[calibrate]\nnominal = 3\n", ":5:11", "calibrate.nominal: expected a table"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.body);
+    const std::string path = dir.Write("study.toml", head + c.body);
+    const std::string m = test::MessageOf<SceneError>([&] { LoadStudy(path); });
+    CAPTURE(m);
+    CHECK(m.find('\n') == std::string::npos);
+    CHECK(m.rfind(path + c.where, 0) == 0);
+    CHECK(m.find(c.says) != std::string::npos);
+  }
 }
 
 }  // namespace
