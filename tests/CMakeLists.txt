@@ -24,7 +24,7 @@ endfunction()
 nlcs_add_test(unit_tests LABEL unit SOURCES
   unit/core_test.cc unit/grid_test.cc unit/fft_test.cc unit/abcd_test.cc unit/zernike_test.cc
   unit/propagator_test.cc unit/scene_test.cc unit/dm_test.cc unit/h5_test.cc unit/unwrap_test.cc
-  unit/png_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
+  unit/png_test.cc unit/svg_plot_test.cc unit/gs_kernels_test.cc unit/band_basis_test.cc unit/fits_test.cc unit/stretch_test.cc
   unit/rules_test.cc unit/sensor_test.cc unit/progress_test.cc unit/result_test.cc unit/json_test.cc
   unit/optimize_text_test.cc unit/html_test.cc
   LIBS nlcs::design nlcs::sim nlcs::io nlcs::retrieval nlcs::sensor)
