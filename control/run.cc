@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "io/png.h"
+#include "io/svg_plot.h"
 #include "optics/aperture.h"
 #include "scene/layout.h"
 #include "scene/parse.h"
@@ -24,7 +25,8 @@ std::string PicturePath(const std::string& dir, const char* name) {
   return (std::filesystem::path(dir) / name).string();
 }
 
-// The loop's pictures: the mean residual phase, and residual and Strehl against time.
+// The loop's pictures: the mean residual phase (PNG), and residual and Strehl
+// against time (SVG line plots).
 std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSimulator& sim,
                                        const LoopRunRequest& request) {
   std::vector<std::string> written;
@@ -51,7 +53,7 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
   const double nm_per_rad = run.wavelength / (2.0 * M_PI) * 1e9;
   const std::string this_run = request.open_loop ? std::string("open loop")
                                                  : Concat("closed loop, gain ", request.loop.gain);
-  LineSeries residual{this_run, {}, {}}, open{"open loop, same turbulence", {}, {}},
+  PlotSeries residual{this_run, {}, {}}, open{"open loop, same turbulence", {}, {}},
       fitting{"DM fitting floor", {}, {}}, strehl{this_run, {}, {}},
       open_strehl{"open loop, same turbulence", {}, {}};
   std::vector<double> time_ms;
@@ -66,30 +68,29 @@ std::vector<std::string> WritePictures(const LoopRecord& record, const SystemSim
     // The Marechal estimate of LoopFrame::strehl, of the open-loop residual.
     open_strehl.y.push_back(std::exp(-f.open_loop_rms * f.open_loop_rms));
   }
-  for (LineSeries* s : {&residual, &open, &fitting, &strehl, &open_strehl}) s->x = time_ms;
+  for (PlotSeries* s : {&residual, &open, &fitting, &strehl, &open_strehl}) s->x = time_ms;
   const std::string when = Concat(run.frames.size(), " frames at ", record.frame_rate, " Hz");
-  LinePlotOptions plot;
+  SvgPlotOptions plot;
   plot.title = Concat("residual wavefront RMS, ", when);
-  plot.x_label = "time (ms)";
-  plot.y_label = "RMS (nm)";
-  plot.log_y = true;
-  std::vector<LineSeries> curves = {residual};
+  plot.x = {"time", "ms"};
+  plot.y = {"residual wavefront RMS", "nm"};
+  plot.y.log = true;
+  std::vector<PlotSeries> curves = {residual};
   if (!request.open_loop) curves.push_back(open);  // an open-loop run's residual is that curve
   const bool any_fitting = std::any_of(fitting.y.begin(), fitting.y.end(),
                                        [](double v) { return std::isfinite(v) && v > 0.0; });
   if (any_fitting) curves.push_back(fitting);
-  OutputTarget png = target("residual.png");
-  WriteLinePlot(png, curves, plot);
-  written.push_back(png.path);
+  OutputTarget svg = target("residual.svg");
+  WriteSvgPlot(svg, curves, plot);
+  written.push_back(svg.path);
 
-  plot.title = Concat("Strehl exp(-sigma^2), ", when);
-  plot.y_label = "Strehl";
-  plot.log_y = false;
+  plot.title = Concat("Strehl ratio, exp(-sigma^2) of the residual, ", when);
+  plot.y = {"Strehl ratio", ""};
   curves = {strehl};
   if (!request.open_loop) curves.push_back(open_strehl);
-  png = target("strehl.png");
-  WriteLinePlot(png, curves, plot);
-  written.push_back(png.path);
+  svg = target("strehl.svg");
+  WriteSvgPlot(svg, curves, plot);
+  written.push_back(svg.path);
   return written;
 }
 

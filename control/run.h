@@ -16,7 +16,9 @@
 namespace nlcs {
 
 // The pictures RunClosedLoop writes into LoopRunRequest::png_dir.
-inline constexpr const char* kLoopPictures[] = {"mean_residual.png", "residual.png", "strehl.png"};
+// mean_residual.png is an image; residual.svg and strehl.svg are line plots
+// (io/svg_plot.h).
+inline constexpr const char* kLoopPictures[] = {"mean_residual.png", "residual.svg", "strehl.svg"};
 
 struct LoopRunRequest {
   std::string scene_path;           // named in messages

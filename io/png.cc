@@ -7,11 +7,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <initializer_list>
 #include <limits>
 #include <string_view>
 
 #include "core/error.h"
+#include "io/ticks.h"
 
 namespace nlcs {
 namespace internal {
@@ -297,14 +297,6 @@ bool Shown(const RealArray<double>* mask, Eigen::Index i, Eigen::Index j) {
 
 std::string Shape(const RealArray<double>& a) { return Concat(a.cols(), "x", a.rows()); }
 
-// "%.3g", with -0 shown as 0 and round-off next to zero snapped to it.
-std::string TickLabel(double value, double span) {
-  if (std::abs(value) < 1e-9 * span) value = 0.0;
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3g", value + 0.0);
-  return buffer;
-}
-
 void RequireFiniteOption(const std::optional<double>& value, const char* name) {
   if (value && !std::isfinite(*value)) {
     throw InvalidArgument(Concat("PictureOptions.", name, " = ", *value, ": must be finite"));
@@ -347,202 +339,6 @@ void ChooseRange(const std::vector<const RealArray<double>*>& images, const Pict
     throw InvalidArgument(Concat("PictureOptions: colour range min = ", *lo, ", max = ", *hi,
                                  ": min must be below max",
                                  options.min && options.max ? "" : " (set both min and max)"));
-  }
-}
-
-// ---------------------------------------------------------------------------
-// Line plots.
-
-// matplotlib's tab10 cycle.
-constexpr Rgb kSeriesColours[] = {{31, 119, 180},  {255, 127, 14}, {44, 160, 44},   {214, 39, 40},
-                                  {148, 103, 189}, {140, 86, 75},  {227, 119, 194}, {127, 127, 127},
-                                  {188, 189, 34},  {23, 190, 207}};
-constexpr Rgb kGridLine = {232, 232, 232};
-
-// An axis range and where a value falls along it: 0 at lo, 1 at hi.
-struct Axis {
-  double lo = 0.0, hi = 1.0;
-  bool log = false;
-  double Fraction(double v) const {
-    return log ? (std::log10(v) - std::log10(lo)) / (std::log10(hi) - std::log10(lo))
-               : (v - lo) / (hi - lo);
-  }
-};
-
-bool Drawable(double x, double y, bool log_y) {
-  return std::isfinite(x) && std::isfinite(y) && (!log_y || y > 0.0);
-}
-
-std::string SeriesName(const LineSeries& series, std::size_t k) {
-  return series.label.empty() ? Concat("series ", k)
-                              : Concat("series ", k, " (\"", series.label, "\")");
-}
-
-void CheckLinePlotOptions(const LinePlotOptions& options) {
-  const auto check_size = [](int value, const char* name) {
-    if (value < 64 || value > 8192) {
-      throw InvalidArgument(
-          Concat("LinePlotOptions.", name, " = ", value, ": must be in [64, 8192]"));
-    }
-  };
-  check_size(options.plot_width, "plot_width");
-  check_size(options.plot_height, "plot_height");
-  const auto check_finite = [](const std::optional<double>& value, const char* name) {
-    if (value && !std::isfinite(*value)) {
-      throw InvalidArgument(Concat("LinePlotOptions.", name, " = ", *value, ": must be finite"));
-    }
-  };
-  check_finite(options.x_min, "x_min");
-  check_finite(options.x_max, "x_max");
-  check_finite(options.y_min, "y_min");
-  check_finite(options.y_max, "y_max");
-  if (options.log_y && options.y_min && *options.y_min <= 0.0) {
-    throw InvalidArgument(
-        Concat("LinePlotOptions.y_min = ", *options.y_min, ": must be > 0 with log_y"));
-  }
-}
-
-// options' min/max where given, else the data range [lo, hi] widened by `pad`
-// of its span at each end (in log10 on a log axis); a single value gets a
-// span of its own.
-Axis ChooseAxis(char name, const std::optional<double>& min, const std::optional<double>& max,
-                bool log, double data_lo, double data_hi, double pad) {
-  double lo = log ? std::log10(data_lo) : data_lo;
-  double hi = log ? std::log10(data_hi) : data_hi;
-  if (lo == hi) {
-    const double half = log ? std::log10(2.0) : lo == 0.0 ? 0.5 : 0.5 * std::abs(lo);
-    lo -= half;
-    hi += half;
-  } else {
-    const double margin = pad * (hi - lo);
-    lo -= margin;
-    hi += margin;
-  }
-  if (log) {
-    lo = std::pow(10.0, lo);
-    hi = std::pow(10.0, hi);
-  }
-  const Axis axis{min.value_or(lo), max.value_or(hi), log};
-  if (!std::isfinite(axis.lo) || !std::isfinite(axis.hi) || !std::isfinite(axis.hi - axis.lo)) {
-    throw InvalidArgument(Concat("LinePlotOptions: ", name, " data from ", data_lo, " to ", data_hi,
-                                 " is too wide to draw; set ", name, "_min and ", name, "_max"));
-  }
-  if (!(axis.lo < axis.hi)) {
-    throw InvalidArgument(
-        Concat("LinePlotOptions: ", name, " range min = ", axis.lo, ", max = ", axis.hi,
-               ": min must be below max",
-               min && max ? "" : Concat(" (set both ", name, "_min and ", name, "_max)")));
-  }
-  return axis;
-}
-
-// Multiples of 1, 2 or 5 x 10^k in [lo, hi], 4 to 8 of them.
-std::vector<double> LinearTicks(double lo, double hi) {
-  const double raw = (hi - lo) / 5.0;
-  const double magnitude = std::pow(10.0, std::floor(std::log10(raw)));
-  const double r = raw / magnitude;
-  const double step = (r < 1.5 ? 1.0 : r < 3.0 ? 2.0 : r < 7.0 ? 5.0 : 10.0) * magnitude;
-  const double slack = 1e-9 * (hi - lo);  // round-off must not drop a tick at an end
-  std::vector<double> ticks;
-  const double first = std::ceil((lo - slack) / step);
-  // At most 8 fit; the cap stops a range too narrow for its magnitude (k + 1 == k) looping.
-  for (int k = 0; k < 10 && (first + k) * step <= hi + slack; ++k)
-    ticks.push_back((first + k) * step);
-  return ticks;
-}
-
-// Decades when there are 3 or more (every few when there are many, with
-// unlabelled 2..9 x 10^k between them otherwise). Else 1-2-5 x 10^k if that
-// gives 3 ticks, or 1..9 x 10^k, with the other 1..9 x 10^k unlabelled; over
-// less than two of those, linear ticks.
-void LogTicks(double lo, double hi, std::vector<double>* major, std::vector<double>* minor) {
-  const double a = std::log10(lo), b = std::log10(hi);
-  const double slack = 1e-9 * (b - a);
-  const auto inside = [&](double v) {
-    const double l = std::log10(v);
-    return l >= a - slack && l <= b + slack;
-  };
-  // m x 10^k inside the range for each m in `mantissas`, ascending.
-  const auto multiples = [&](std::initializer_list<int> mantissas) {
-    std::vector<double> out;
-    for (int k = static_cast<int>(std::floor(a)); k <= static_cast<int>(std::ceil(b)); ++k) {
-      for (const int m : mantissas) {
-        const double v = m * std::pow(10.0, k);
-        if (inside(v)) out.push_back(v);
-      }
-    }
-    return out;
-  };
-  const int first = static_cast<int>(std::ceil(a - slack));
-  const int last = static_cast<int>(std::floor(b + slack));
-  if (last - first >= 2) {
-    const int step = std::max(1, (last - first + 5) / 6);  // at most 7 labels
-    for (int k = first; k <= last; k += step) major->push_back(std::pow(10.0, k));
-    if (step == 1) *minor = multiples({2, 3, 4, 5, 6, 7, 8, 9});
-    return;
-  }
-  *major = multiples({1, 2, 5});
-  if (major->size() < 3) *major = multiples({1, 2, 3, 4, 5, 6, 7, 8, 9});
-  if (major->size() < 2) {
-    *major = LinearTicks(lo, hi);
-    return;
-  }
-  for (const double v : multiples({1, 2, 3, 4, 5, 6, 7, 8, 9})) {
-    if (std::find(major->begin(), major->end(), v) == major->end()) minor->push_back(v);
-  }
-}
-
-// Clips the segment (x0, y0)-(x1, y1) to [left, right] x [top, bottom]
-// (Cohen & Sutherland); false if none of it is inside. An endpoint beyond an
-// edge moves along the segment onto it, its other coordinate interpolated
-// from the other endpoint: precise even when this one is astronomically far.
-bool ClipSegment(double* x0, double* y0, double* x1, double* y1, double left, double top,
-                 double right, double bottom) {
-  // Moves (*a, *a_other) onto a = edge; b is the other endpoint. False if both are beyond it.
-  const auto to_edge = [](double* a, double* a_other, double b, double b_other, double edge,
-                          bool beyond_is_above) {
-    const auto beyond = [&](double v) { return beyond_is_above ? v > edge : v < edge; };
-    if (!beyond(*a)) return true;
-    if (beyond(b)) return false;
-    *a_other = b_other + (*a_other - b_other) * ((edge - b) / (*a - b));
-    *a = edge;
-    return true;
-  };
-  for (int end = 0; end < 2; ++end) {
-    double* ax = end == 0 ? x0 : x1;
-    double* ay = end == 0 ? y0 : y1;
-    const double bx = end == 0 ? *x1 : *x0, by = end == 0 ? *y1 : *y0;
-    if (!to_edge(ax, ay, bx, by, left, false) || !to_edge(ax, ay, bx, by, right, true) ||
-        !to_edge(ay, ax, by, bx, top, false) || !to_edge(ay, ax, by, bx, bottom, true)) {
-      return false;
-    }
-  }
-  // A segment that passes outside a corner is still outside after its clipping (NaN too).
-  const double slack = 1e-6;
-  const auto inside = [&](double x, double y) {
-    return x >= left - slack && x <= right + slack && y >= top - slack && y <= bottom + slack;
-  };
-  return inside(*x0, *y0) && inside(*x1, *y1);
-}
-
-// Calls plot(x, y) for each pixel of the line from (x0, y0) to (x1, y1) (Bresenham).
-template <typename Plot>
-void RasterLine(int x0, int y0, int x1, int y1, Plot plot) {
-  const int dx = std::abs(x1 - x0), dy = -std::abs(y1 - y0);
-  const int sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
-  int err = dx + dy;
-  while (true) {
-    plot(x0, y0);
-    if (x0 == x1 && y0 == y1) return;
-    const int e2 = 2 * err;
-    if (e2 >= dy) {
-      err += dy;
-      x0 += sx;
-    }
-    if (e2 <= dx) {
-      err += dx;
-      y0 += sy;
-    }
   }
 }
 
@@ -602,7 +398,8 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
   }
 
   if (!(options.pitch >= 0.0) || !std::isfinite(options.pitch)) {
-    throw InvalidArgument(Concat("PictureOptions.pitch = ", options.pitch, ": must be finite and >= 0"));
+    throw InvalidArgument(
+        Concat("PictureOptions.pitch = ", options.pitch, ": must be finite and >= 0"));
   }
   Picture picture;
   ChooseRange(images, options, &picture.min, &picture.max);
@@ -619,8 +416,9 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
     }
     for (const double v : bar_ticks) {
       if (!(v >= picture.min && v <= picture.max)) {
-        throw InvalidArgument(Concat("PictureOptions.bar_ticks: ", v, " is outside the colour range [",
-                                     picture.min, ", ", picture.max, "]"));
+        throw InvalidArgument(Concat("PictureOptions.bar_ticks: ", v,
+                                     " is outside the colour range [", picture.min, ", ",
+                                     picture.max, "]"));
       }
     }
     picture.tick_labels = options.bar_tick_labels;
@@ -696,7 +494,8 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
   // Below the images: the x tick labels and "mm".
   const int x_labels_y = image_y + static_cast<int>(max_height) + axis_tick + 2 * text;
   const int mm_y = x_labels_y + kLineHeight * text;
-  picture.height = (axes ? mm_y + kLineHeight * text : image_y + static_cast<int>(max_height)) + margin;
+  picture.height =
+      (axes ? mm_y + kLineHeight * text : image_y + static_cast<int>(max_height)) + margin;
 
   // Drawing.
   Canvas canvas(picture);
@@ -723,9 +522,11 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
     if (!axes) continue;
     // Sample j spans [j, j + 1) x zoom from the panel's left edge, its
     // centre at coordinate (j - cols / 2) x pitch.
-    const double cols = static_cast<double>(image.cols() / 2), rows = static_cast<double>(image.rows() / 2);
+    const double cols = static_cast<double>(image.cols() / 2),
+                 rows = static_cast<double>(image.rows() / 2);
     const auto at = [&](double v, double centre) {
-      return static_cast<int>(std::floor((v / pitch_mm + centre + 0.5) * static_cast<double>(zoom)));
+      return static_cast<int>(
+          std::floor((v / pitch_mm + centre + 0.5) * static_cast<double>(zoom)));
     };
     for (const double v : ticks_over(image.cols())) {
       const int px = panel.x + std::clamp(at(v, cols), 0, panel.width - 1);
@@ -744,8 +545,8 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
       const int py = panel.y + panel.height - 1 - std::clamp(at(v, rows), 0, panel.height - 1);
       canvas.Fill(panel.x - axis_tick, py, axis_tick, 1, kFrame);
       const std::string label = TickLabel(v, 1.0);
-      canvas.Text(panel.x - axis_tick - text - TextWidth(label, text), py - kCapHeight * text / 2, label,
-                  text, kInk);
+      canvas.Text(panel.x - axis_tick - text - TextWidth(label, text), py - kCapHeight * text / 2,
+                  label, text, kInk);
       picture.y_ticks.push_back(v);
       picture.y_tick_pixels.push_back(py);
     }
@@ -767,262 +568,6 @@ Picture RenderPicture(const std::string& path, const std::vector<const RealArray
     canvas.Text(label_x, tick_y - kCapHeight * text / 2, picture.tick_labels[k], text, kInk);
   }
   return picture;
-}
-
-Rgb SeriesColour(std::size_t index) { return kSeriesColours[index % std::size(kSeriesColours)]; }
-
-namespace {
-
-// The drawable points' range over every series. Throws InvalidArgument (naming
-// `path` and the series) for series of unequal lengths, without points or
-// without a drawable point.
-struct DataRange {
-  double x_lo, x_hi, y_lo, y_hi;
-};
-DataRange CheckSeries(const std::string& path, const std::vector<LineSeries>& series, bool log_y) {
-  if (series.empty()) throw InvalidArgument(Concat(path, ": no series to plot"));
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  DataRange range{kInf, -kInf, kInf, -kInf};
-  for (std::size_t k = 0; k < series.size(); ++k) {
-    const LineSeries& s = series[k];
-    if (s.x.size() != s.y.size()) {
-      throw InvalidArgument(Concat(path, ": ", SeriesName(s, k), " has ", s.x.size(),
-                                   " x values but ", s.y.size(), " y values"));
-    }
-    if (s.x.empty()) throw InvalidArgument(Concat(path, ": ", SeriesName(s, k), " has no points"));
-    bool any = false;
-    for (std::size_t i = 0; i < s.x.size(); ++i) {
-      if (!Drawable(s.x[i], s.y[i], log_y)) continue;
-      any = true;
-      range.x_lo = std::min(range.x_lo, s.x[i]);
-      range.x_hi = std::max(range.x_hi, s.x[i]);
-      range.y_lo = std::min(range.y_lo, s.y[i]);
-      range.y_hi = std::max(range.y_hi, s.y[i]);
-    }
-    if (!any) {
-      throw InvalidArgument(Concat(path, ": ", SeriesName(s, k), " has no finite point",
-                                   log_y ? " with y > 0 (log y axis)" : ""));
-    }
-  }
-  return range;
-}
-
-// Data units -> pixel coordinates (not rounded): x_min at the area's left
-// column, y_min at its bottom row.
-struct PlotMapping {
-  Rect area;
-  Axis x, y;
-  double PixelX(double v) const { return area.x + x.Fraction(v) * (area.width - 1); }
-  double PixelY(double v) const { return area.y + (1.0 - y.Fraction(v)) * (area.height - 1); }
-};
-
-// The axes: their ranges, labelled ticks and labels into `plot`; the
-// unlabelled minor ticks of a log y axis into `y_minor`.
-PlotMapping ChooseAxes(const LinePlotOptions& options, const DataRange& data, LinePlot& plot,
-                       std::vector<double>& y_minor) {
-  PlotMapping map;
-  map.x = ChooseAxis('x', options.x_min, options.x_max, false, data.x_lo, data.x_hi, 0.0);
-  map.y = ChooseAxis('y', options.y_min, options.y_max, options.log_y, data.y_lo, data.y_hi, 0.05);
-  plot.x_min = map.x.lo;
-  plot.x_max = map.x.hi;
-  plot.y_min = map.y.lo;
-  plot.y_max = map.y.hi;
-  plot.x_ticks = LinearTicks(map.x.lo, map.x.hi);
-  if (options.log_y) {
-    LogTicks(map.y.lo, map.y.hi, &plot.y_ticks, &y_minor);
-  } else {
-    plot.y_ticks = LinearTicks(map.y.lo, map.y.hi);
-  }
-  for (const double v : plot.x_ticks) plot.x_tick_labels.push_back(TickLabel(v, map.x.hi - map.x.lo));
-  for (const double v : plot.y_ticks) {
-    // On a log axis no tick is near zero: the span must not snap one to it.
-    plot.y_tick_labels.push_back(TickLabel(v, options.log_y ? v : map.y.hi - map.y.lo));
-  }
-  return map;
-}
-
-// Where everything goes, in pixels (sizes like WritePicture's text for a
-// picture of this height); the data area, legend box and picture size are
-// stored in the LinePlot.
-struct PlotGeometry {
-  int text = 1, title_text = 2;  // text scales
-  int margin = 0, tick_length = 0, pen = 1;
-  int title_y = 0, y_label_y = 0, x_tick_label_y = 0, x_label_y = 0;
-  int padding = 0, sample_length = 0;  // legend
-  std::vector<std::size_t> in_legend;  // the labelled series, in order
-};
-PlotGeometry LayOut(const std::string& path, const std::vector<LineSeries>& series,
-                    const LinePlotOptions& options, LinePlot& plot) {
-  PlotGeometry g;
-  g.text = options.plot_height < 240 ? 1 : options.plot_height < 720 ? 2 : 3;
-  g.title_text = g.text + 1;
-  g.margin = 8 * g.text;
-  g.tick_length = 3 * g.text;
-  g.pen = g.text;  // line width in pixels
-  const int text = g.text;
-  int y_label_width = 0;
-  for (const std::string& label : plot.y_tick_labels) {
-    y_label_width = std::max(y_label_width, TextWidth(label, text));
-  }
-  Rect& area = plot.area;
-  area.width = options.plot_width;
-  area.height = options.plot_height;
-  area.x = g.margin + y_label_width + 2 * text + g.tick_length + 1;
-
-  int y = g.margin;
-  g.title_y = y;
-  if (!options.title.empty()) y += kLineHeight * g.title_text + g.margin / 2;
-  g.y_label_y = y;
-  // Room for the y label, and for the top tick label centred on the top edge.
-  y += options.y_label.empty() ? kCapHeight * text : kLineHeight * text + 6 * text;
-  area.y = y;
-  g.x_tick_label_y = area.y + area.height + 1 + g.tick_length + 2 * text;
-  y = g.x_tick_label_y + kCapHeight * text;
-  g.x_label_y = y + g.margin / 2;
-  if (!options.x_label.empty()) y = g.x_label_y + kLineHeight * text;
-
-  int legend_text_width = 0;
-  for (std::size_t k = 0; k < series.size(); ++k) {
-    if (series[k].label.empty()) continue;
-    g.in_legend.push_back(k);
-    legend_text_width = std::max(legend_text_width, TextWidth(series[k].label, text));
-  }
-  g.padding = 4 * text;
-  g.sample_length = 16 * text;
-  if (!g.in_legend.empty()) {
-    plot.legend = {
-        area.x + area.width + 1 + 8 * text, area.y,
-        2 * g.padding + g.sample_length + 4 * text + legend_text_width,
-        2 * g.padding + static_cast<int>(g.in_legend.size()) * kLineHeight * text - 3 * text};
-  }
-  const int last_x_label_half =
-      plot.x_tick_labels.empty() ? 0 : TextWidth(plot.x_tick_labels.back(), text) / 2;
-  const int right =
-      std::max({area.x + area.width + last_x_label_half, plot.legend.x + plot.legend.width,
-                g.margin + TextWidth(options.y_label, text)});
-  Picture& picture = plot.picture;
-  picture.width = std::max(right + g.margin, TextWidth(options.title, g.title_text) + 2 * g.margin);
-  picture.height = std::max(y, plot.legend.y + plot.legend.height) + g.margin;
-  constexpr int kMaxSide = 1 << 15;  // as RenderPicture's
-  if (picture.width > kMaxSide || picture.height > kMaxSide) {
-    throw InvalidArgument(Concat(path, ": a ", picture.width, "x", picture.height,
-                                 " px plot is too large; shorten the title, labels or legend"));
-  }
-  return g;
-}
-
-// Title, axis labels, grid lines, ticks with their labels, and the frame.
-void DrawAxes(Canvas& canvas, const LinePlot& plot, const PlotMapping& map, const PlotGeometry& g,
-              const std::vector<double>& y_minor, const LinePlotOptions& options) {
-  const int text = g.text;
-  const Rect& area = plot.area;
-  canvas.Text((plot.picture.width - TextWidth(options.title, g.title_text)) / 2, g.title_y,
-              options.title, g.title_text, kInk);
-  canvas.Text(g.margin, g.y_label_y, options.y_label, text, kInk);
-  canvas.Text(area.x + (area.width - TextWidth(options.x_label, text)) / 2, g.x_label_y,
-              options.x_label, text, kInk);
-  const int tick_thickness = text <= 2 ? 1 : 2;
-  for (std::size_t k = 0; k < plot.x_ticks.size(); ++k) {
-    const int px = static_cast<int>(std::lround(map.PixelX(plot.x_ticks[k])));
-    canvas.Fill(px, area.y, 1, area.height, kGridLine);
-    canvas.Fill(px - tick_thickness / 2, area.y + area.height + 1, tick_thickness, g.tick_length,
-                kFrame);
-    canvas.Text(px - TextWidth(plot.x_tick_labels[k], text) / 2, g.x_tick_label_y,
-                plot.x_tick_labels[k], text, kInk);
-  }
-  for (const double v : y_minor) {
-    const int py = static_cast<int>(std::lround(map.PixelY(v)));
-    canvas.Fill(area.x - 1 - g.tick_length / 2, py, g.tick_length / 2, 1, kFrame);
-  }
-  for (std::size_t k = 0; k < plot.y_ticks.size(); ++k) {
-    const int py = static_cast<int>(std::lround(map.PixelY(plot.y_ticks[k])));
-    canvas.Fill(area.x, py, area.width, 1, kGridLine);
-    canvas.Fill(area.x - 1 - g.tick_length, py - tick_thickness / 2, g.tick_length, tick_thickness,
-                kFrame);
-    const std::string& label = plot.y_tick_labels[k];
-    canvas.Text(area.x - 1 - g.tick_length - 2 * text - TextWidth(label, text),
-                py - kCapHeight * text / 2, label, text, kInk);
-  }
-  canvas.Outline(area, kFrame);
-}
-
-// Each series in its colour, clipped to the data area: segments between
-// drawable neighbours, a dot for a point alone between gaps.
-void DrawSeries(Canvas& canvas, const std::vector<LineSeries>& series, const PlotMapping& map,
-                const PlotGeometry& g, bool log_y) {
-  const Rect& area = map.area;
-  // A square pen of `size` pixels at (x, y), kept inside the area so the frame stays clean.
-  const auto dab = [&](int px, int py, int size, Rgb c) {
-    const int x0 = std::max(area.x, px - (size - 1) / 2);
-    const int x1 = std::min(area.x + area.width, px + size / 2 + 1);
-    const int y0 = std::max(area.y, py - (size - 1) / 2);
-    const int y1 = std::min(area.y + area.height, py + size / 2 + 1);
-    canvas.Fill(x0, y0, x1 - x0, y1 - y0, c);
-  };
-  for (std::size_t k = 0; k < series.size(); ++k) {
-    const LineSeries& s = series[k];
-    const Rgb colour = SeriesColour(k);
-    const auto drawable = [&](std::size_t i) {
-      return i < s.x.size() && Drawable(s.x[i], s.y[i], log_y);
-    };
-    for (std::size_t i = 0; i < s.x.size(); ++i) {
-      if (!drawable(i)) continue;
-      if (drawable(i + 1)) {
-        double x0 = map.PixelX(s.x[i]), y0 = map.PixelY(s.y[i]);
-        double x1 = map.PixelX(s.x[i + 1]), y1 = map.PixelY(s.y[i + 1]);
-        // Pixel coordinates beyond a double (|x| near 1e308 in data units) are skipped.
-        const bool finite =
-            std::isfinite(x0) && std::isfinite(y0) && std::isfinite(x1) && std::isfinite(y1);
-        if (finite && ClipSegment(&x0, &y0, &x1, &y1, area.x, area.y, area.x + area.width - 1,
-                                  area.y + area.height - 1)) {
-          RasterLine(static_cast<int>(std::lround(x0)), static_cast<int>(std::lround(y0)),
-                     static_cast<int>(std::lround(x1)), static_cast<int>(std::lround(y1)),
-                     [&](int px, int py) { dab(px, py, g.pen, colour); });
-        }
-      } else if (i == 0 || !drawable(i - 1)) {  // alone between gaps: a dot
-        const double px = map.PixelX(s.x[i]), py = map.PixelY(s.y[i]);
-        if (px >= area.x && px <= area.x + area.width - 1 && py >= area.y &&
-            py <= area.y + area.height - 1) {
-          dab(static_cast<int>(std::lround(px)), static_cast<int>(std::lround(py)), 3 * g.pen,
-              colour);
-        }
-      }
-    }
-  }
-}
-
-// The legend box: a line sample in each labelled series' colour and its label.
-void DrawLegend(Canvas& canvas, const std::vector<LineSeries>& series, const LinePlot& plot,
-                const PlotGeometry& g) {
-  if (g.in_legend.empty()) return;
-  const Rect& legend = plot.legend;
-  canvas.Outline(legend, kFrame);
-  for (std::size_t row = 0; row < g.in_legend.size(); ++row) {
-    const int row_y = legend.y + g.padding + static_cast<int>(row) * kLineHeight * g.text;
-    const int line_y = row_y + kCapHeight * g.text / 2;
-    canvas.Fill(legend.x + g.padding, line_y - (g.pen - 1) / 2, g.sample_length, g.pen,
-                SeriesColour(g.in_legend[row]));
-    canvas.Text(legend.x + g.padding + g.sample_length + 4 * g.text, row_y,
-                series[g.in_legend[row]].label, g.text, kInk);
-  }
-}
-
-}  // namespace
-
-LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& series,
-                        const LinePlotOptions& options) {
-  CheckLinePlotOptions(options);
-  const DataRange data = CheckSeries(path, series, options.log_y);
-  LinePlot plot;
-  std::vector<double> y_minor;
-  PlotMapping map = ChooseAxes(options, data, plot, y_minor);
-  const PlotGeometry geometry = LayOut(path, series, options, plot);
-  map.area = plot.area;
-  Canvas canvas(plot.picture);
-  DrawAxes(canvas, plot, map, geometry, y_minor, options);
-  DrawSeries(canvas, series, map, geometry, options.log_y);
-  DrawLegend(canvas, series, plot, geometry);
-  return plot;
 }
 
 }  // namespace internal
@@ -1063,11 +608,6 @@ void WritePictureRow(const OutputTarget& target, const std::vector<RealArray<dou
   std::vector<const RealArray<double>*> pointers;
   for (const RealArray<double>& image : images) pointers.push_back(&image);
   WritePng(target, internal::RenderPicture(target.path, pointers, titles, options));
-}
-
-void WriteLinePlot(const OutputTarget& target, const std::vector<LineSeries>& series,
-                   const LinePlotOptions& options) {
-  WritePng(target, internal::RenderLinePlot(target.path, series, options).picture);
 }
 
 }  // namespace nlcs

@@ -1,8 +1,7 @@
 // Pictures for people: 8-bit RGB PNGs of 2-D arrays with a title, a colour
 // bar, tick labels and units, as `nlcs retrieve` writes them next to its
-// HDF5 output, and line plots of series against one axis (`nlcs loop`'s
-// residual and Strehl against time). png.cc is the only file that includes
-// <png.h>.
+// HDF5 output. Line plots are SVG (io/svg_plot.h). png.cc is the only file
+// that includes <png.h>.
 //
 // Orientation: row 0 of an array (y = min) is drawn at the BOTTOM and column
 // 0 (x = min) at the left, as in a plot with y up. Text uses a built-in 5x7
@@ -72,47 +71,7 @@ void WritePicture(const OutputTarget& target, const RealArray<double>& image,
 void WritePictureRow(const OutputTarget& target, const std::vector<RealArray<double>>& images,
                      const std::vector<std::string>& titles, const PictureOptions& options);
 
-// One curve of a line plot: points (x[i], y[i]) joined in the order given.
-// A point with a non-finite x or y (or y <= 0 on a log axis) is skipped and
-// leaves a gap: the segments on either side of it are not drawn. A point with
-// no drawable neighbour is drawn as a dot.
-struct LineSeries {
-  std::string label;  // legend entry; empty = not in the legend
-  std::vector<double> x, y;
-};
-
-struct LinePlotOptions {
-  std::string title;    // drawn above the plot
-  std::string x_label;  // drawn below the x axis, e.g. "time (ms)"
-  std::string y_label;  // drawn above the y axis, e.g. "residual RMS (nm)"
-  // Decades on the y axis (for a curve spanning orders of magnitude); y <= 0
-  // is then skipped like NaN.
-  bool log_y = false;
-  // Axis ranges; lines leaving them are clipped at the frame. By default the
-  // range of the drawable points: x exactly, y with 5% to spare at each end
-  // (of log10 y on a log axis); a single value gets a range about it. Each
-  // must be finite, min < max, and y_min > 0 with log_y.
-  std::optional<double> x_min, x_max, y_min, y_max;
-  // The data area in pixels (axes, labels and legend are added around it),
-  // each in [64, 8192]. Text and lines are 1 px thick below a plot_height of
-  // 240, 2 px below 720, else 3.
-  int plot_width = 640, plot_height = 360;
-};
-
-// Writes a PNG (8-bit RGB) line plot of `series`, each in its own colour
-// (internal::SeriesColour(index)), with a legend of the labelled ones to the
-// right of the plot, grid lines and tick labels on both axes (printf "%.3g";
-// at multiples of 1, 2 or 5 x 10^k, or on a log axis at decades or at 1-2-5 x
-// 10^k), the axis labels and the title. Written to "<path>.tmp.<pid>" and
-// renamed, as WritePicture.
-// Throws InvalidArgument if `series` is empty, a series has no points, x and
-// y of different lengths or no drawable point, for bad options or a data
-// range wider than a double spans (set the range); IoError naming the path if
-// it cannot be written.
-void WriteLinePlot(const OutputTarget& target, const std::vector<LineSeries>& series,
-                   const LinePlotOptions& options);
-
-// Exposed for tests: the colours and geometry WritePicture* and WriteLinePlot produce.
+// Exposed for tests: the colours and geometry WritePicture* produce.
 namespace internal {
 
 struct Rgb {
@@ -149,27 +108,6 @@ struct Picture {
 // Renders what WritePictureRow would write; `path` only names errors.
 Picture RenderPicture(const std::string& path, const std::vector<const RealArray<double>*>& images,
                       const std::vector<std::string>& titles, const PictureOptions& options);
-
-// The colour of line series `index` (matplotlib's tab10 cycle: blue, orange,
-// green, red, ...; repeats after 10).
-Rgb SeriesColour(std::size_t index);
-
-// A rendered line plot before PNG encoding.
-struct LinePlot {
-  Picture picture;  // the pixels (its panels, bar, min/max and tick_labels are unused)
-  Rect area;        // the data area; the axes frame lies one pixel outside it
-  // Axis ranges in data units (y too on a log axis). x maps linearly onto
-  // area.x .. area.x + area.width - 1, y (or log10 y) onto the bottom row ..
-  // the top row.
-  double x_min = 0, x_max = 1, y_min = 0, y_max = 1;
-  std::vector<double> x_ticks, y_ticks;  // labelled tick values, ascending
-  std::vector<std::string> x_tick_labels, y_tick_labels;
-  Rect legend;  // the legend box; width 0 if no series has a label
-};
-
-// Renders what WriteLinePlot would write; `path` only names errors.
-LinePlot RenderLinePlot(const std::string& path, const std::vector<LineSeries>& series,
-                        const LinePlotOptions& options);
 
 }  // namespace internal
 }  // namespace nlcs

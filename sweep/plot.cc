@@ -2,17 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
-#include <sstream>
 #include <vector>
 
 #include "core/error.h"
 #include "core/files.h"
 #include "core/format.h"
+#include "io/svg_plot.h"
 
 namespace nlcs {
 namespace {
@@ -56,47 +54,6 @@ std::vector<std::vector<std::string>> ParseCsv(const std::string& text) {
   }
   if (!any) rows.clear();
   return rows;
-}
-
-std::string Xml(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '<')
-      out += "&lt;";
-    else if (c == '>')
-      out += "&gt;";
-    else if (c == '&')
-      out += "&amp;";
-    else if (c == '"')
-      out += "&quot;";
-    else
-      out += c;
-  }
-  return out;
-}
-
-std::string G(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.4g", v);
-  return b;
-}
-
-struct Stat {
-  double x = 0, mean = 0, sd = 0;
-  int n = 0;
-};
-
-// "Nice" ticks over [lo, hi]: 1, 2 or 5 times a power of ten.
-std::vector<double> Ticks(double lo, double hi) {
-  if (!(hi > lo)) return {lo};
-  const double raw = (hi - lo) / 5.0;
-  const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  const double step = raw / p < 1.5 ? p : raw / p < 3.5 ? 2 * p : raw / p < 7.5 ? 5 * p : 10 * p;
-  std::vector<double> t;
-  for (long k = std::lround(std::ceil(lo / step)); k * step <= hi + 1e-9 * step; ++k) {
-    t.push_back(k == 0 ? 0.0 : k * step);  // whole multiples: no "-0" or 0.30000000000000004
-  }
-  return t;
 }
 
 }  // namespace
@@ -191,107 +148,36 @@ std::string PlotSweep(const PlotRequest& request) {
   }
   if (groups.empty())
     throw InvalidArgument(Concat("no point with status ok has a number for ", metric, " and ", x));
-  std::vector<std::vector<Stat>> lines;
-  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  // One series per line value: the mean over seeds, a bar of one sample
+  // standard deviation either side (none for one seed).
+  std::vector<PlotSeries> series;
   for (const std::string& lv : line_order) {
-    std::vector<Stat> s;
+    PlotSeries p;
+    p.label = line.empty() ? "" : lv;
+    p.markers = true;
     for (const auto& [xv, ys] : groups[lv]) {
-      Stat st;
-      st.x = xv;
-      st.n = int(ys.size());
-      for (double y : ys) st.mean += y / st.n;
-      if (st.n > 1) {
-        for (double y : ys) st.sd += (y - st.mean) * (y - st.mean);
-        st.sd = std::sqrt(st.sd / (st.n - 1));
+      const double n = static_cast<double>(ys.size());
+      double mean = 0.0, sd = 0.0;
+      for (double y : ys) mean += y / n;
+      if (ys.size() > 1) {
+        for (double y : ys) sd += (y - mean) * (y - mean);
+        sd = std::sqrt(sd / (n - 1.0));
       }
-      s.push_back(st);
-      const double tx = log_x ? std::log10(xv) : xv;
-      x0 = std::min(x0, tx);
-      x1 = std::max(x1, tx);
-      y0 = std::min(y0, st.mean - st.sd);
-      y1 = std::max(y1, st.mean + st.sd);
+      p.x.push_back(xv);
+      p.y.push_back(mean);
+      p.y_error.push_back(sd);
     }
-    lines.push_back(s);
+    series.push_back(std::move(p));
   }
-  if (x1 == x0) {
-    x0 -= 0.5;
-    x1 += 0.5;
-  }
-  if (y1 == y0) {
-    y0 -= 0.5 * std::max(1e-12, std::abs(y0));
-    y1 += 0.5 * std::max(1e-12, std::abs(y1));
-  }
-  const double pad = 0.05 * (y1 - y0);
-  y0 -= pad;
-  y1 += pad;
-  const double W = 640, H = 420, L = 80, R = 170, T = 30, B = 60;
-  auto px = [&](double v) {
-    return L + ((log_x ? std::log10(v) : v) - x0) / (x1 - x0) * (W - L - R);
-  };
-  auto py = [&](double v) { return H - B - (v - y0) / (y1 - y0) * (H - T - B); };
-  static const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e",
-                                   "#9467bd", "#8c564b", "#e377c2", "#17becf"};
-  std::ostringstream svg;
-  svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
-      << "\" viewBox=\"0 0 " << W << " " << H
-      << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
-  svg << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  svg << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\""
-      << H - T - B << "\" fill=\"none\" stroke=\"black\"/>\n";
-  // Ticks: decades on a log axis, nice numbers otherwise.
-  std::vector<double> xt;
-  if (log_x) {
-    for (double d = std::ceil(x0 - 1e-9); d <= x1 + 1e-9; d += 1) xt.push_back(std::pow(10.0, d));
-  } else {
-    xt = Ticks(x0, x1);
-  }
-  for (double t : xt) {
-    svg << "<line x1=\"" << px(t) << "\" y1=\"" << H - B << "\" x2=\"" << px(t) << "\" y2=\""
-        << H - B + 5 << "\" stroke=\"black\"/><text x=\"" << px(t) << "\" y=\"" << H - B + 18
-        << "\" text-anchor=\"middle\">" << G(t) << "</text>\n";
-  }
-  for (double t : Ticks(y0, y1)) {
-    svg << "<line x1=\"" << L - 5 << "\" y1=\"" << py(t) << "\" x2=\"" << L << "\" y2=\"" << py(t)
-        << "\" stroke=\"black\"/><text x=\"" << L - 8 << "\" y=\"" << py(t) + 4
-        << "\" text-anchor=\"end\">" << G(t) << "</text>\n";
-  }
-  const std::string x_unit = axis_info[x].value("unit", "");
-  svg << "<text x=\"" << L + (W - L - R) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">"
-      << Xml(x) << (x_unit.empty() ? "" : " (" + x_unit + ")") << (log_x ? ", log scale" : "")
-      << "</text>\n";
-  svg << "<text transform=\"translate(18," << T + (H - T - B) / 2
-      << ") rotate(-90)\" text-anchor=\"middle\">" << Xml(metric)
-      << (units.empty() ? "" : " (" + units + ")") << "</text>\n";
-  svg << "<text x=\"" << L << "\" y=\"" << T - 10 << "\">" << Xml(metric)
-      << ": mean over seeds, bars +/- 1 standard deviation</text>\n";
-  for (size_t k = 0; k < lines.size(); ++k) {
-    const char* colour = kColours[k % 8];
-    svg << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"1.5\" points=\"";
-    for (const Stat& s : lines[k]) svg << px(s.x) << "," << py(s.mean) << " ";
-    svg << "\"/>\n";
-    for (const Stat& s : lines[k]) {
-      if (s.n > 1) {
-        svg << "<line x1=\"" << px(s.x) << "\" y1=\"" << py(s.mean - s.sd) << "\" x2=\"" << px(s.x)
-            << "\" y2=\"" << py(s.mean + s.sd) << "\" stroke=\"" << colour << "\"/>\n";
-      }
-      svg << "<circle cx=\"" << px(s.x) << "\" cy=\"" << py(s.mean) << "\" r=\"3\" fill=\""
-          << colour << "\"><title>" << Xml(x) << " = " << G(s.x) << ": " << G(s.mean) << " +/- "
-          << G(s.sd) << " (" << s.n << " seeds)</title></circle>\n";
-    }
-    if (!line.empty()) {
-      const double ly = T + 15 + 18 * k;
-      svg << "<line x1=\"" << W - R + 10 << "\" y1=\"" << ly << "\" x2=\"" << W - R + 30
-          << "\" y2=\"" << ly << "\" stroke=\"" << colour << "\" stroke-width=\"2\"/><text x=\""
-          << W - R + 35 << "\" y=\"" << ly + 4 << "\">" << Xml(line_order[k]) << "</text>\n";
-    }
-  }
-  if (!line.empty()) {
-    svg << "<text x=\"" << W - R + 10 << "\" y=\"" << T << "\">" << Xml(line) << "</text>\n";
-  }
-  svg << "</svg>\n";
+  SvgPlotOptions options;
+  options.title = Concat(metric, ": mean over seeds, bars +/- 1 standard deviation");
+  options.x = {x, axis_info[x].value("unit", "")};
+  options.x.log = log_x;
+  options.y = {metric, units};
+  options.legend_title = line;
   std::string name = metric + "-vs-" + x + ".svg";
   const std::string path = dir + "/" + name;
-  WriteFileAtomically({path, request.force, {}, "plot"}, svg.str());
+  WriteSvgPlot({path, request.force, {}, "plot"}, series, options);
   return path;
 }
 

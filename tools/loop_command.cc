@@ -56,8 +56,8 @@ int RunLoop(const std::vector<std::string>& args) {
       ("noise-seed", po::value(&noise_seed)->default_value(noise_seed), "detector noise seed")
       ("noiseless", "detector expectation instead of noisy frames")
       ("png", po::value(&request.png_dir),
-       "also write DIR/residual.png (residual, open-loop and DM fitting-floor RMS in nm against "
-       "time, log scale), DIR/strehl.png (Strehl against time) and DIR/mean_residual.png (the "
+       "also write DIR/residual.svg (residual, open-loop and DM fitting-floor RMS in nm against "
+       "time, log scale), DIR/strehl.svg (Strehl against time) and DIR/mean_residual.png (the "
        "mean residual phase of the second half)")
       ("realtime", "sense with the real-time path (float GS on the scene's retrieval grid, buffers and plans "
        "made before the loop; retrieval/realtime.h) and its own push-pull interaction matrix")

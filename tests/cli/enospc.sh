@@ -106,7 +106,7 @@ fill $ROOM
 expect_full loop "$MNT/loop.h5" -- \
   "$NLCS" loop "$SRC/tests/scenes/loop-small.toml" -o "$MNT/loop.h5" $(force loop) --frames 2
 fill $ROOM
-expect_full loop-pictures "$MNT/pictures/residual.png" -- \
+expect_full loop-pictures "$MNT/pictures/residual.svg" -- \
   "$NLCS" loop "$SRC/tests/scenes/loop-small.toml" -o loop-on-disk.h5 $(force loop) --frames 2 \
   --png "$MNT/pictures"
 

@@ -18,12 +18,13 @@ fail() { echo "FAIL: $*"; exit 1; }
 # 10 frames: the loop settles in about 5 (tests/physics/loop_test.cc).
 "$NLCS" loop "$SCENE" -o closed.h5 --frames 10 --gain 0.5 --png pictures > closed.log
 grep -q "wrote closed.h5" closed.log
-for png in mean_residual residual strehl; do
-  grep -q "wrote pictures/$png.png" closed.log || fail "no 'wrote pictures/$png.png'"
-  [ -s pictures/$png.png ] || fail "no pictures/$png.png"
-  head -c 8 pictures/$png.png | od -An -tx1 | grep -q "89 50 4e 47" || fail "$png.png is not a PNG"
+for picture in mean_residual.png residual.svg strehl.svg; do
+  grep -q "wrote pictures/$picture" closed.log || fail "no 'wrote pictures/$picture'"
+  [ -s pictures/$picture ] || fail "no pictures/$picture"
 done
-[ -z "$(find pictures -name '*.tmp.*')" ] || fail "temporary PNG left behind"
+head -c 8 pictures/mean_residual.png | od -An -tx1 | grep -q "89 50 4e 47" || fail "mean_residual.png is not a PNG"
+[ ! -e pictures/residual.png ] && [ ! -e pictures/strehl.png ] || fail "PNG line plots written"
+[ -z "$(find pictures -name '*.tmp.*')" ] || fail "temporary picture left behind"
 "$NLCS" loop "$SCENE" -o open.h5 --frames 10 --open-loop > open.log
 [ ! -e closed.h5.partial ] && [ ! -e open.h5.partial ] || fail "temporary file left behind"
 
@@ -60,13 +61,24 @@ assert r[5:].mean() * 2 < o["residual_rms_rad"][5:].mean(), (r, o["residual_rms_
 # The open loop never moves the DM.
 d = oe["dm_command"][:]
 assert np.all(d == d[0])
-# The plots: 8-bit RGB, larger than their 640 x 360 px data area (axes, labels, legend).
-import struct
-for name in ("residual", "strehl"):
-    head = open(f"pictures/{name}.png", "rb").read(26)
-    assert head[12:16] == b"IHDR", name
-    width, height, depth, colour = struct.unpack(">IIBB", head[16:26])
-    assert width > 640 and height > 360 and depth == 8 and colour == 2, (name, width, height)
+# The line plots: SVG with one series a curve (closed loop, open loop, and the
+# DM fitting floor on the residual plot), axis labels with units, a legend.
+import xml.etree.ElementTree as ET
+ns = "{http://www.w3.org/2000/svg}"
+for name, curves, y_label in (("residual", 3, "residual wavefront RMS (nm)"), ("strehl", 2, "Strehl ratio")):
+    root = ET.parse(f"pictures/{name}.svg").getroot()
+    assert root.tag == ns + "svg", name
+    series = [g for g in root.iter(ns + "g") if g.get("class") == "series"]
+    assert len(series) == curves, (name, len(series))
+    assert all(len(list(g.iter(ns + "polyline"))) >= 1 for g in series), name
+    assert [g.get("data-label") for g in series][:2] == ["closed loop, gain 0.5", "open loop, same turbulence"]
+    text = {t.get("class"): t.text for t in root.iter(ns + "text") if t.get("class")}
+    assert text["x-label"] == "time (ms)" and text["y-label"] == y_label, (name, text)
+    frame = next(r for r in root.iter(ns + "rect") if r.get("class") == "frame")
+    assert frame.get("data-y-log") == ("1" if name == "residual" else "0"), name
+    # 10 frames at the scene's frame rate: x spans frame 0 to frame 9.
+    assert float(frame.get("data-x-min")) == 0 and float(frame.get("data-x-max")) > 0, name
+    assert any(g.get("class") == "legend" for g in root.iter(ns + "g")), name
 PY
 
 # The real-time path (--realtime): float GS with its own push-pull matrix, recorded as the sensor.

@@ -158,8 +158,15 @@ import xml.etree.ElementTree as ET
 root = ET.parse("serial/residual_rms_waves-vs-source.photons_per_frame.svg").getroot()
 ns = "{http://www.w3.org/2000/svg}"
 assert root.tag == ns + "svg"
-assert len(root.findall(ns + "polyline")) == 1
-assert len(root.findall(ns + "circle")) == 2   # the two fluxes that ran, each a mean over 2 seeds
+series = [g for g in root.iter(ns + "g") if g.get("class") == "series"]
+assert len(series) == 1, len(series)
+assert len(list(series[0].iter(ns + "polyline"))) == 1
+assert len(list(series[0].iter(ns + "circle"))) == 2   # the two fluxes that ran, each a mean over 2 seeds
+text = {t.get("class"): t.text for t in root.iter(ns + "text") if t.get("class")}
+assert text["y-label"] == "residual_rms_waves (waves)", text
+assert text["x-label"].startswith("source.photons_per_frame"), text
+x_ticks = [t.text for t in root.iter(ns + "text") if t.get("class") == "x-tick"]
+assert len(x_ticks) >= 2, x_ticks
 PY
 set +e
 "$NLCS" sweep --plot -o serial --metric nothing > badplot.log 2>&1; code=$?
@@ -182,7 +189,7 @@ PY
 
 # A loop study: the loop's telemetry and curves per point, its residual and Strehl in the table.
 "$NLCS" sweep "$SRC/tests/scenes/studies/loop.toml" -o loop --jobs 2 -q > loop.log
-for f in loop.h5 residual.png strehl.png point.json; do [ -s loop/points/0001/$f ] || fail "loop/points/0001/$f"; done
+for f in loop.h5 residual.svg strehl.svg point.json; do [ -s loop/points/0001/$f ] || fail "loop/points/0001/$f"; done
 $PY - <<'PY' || fail "loop summary"
 import csv
 rows = list(csv.DictReader(open("loop/summary.csv")))
