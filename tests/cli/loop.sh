@@ -65,7 +65,9 @@ assert np.all(d == d[0])
 # DM fitting floor on the residual plot), axis labels with units, a legend.
 import xml.etree.ElementTree as ET
 ns = "{http://www.w3.org/2000/svg}"
-for name, curves, y_label in (("residual", 3, "residual wavefront RMS (nm)"), ("strehl", 2, "Strehl ratio")):
+# The fitting floor is drawn where the telemetry has one (> 0, not the -1 of "not computed").
+floor = int(bool(np.any(c["fitting_rms_rad"][:] > 0)))
+for name, curves, y_label in (("residual", 2 + floor, "residual wavefront RMS (nm)"), ("strehl", 2, "Strehl ratio")):
     root = ET.parse(f"pictures/{name}.svg").getroot()
     assert root.tag == ns + "svg", name
     series = [g for g in root.iter(ns + "g") if g.get("class") == "series"]
