@@ -225,7 +225,11 @@ std::string RenderSvgPlot(const std::string& path, const std::vector<PlotSeries>
                           const SvgPlotOptions& o) {
   CheckOptions(o);
   const Range data = CheckSeries(path, series, o);
-  const Axis ax = ChooseAxis('x', o.x, data.x_lo, data.x_hi, 0.0);
+  // Lines span x exactly; markers and error bars get 5% to spare, so none sits on the frame.
+  const bool marked = std::any_of(series.begin(), series.end(), [](const PlotSeries& p) {
+    return p.markers || !p.y_error.empty();
+  });
+  const Axis ax = ChooseAxis('x', o.x, data.x_lo, data.x_hi, marked ? 0.05 : 0.0);
   const Axis ay = ChooseAxis('y', o.y, data.y_lo, data.y_hi, 0.05);
   std::vector<double> x_ticks, x_minor, y_ticks, y_minor;
   Ticks(ax, &x_ticks, &x_minor);

@@ -43,8 +43,9 @@ struct PlotAxis {
   std::string units;  // e.g. "ms", shown as "time (ms)"; empty for a pure number
   bool log = false;   // decades; values <= 0 are then skipped like NaN
   // The range; lines leaving it are clipped at the frame. By default the
-  // drawable data's range (y with 5% to spare at each end, in log10 on a log
-  // axis); a single value gets a range about it. Finite, min < max, > 0 on a
+  // drawable data's range with 5% to spare at each end (in log10 on a log
+  // axis), except x of plots without markers or error bars, which spans the
+  // data exactly; a single value gets a range about it. Finite, min < max, > 0 on a
   // log axis.
   std::optional<double> min, max;
 };

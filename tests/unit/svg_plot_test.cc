@@ -228,6 +228,9 @@ TEST_CASE("SVG plot: error bars span y -/+ e, and the range holds them") {
   // Data 0.5 .. 4 with 5% of 3.5 to spare at each end.
   CHECK(frame.Num("data-y-min") == doctest::Approx(0.5 - 0.175));
   CHECK(frame.Num("data-y-max") == doctest::Approx(4.0 + 0.175));
+  // With markers x too has 5% of its span (1 .. 3) to spare: no dot on the frame.
+  CHECK(frame.Num("data-x-min") == doctest::Approx(0.9));
+  CHECK(frame.Num("data-x-max") == doctest::Approx(3.1));
   const double lo = frame.Num("data-y-min"), hi = frame.Num("data-y-max");
   const auto py = [&](double v) { return f.y1 - (v - lo) / (hi - lo) * (f.y1 - f.y0); };
   const std::vector<Element> bars = WithClass(all, "error");
