@@ -172,7 +172,7 @@ TEST_CASE("SVG plot: points land where the axis ranges put them, gaps at NaN, ro
 }
 
 TEST_CASE(
-    "SVG plot: log axes tick at decades, evenly spaced; y <= 0 is a gap; lone points are dots") {
+    "SVG plot: log axes tick at decades evenly spaced, y <= 0 is a gap, lone points are dots") {
   SvgPlotOptions o;
   o.x = {"photons", ""};
   o.y = {"residual", "nm"};
