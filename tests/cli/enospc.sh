@@ -70,7 +70,8 @@ IMAT=$SRC/tests/scenes/imat-small.toml
 # On the tmpfs: an old output of every kind the writers below replace.
 mkdir -p "$MNT/pictures" "$MNT/run" "$MNT/fits"
 for f in simulate.h5 result.h5 imat.h5 loop.h5 calibrated.toml calibrated.report.txt layout.svg \
-         optimised.toml pictures/measured.png pictures/residual.png run/run.h5 fits/frame.fits; do
+         optimised.toml pictures/measured.png pictures/residual.png pictures/residual.svg run/run.h5 \
+         fits/frame.fits; do
   echo "the old $f, which must survive" > "$MNT/$f"
 done
 ROOM=16384  # a little room: the HDF5 and PNG writers fail part-way through
