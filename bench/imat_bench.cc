@@ -128,11 +128,10 @@ int main(int argc, char** argv) {
               static_cast<long long>(pokes.patterns.rows()), simulate_s);
 
   // Baselines: one cold retrieval (the flat) and one warm one (a poke).
-  RetrievalOptions cold;
-  cold.algorithm = scene.retrieval.algorithm;
-  cold.iterations = scene.retrieval.iterations;
+  const RetrievalOptions cold = SceneRetrievalOptions(scene);
   RetrievalOptions warm = cold;
   warm.stages = {1.0};
+  warm.stage_tolerance = warm.final_stage_tolerance = 0.0;  // as calib/imat.cc's pokes
   if (poke_iterations > 0) warm.iterations = poke_iterations;
   if (!poke_algorithm.empty()) warm.algorithm = poke_algorithm;
   PhaseSensor sensor(scene, cold, warm);

@@ -301,12 +301,14 @@ ImatRecord MeasureInteractionMatrices(const PokeSource& pokes, const Scene& scen
   const auto clock = std::chrono::steady_clock::now();
   options.Validate();
   if (!scene.dm.enabled) throw InvalidArgument("scene '" + scene.name + "' has no [dm]: pokes need one");
-  RetrievalOptions cold;
-  cold.algorithm = scene.retrieval.algorithm;
-  cold.iterations = scene.retrieval.iterations;
+  const RetrievalOptions cold = SceneRetrievalOptions(scene);
   RetrievalOptions warm = cold;
   if (options.poke_iterations > 0) warm.iterations = options.poke_iterations;
   warm.stages = options.poke_stages;
+  // Every poke runs its whole budget, as the reference does its stages: a
+  // poke's phase then differs from the reference's by the poke alone, not by
+  // where a convergence rule happened to stop.
+  warm.stage_tolerance = warm.final_stage_tolerance = 0.0;
   if (!options.poke_algorithm.empty()) warm.algorithm = options.poke_algorithm;
   PhaseSensor sensor(scene, cold, warm);
   const Grid& grid = sensor.grid();

@@ -91,16 +91,14 @@ class RetrievalSensor : public LoopSensor {
   }
 
  private:
-  static RetrievalOptions Cold(const Scene& scene) {
-    RetrievalOptions o;
-    o.algorithm = scene.retrieval.algorithm;
-    o.iterations = scene.retrieval.iterations;
-    return o;
-  }
+  static RetrievalOptions Cold(const Scene& scene) { return SceneRetrievalOptions(scene); }
   static RetrievalOptions Warm(const Scene& scene, const LoopOptions& options) {
     RetrievalOptions o = Cold(scene);
     o.iterations = options.warm_iterations;
     o.stages = options.warm_stages;
+    // A frame runs its whole budget: a fixed cost per frame, and the loop's
+    // latency is what the budget says.
+    o.stage_tolerance = o.final_stage_tolerance = 0.0;
     return o;
   }
   const ImatRecord& imat_;

@@ -86,6 +86,7 @@ struct ChannelFrames {
 // precision, unwrapping) prepared for one cold run.
 PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& scene) {
   PhaseSensorOptions o;
+  o.cold = SceneRetrievalOptions(scene);
   o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
   o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
   o.cold.progress = request.progress;

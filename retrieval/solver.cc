@@ -38,6 +38,12 @@ void RetrievalOptions::Validate() const {
       throw InvalidArgument(Concat("retrieval stage band = ", s, ": must be in (0, 1]"));
     }
   }
+  for (const auto& [name, value] : {std::pair{"stage_tolerance", stage_tolerance},
+                                     std::pair{"final_stage_tolerance", final_stage_tolerance}}) {
+    if (!(value >= 0.0 && value <= 1.0)) {
+      throw InvalidArgument(Concat("retrieval.", name, " = ", value, ": must be in [0, 1]"));
+    }
+  }
   if (polish_gs_iterations < 0) {
     throw InvalidArgument(Concat("retrieval polish_gs_iterations = ", polish_gs_iterations,
                                  ": must be >= 0"));
@@ -328,6 +334,9 @@ double StageTolerance(double requested) {
   return std::max(requested, 16.0 * static_cast<double>(std::numeric_limits<T>::epsilon()));
 }
 
+// The window of an L-BFGS stage's convergence rule (RetrievalOptions::stage_tolerance).
+constexpr size_t kStageWindow = 5;
+
 std::string NloptReason(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS: return "success";
@@ -430,6 +439,9 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
       double best_cost = std::numeric_limits<double>::infinity();
       std::vector<double> best_x;
       std::exception_ptr error;
+      double window_tolerance = 0.0;  // the stage's convergence rule (0: none)
+      std::vector<double> best_history;  // best cost after each evaluation of this stage
+      bool converged = false;
     } context{this,
               &variables,
               &phase,
@@ -437,13 +449,19 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
               {Concat("retrieve: lbfgs stage ", stage + 1, "/", options_.stages.size()), 0, options_.iterations, ""},
               std::numeric_limits<double>::infinity(),
               {},
-              nullptr};
+              nullptr,
+              stage + 1 < options_.stages.size() ? options_.stage_tolerance : options_.final_stage_tolerance,
+              {},
+              false};
     auto objective = [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
       auto* c = static_cast<Context*>(data);
+      // NLopt's L-BFGS heeds a forced stop only between its line searches.
+      if (c->converged || c->error) throw nlopt::forced_stop();
+      double cost = 0.0;
       try {
         c->variables->Scatter(x.data(), c->phase);
         RealArray<double> g;
-        const double cost = c->self->CostAndGradient(*c->phase, grad.empty() ? nullptr : &g);
+        cost = c->self->CostAndGradient(*c->phase, grad.empty() ? nullptr : &g);
         if (!grad.empty()) c->variables->Gather(g, grad.data());
         c->summary->cost_history.push_back(cost);
         if (cost < c->best_cost) {
@@ -455,11 +473,24 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
           c->progress.detail = "best cost " + ProgressNumber(c->best_cost);
           c->self->options_.progress(c->progress);
         }
-        return cost;
+        c->best_history.push_back(c->best_cost);
       } catch (...) {
         c->error = std::current_exception();
         throw nlopt::forced_stop();
       }
+      // The stage has converged when its best cost fell by less than the
+      // tolerance (relative) over the last kStageWindow evaluations: a coarse
+      // stage only has to bring the phase near the next stage's basin, and
+      // its slow tail (hundreds of evaluations) moves the final phase by
+      // nothing the full band does not redo.
+      const size_t n = c->best_history.size();
+      if (c->window_tolerance > 0.0 && n > kStageWindow &&
+          c->best_history[n - 1 - kStageWindow] - c->best_history[n - 1] <=
+              c->window_tolerance * c->best_history[n - 1]) {
+        c->converged = true;
+        throw nlopt::forced_stop();
+      }
+      return cost;
     };
     std::vector<double> x(variables.size());
     variables.Gather(phase, x.data());
@@ -469,31 +500,36 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
     opt.set_ftol_rel(StageTolerance<T>(options_.tolerance));
     opt.set_vector_storage(10);
     double value = 0.0;
-    bool stalled = false;  // NLopt ended at round-off: its x need not be the best point
+    // NLopt ended at round-off or at our convergence rule: its x need not be the best point.
+    bool keep_best = false;
     try {
       summary.termination = NloptReason(opt.optimize(x, value));
     } catch (const nlopt::roundoff_limited&) {
-      stalled = true;
+      keep_best = true;
       summary.termination = "round-off limited (converged to machine precision); kept the best point";
     } catch (const nlopt::forced_stop&) {
       if (context.error) std::rethrow_exception(context.error);
-      throw Error("NLopt L-BFGS stopped in the retrieval without a reason");
+      if (!context.converged) throw Error("NLopt L-BFGS stopped in the retrieval without a reason");
+      keep_best = true;
+      summary.termination = Concat("converged (best cost down by less than ", context.window_tolerance,
+                                   " of itself over the last ", kStageWindow, " evaluations)");
     } catch (const std::runtime_error& e) {
       // NLOPT_FAILURE: no decrease found along the search direction.
       if (!std::isfinite(context.best_cost)) {
         throw Error(Concat("NLopt L-BFGS failed in the retrieval before any finite cost: ", e.what()));
       }
-      stalled = true;
+      keep_best = true;
       summary.termination = Concat("line search stalled at the cost's round-off (NLopt: ", e.what(),
                                    "); kept the best point");
     }
-    // The phase at NLopt's point, or after a round-off stop at the best point seen.
-    if (stalled && !context.best_x.empty()) x = context.best_x;
-    if (stalled && stage + 1 < options_.stages.size()) {
+    // The phase at NLopt's point, or after a round-off or converged stop at the best point seen.
+    if (keep_best && !context.best_x.empty()) x = context.best_x;
+    if (keep_best && !context.converged && stage + 1 < options_.stages.size()) {
       stalled_stages += Concat(stalled_stages.empty() ? "" : ", ", stage + 1);
     }
     variables.Scatter(x.data(), &phase);
-    summary.iterations += opt.get_numevals();
+    // The evaluations made, not NLopt's calls after a stop.
+    summary.iterations += static_cast<int>(context.best_history.size());
   }
   if (!stalled_stages.empty()) {
     summary.termination += Concat("; stage(s) ", stalled_stages, " of ", options_.stages.size(),

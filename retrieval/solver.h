@@ -34,6 +34,15 @@ struct RetrievalOptions {
   double tolerance = 1e-10;         // stop when the relative cost change per iteration is below
   // Spatial-frequency stages of "lbfgs" as fractions of the grid's Nyquist band.
   std::vector<double> stages = {0.0625, 0.125, 0.25, 1.0};
+  // An L-BFGS stage ends once its best cost fell by less than this fraction
+  // of itself over its last 5 evaluations (0: only `iterations` and
+  // `tolerance` end it): `stage_tolerance` for the bands below the full one,
+  // `final_stage_tolerance` for the last stage.
+  // On the paper's scene (10 seeds) 0.1 and 1e-3 end the stages after
+  // 48-106 evaluations in all, where 300 per stage took ~965, at the same
+  // residual to 1e-4 waves (docs/performance.md).
+  double stage_tolerance = 0.1;
+  double final_stage_tolerance = 1e-3;
   int polish_gs_iterations = 0;     // GS iterations after "lbfgs"
   bool use_pupil_amplitude = true;  // impose the known pupil amplitude
   // How the FFT plans are chosen (optics/fft.h): timed, as the iterations run

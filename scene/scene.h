@@ -195,6 +195,8 @@ struct RetrievalConfig {
   std::optional<double> pitch;  // m; none = the detector pixel pitch
   std::string algorithm = "lbfgs";  // or "gs"
   int iterations = 300;
+  double stage_tolerance = 0.1;         // RetrievalOptions::stage_tolerance
+  double final_stage_tolerance = 1e-3;  // RetrievalOptions::final_stage_tolerance
 
   bool operator==(const RetrievalConfig&) const = default;
 };

@@ -1177,9 +1177,26 @@ const std::vector<KeySpec>& Table() {
        .doc_table = "retrieval",
        .type = V::kInteger,
        .int_range = {1, 100000},
-       .doc = "GS iterations, or L-BFGS evaluations per frequency stage",
+       .doc = "GS iterations, or L-BFGS evaluations per frequency stage (at most: a stage ends "
+              "sooner once converged)",
        .why = "converged retrievals take hundreds",
        .field = NLCS_FIELD(retrieval.iterations)},
+      {.key = "retrieval.stage_tolerance",
+       .doc_table = "retrieval",
+       .unit = "fraction of the cost",
+       .range = Between(0.0, 1.0),
+       .doc = "an L-BFGS stage below the full band ends once its best cost fell by less than this "
+              "fraction of itself over its last 5 evaluations; 0: only `iterations` ends it",
+       .why = "a fraction of the cost: 1 ends a stage after 5 evaluations",
+       .field = NLCS_FIELD(retrieval.stage_tolerance)},
+      {.key = "retrieval.final_stage_tolerance",
+       .doc_table = "retrieval",
+       .unit = "fraction of the cost",
+       .range = Between(0.0, 1.0),
+       .doc = "the same rule for the last (full-band) L-BFGS stage; 0: it runs to `iterations` or "
+              "to the cost's round-off",
+       .why = "a fraction of the cost: 1 ends a stage after 5 evaluations",
+       .field = NLCS_FIELD(retrieval.final_stage_tolerance)},
 
       // ---- [simulation]
       {.key = "simulation.pupil_samples",

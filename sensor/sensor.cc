@@ -236,6 +236,15 @@ void CheckChoice(const char* field, const std::string& value, const auto& choice
 
 }  // namespace
 
+RetrievalOptions SceneRetrievalOptions(const Scene& scene) {
+  RetrievalOptions o;
+  o.algorithm = scene.retrieval.algorithm;
+  o.iterations = scene.retrieval.iterations;
+  o.stage_tolerance = scene.retrieval.stage_tolerance;
+  o.final_stage_tolerance = scene.retrieval.final_stage_tolerance;
+  return o;
+}
+
 void PhaseSensorOptions::Validate() const {
   CheckChoice("retrieve unwrap", unwrap, kUnwrapChoices);
   CheckChoice("retrieve precision", precision, kPrecisionChoices);

@@ -43,7 +43,8 @@ struct Trial {
   double truth_rms = 0.0;
 };
 
-Trial RetrieveSimulated(const Scene& scene, const std::string& algorithm) {
+Trial RetrieveSimulated(const Scene& scene, const std::string& algorithm,
+                        RetrievalOptions options = RetrievalOptions{}) {
   const SystemSimulator sim(scene, 1);
   const RealArray<double> truth = sim.PupilPhase(0);
   const std::vector<RealArray<double>> images = sim.ChannelElectrons(truth);
@@ -52,7 +53,6 @@ Trial RetrieveSimulated(const Scene& scene, const std::string& algorithm) {
                                  scene.retrieval.pitch.value_or(scene.detector.pixel_pitch));
   const std::vector<Plane> planes = StretchToCommonGrid(channels, grid, scene.source.wavelength);
   const RealArray<double> pupil = TelescopePupil(scene.telescope, scene.relay.beam_diameter, grid);
-  RetrievalOptions options;
   options.algorithm = algorithm;
   options.iterations = scene.retrieval.iterations;
   const MultiPlaneRetrieval<double> retrieval(grid, scene.source.wavelength, planes, pupil, options);
@@ -90,6 +90,29 @@ TEST_CASE("paper's simulation, noiseless: residual under 0.03 waves RMS") {
       if (std::string(algorithm) == "lbfgs") CHECK(waves <= 0.03);
     }
   }
+}
+
+TEST_CASE("the stages' convergence rule ends them early at the residual of running them out") {
+  const Scene scene = LoadScene(Source("scenes/paper-sim-f300.toml"), {"turbulence.seed=1"});
+  const Trial rule = RetrieveSimulated(scene, "lbfgs");
+  const double rule_waves = rule.residual.rms_rad / (2 * M_PI);
+  MESSAGE("with the rule: ", rule_waves, " waves, ", rule.summary.iterations, " evaluations, ",
+          rule.summary.seconds, " s");
+  // Every evaluation made is counted, and one is recorded per count.
+  CHECK(rule.summary.iterations == static_cast<int>(rule.summary.cost_history.size()));
+  // Measured: 58 evaluations on this seed (48-106 over seeds 1-10); 4 x 300 is the cap.
+  CHECK(rule.summary.iterations < 150);
+#ifndef NLCS_SANITIZED  // the run-out retrieval is ~965 evaluations: statistics, not memory
+  RetrievalOptions run_out;
+  run_out.stage_tolerance = run_out.final_stage_tolerance = 0.0;
+  const Trial full = RetrieveSimulated(scene, "lbfgs", run_out);
+  const double full_waves = full.residual.rms_rad / (2 * M_PI);
+  MESSAGE("run out: ", full_waves, " waves, ", full.summary.iterations, " evaluations, ", full.summary.seconds, " s");
+  CHECK(full.summary.iterations > 5 * rule.summary.iterations);
+  // Seeds 1-10 agreed to the 1e-4 waves docs/validation.md prints (0.0115-0.0134
+  // waves); 2e-4 is that rounding twice over.
+  CHECK(std::abs(rule_waves - full_waves) <= 2e-4);
+#endif
 }
 
 TEST_CASE("lab case: 2 waves PV horizontal coma (Noll Z8) from the 12x12 DM is recovered") {
@@ -187,6 +210,12 @@ TEST_CASE("retrieval options are validated with the field named") {
   RetrievalOptions o;
   o.iterations = 0;
   CHECK_THROWS_WITH_AS(o.Validate(), "retrieval.iterations = 0: must be >= 1", InvalidArgument);
+  o = RetrievalOptions{};
+  o.stage_tolerance = -0.1;
+  CHECK_THROWS_WITH_AS(o.Validate(), "retrieval.stage_tolerance = -0.1: must be in [0, 1]", InvalidArgument);
+  o = RetrievalOptions{};
+  o.final_stage_tolerance = std::nan("");
+  CHECK_THROWS_WITH_AS(o.Validate(), "retrieval.final_stage_tolerance = nan: must be in [0, 1]", InvalidArgument);
   o = RetrievalOptions{};
   o.algorithm = "magic";
   CHECK_THROWS_WITH_AS(o.Validate(), "retrieval.algorithm = \"magic\": must be \"gs\" or \"lbfgs\"",
