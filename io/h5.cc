@@ -676,7 +676,13 @@ Dataset Group::Write(const std::string& name, const T* data, const Dims& shape, 
     const bool planes = compress && shape.size() >= 2;
     const std::vector<hsize_t> chunk = WriteChunk(shape, sizeof(T), planes);
     H5Pset_chunk(plist->id, static_cast<int>(chunk.size()), chunk.data());
-    if (planes) H5Pset_deflate(plist->id, 4);
+    // Byte shuffle, then the fastest deflate: on double images shuffle + level 1
+    // stores about what level 4 alone does, in a fraction of the time (a
+    // result file's writing was a fifth of a short `nlcs retrieve`).
+    if (planes) {
+      H5Pset_shuffle(plist->id);
+      H5Pset_deflate(plist->id, 1);
+    }
     H5Pset_fletcher32(plist->id);  // after deflate: the checksum covers the stored bytes
   }
   auto id = Check(H5Dcreate2(id_->id, name.c_str(), NativeType(TypeOf<T>()), space->id, H5P_DEFAULT,
