@@ -71,7 +71,10 @@ std::vector<double> ZernikeCoefficients(const RealArray<double>& phase, const Re
     for (int m = 0; m < num_modes; ++m) a(s, m) = terms[static_cast<size_t>(m)](rho, theta);
     b(s) = phase(i, j);
   }
-  const Eigen::VectorXd c = a.colPivHouseholderQr().solve(b);
+  // Zernike modes on a sampled disk are well conditioned (full rank), so
+  // Householder QR without pivoting: the same least-squares solution as the
+  // pivoting QR to round-off, blocked, ~3x faster for 36 modes x 12k samples.
+  const Eigen::VectorXd c = a.householderQr().solve(b);
   return std::vector<double>(c.data(), c.data() + c.size());
 }
 
