@@ -202,8 +202,12 @@ for r in rows:
 assert rows[0]["residual_rms_waves"] != rows[1]["residual_rms_waves"]  # the seeds reached the loop
 PY
 
-# A calibrate study: simulated pokes of a built sensor fitted from the drawing, per point.
-"$NLCS" sweep "$SRC/tests/scenes/studies/calibrate.toml" -o calib -q > calib.log 2>&1 || { cat calib.log; fail "calibrate study"; }
+# A calibrate study: simulated pokes of a built sensor fitted from the drawing,
+# per point, its two points at once in worker processes (in turn and in
+# workers giving the same rows is part 4's, on the run study; the fits are
+# the slow part of this test under the sanitizers).
+"$NLCS" sweep "$SRC/tests/scenes/studies/calibrate.toml" -o calib --jobs 2 -q > calib.log 2>&1 \
+  || { cat calib.log; fail "calibrate study"; }
 for f in scene.toml nominal.toml calibrated.toml calibrated.report.txt point.json; do
   [ -s calib/points/0001/$f ] || fail "calib/points/0001/$f"
 done
@@ -244,9 +248,6 @@ print("calibrate study: f error", [r["focal_length_error_m"] for r in rows], "m,
       [r["plane_error_max_m"] for r in rows], "m, chi2/dof", [(r["initial_reduced_chi2"], r["reduced_chi2"]) for r in rows],
       "fit s", [r["fit_seconds"] for r in rows])
 PY
-"$NLCS" sweep "$SRC/tests/scenes/studies/calibrate.toml" -o calib-jobs --jobs 2 -q > calib-jobs.log 2>&1 \
-  || { cat calib-jobs.log; fail "calibrate study --jobs 2"; }
-same_rows calib/summary.csv calib-jobs/summary.csv
 
 # 8. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
 if ! ldd "$NLCS" | grep -q libmpi; then
