@@ -1,11 +1,15 @@
 #include "core/resources.h"
 
+#include <malloc.h>
+#include <sys/mman.h>
 #include <sys/statvfs.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -67,6 +71,39 @@ void ResourceEstimate::With(const ResourceEstimate& other) {
   disk_bytes += other.disk_bytes;
   drivers.insert(drivers.end(), other.drivers.begin(), other.drivers.end());
   disk_drivers.insert(disk_drivers.end(), other.disk_drivers.begin(), other.disk_drivers.end());
+}
+
+void KeepLargeArraysOnHugePages(std::size_t reserve_bytes) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  (void)reserve_bytes;
+#else
+  // glibc's ceiling for the mmap threshold is 32 MiB on 64-bit.
+  constexpr std::size_t kThreshold = std::size_t{32} << 20;
+  constexpr std::uintptr_t kHugePage = std::uintptr_t{2} << 20;
+  if (mallopt(M_MMAP_THRESHOLD, static_cast<int>(kThreshold)) != 1) return;
+  // Freed memory is kept (a command's peak is short-lived and it exits), the
+  // reserve above all: a heap trimmed and grown again by brk() is a new
+  // mapping, without the advice.
+  mallopt(M_TRIM_THRESHOLD, static_cast<int>(std::min<std::size_t>(2 * reserve_bytes + 2 * kThreshold, 1u << 30)));
+  // Grow the heap by the reserve in blocks under the threshold (so they come
+  // from the heap, one after the other), advise huge pages over the span,
+  // and give the blocks back to the heap's top.
+  std::vector<void*> blocks;
+  const std::size_t block = kThreshold - 4096;
+  for (std::size_t got = 0; got < reserve_bytes; got += block) {
+    void* p = std::malloc(block);
+    if (p == nullptr) break;
+    blocks.push_back(p);
+  }
+  if (!blocks.empty()) {
+    auto [lo, hi] = std::minmax_element(blocks.begin(), blocks.end());
+    const std::uintptr_t begin = (reinterpret_cast<std::uintptr_t>(*lo) + kHugePage - 1) & ~(kHugePage - 1);
+    const std::uintptr_t end = (reinterpret_cast<std::uintptr_t>(*hi) + block) & ~(kHugePage - 1);
+    // Without transparent huge pages (EINVAL) the heap is simply kept.
+    if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+  }
+  for (void* p : blocks) std::free(p);
+#endif
 }
 
 std::optional<double> AvailableMemoryBytes() {

@@ -8,6 +8,7 @@
 // command adds them up and calls CheckResources before any work starts.
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -32,6 +33,19 @@ struct ResourceEstimate {
   // Another job held in memory at the same time: the sum of both.
   void With(const ResourceEstimate& other);
 };
+
+// For main() only (it sets the process's allocator; library code never
+// calls it). A command's arrays of a few MB each (detector ROIs, grids,
+// plans' buffers) otherwise come from one fresh mmap each, which the kernel
+// zero-fills 4 KiB page by page on first touch: on a VM, a third of a
+// 0.35 s `nlcs retrieve`. This keeps arrays up to 32 MiB on the heap,
+// keeps freed memory for the next array, and asks for transparent huge
+// pages over the first `reserve_bytes` of heap (a 2 MiB fault instead of
+// 512), as glibc's glibc.malloc.hugetlb=1 tunable does. Only address space
+// is reserved: pages are touched as arrays use them. A no-op under the
+// sanitizers (their allocators ignore mallopt) and where the kernel has no
+// transparent huge pages.
+void KeepLargeArraysOnHugePages(std::size_t reserve_bytes = std::size_t{512} << 20);
 
 // Memory a new job may take now: MemAvailable from /proc/meminfo, lowered to
 // what a cgroup limit leaves (v2 memory.max - memory.current, or v1

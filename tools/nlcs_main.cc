@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/resources.h"
 #include "optics/fft.h"
 #include "tools/command.h"
 #include "tools/version.h"
@@ -78,6 +79,7 @@ int main(int argc, char** argv) {
     std::cout << "nlcs " << nlcs::kVersion << " (git " << nlcs::kGitCommit << ")\n";
     return cli::kExitOk;
   }
+  nlcs::KeepLargeArraysOnHugePages();
   const std::vector<std::string> args(argv + 2, argv + argc);
   for (const Subcommand& s : kSubcommands) {
     if (command != s.name) continue;

@@ -5,6 +5,7 @@
 #include "core/resources.h"
 
 #include <doctest/doctest.h>
+#include <malloc.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -225,5 +226,43 @@ TEST_CASE("EstimateRetrieval bounds a retrieve's measured peak memory, within 2x
     CHECK(estimate >= peak);
     CHECK(estimate <= 2.0 * peak);
   }
+}
+#endif
+
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+TEST_CASE("KeepLargeArraysOnHugePages: a few-MB array comes from the heap, advised for huge pages") {
+  // In a child process: the setting is process-wide.
+  const pid_t child = fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    KeepLargeArraysOnHugePages(std::size_t{64} << 20);
+    // 8 MB (a 1024^2 double grid): above glibc's default 128 KiB mmap
+    // threshold, so without the setting it would be an mmap of its own.
+    const struct mallinfo2 before = mallinfo2();
+    void* p = std::malloc(std::size_t{8} << 20);
+    const struct mallinfo2 after = mallinfo2();
+    const bool from_heap = p != nullptr && after.hblkhd == before.hblkhd;
+    std::free(p);
+    // The heap's mapping carries the advice ("hg" in VmFlags) where the
+    // kernel has transparent huge pages.
+    std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+    std::string modes;
+    std::getline(thp, modes);
+    bool advised = modes.empty() || modes.find("[never]") != std::string::npos;
+    std::ifstream smaps("/proc/self/smaps");
+    bool in_heap = false;
+    for (std::string line; std::getline(smaps, line);) {
+      if (line.find(" [heap]") != std::string::npos) in_heap = true;
+      else if (in_heap && line.rfind("VmFlags:", 0) == 0) {
+        advised = advised || line.find(" hg") != std::string::npos;
+        in_heap = false;
+      }
+    }
+    _exit(from_heap && advised ? 0 : 1);
+  }
+  int status = 0;
+  REQUIRE(waitpid(child, &status, 0) == child);
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
 }
 #endif
