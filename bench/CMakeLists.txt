@@ -29,3 +29,7 @@ add_executable(bench_acquire acquire_bench.cc)
 find_package(OpenMP REQUIRED)
 target_link_libraries(bench_acquire PRIVATE nlcs::hw_simulated OpenMP::OpenMP_CXX)
 target_compile_definitions(bench_acquire PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# How the retrieval's cost grows with N, and a second FFTW thread at 1024^2 (a plain timed program).
+add_executable(bench_scaling scaling_bench.cc)
+target_link_libraries(bench_scaling PRIVATE nlcs::retrieval)
