@@ -99,7 +99,9 @@ def test_progress_callback_and_its_exception():
 
 
 def test_ctrl_c_stops_a_long_call():
-    scene = nlcs.Scene.load(str(PAPER), overrides=SMALL)
+    # The stages run out (no convergence rule, which ends them in tens of evaluations).
+    scene = nlcs.Scene.load(str(PAPER), overrides={**SMALL, "retrieval.stage_tolerance": 0,
+                                                   "retrieval.final_stage_tolerance": 0})
     images = [im.data for im in nlcs.simulate(scene)[0].channels]
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     start = time.perf_counter()

@@ -10,7 +10,10 @@ PY=/usr/bin/python3
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK"
 small=(--set simulation.pupil_samples=96 --set simulation.pixel_oversample=1)
 grid=(--set retrieval.grid=128 --set retrieval.pitch=32um)
-long=(--set retrieval.grid=256 --set retrieval.pitch=32um)  # stages long enough for intermediate lines
+# Stages long enough for intermediate lines: run out to their evaluation limit
+# (no convergence rule, which ends them after tens of evaluations).
+long=(--set retrieval.grid=256 --set retrieval.pitch=32um --set retrieval.stage_tolerance=0
+      --set retrieval.final_stage_tolerance=0)
 scene="$SRC/scenes/paper-sim-f300.toml"
 
 # Off a terminal, a line at most every 0.3 s (the default is 5 s; the test
