@@ -10,9 +10,10 @@ ResourceEstimate EstimateRetrieval(int grid, int num_planes, std::string_view al
   const double real = precision == "float" ? 4.0 : 8.0;
   const double planes = num_planes;
   // Per sample: the stretched planes (amplitude and weight, double) and the
-  // solver's copies in `real`; five complex work fields; the FFT plans' buffers.
+  // solver's copies in `real`; five complex work fields and one per plane;
+  // the FFT plans' buffers.
   double per_sample =
-      planes * 2.0 * 8.0 + planes * 2.0 * real + 5.0 * 2.0 * real + 2.0 * 2.0 * real;
+      planes * 2.0 * 8.0 + planes * 2.0 * real + (5.0 + planes) * 2.0 * real + 2.0 * 2.0 * real;
   // L-BFGS over the pupil phase: ten (s, y) pairs, x, gradient, in double.
   if (algorithm == "lbfgs") per_sample += (2.0 * 10.0 + 4.0) * 8.0;
   // The result: wrapped, unwrapped, amplitude, mask, truth and residual

@@ -74,6 +74,9 @@ struct MultiPlaneRetrieval<T>::Prepared {
   double norm = 1.0;                 // sum_i sum w a^2
   // Work buffers: a 256^2 array is 1 MB and the iteration must not allocate.
   mutable ComplexArray<T> field, spectrum, back, back_focal, work;
+  // One field per plane for CostAndGradient, whose planes run in parallel.
+  mutable std::vector<ComplexArray<T>> plane_work;
+  mutable std::vector<double> plane_cost;
   Prepared(int ny, int nx, FftRigor rigor)
       : fft(ny, nx, rigor), field(ny, nx), spectrum(ny, nx), back(ny, nx), back_focal(ny, nx), work(ny, nx) {}
 };
@@ -155,6 +158,10 @@ void MultiPlaneRetrieval<T>::SetMeasurements(const std::vector<Plane>& planes) {
     p.norm += (plane.weight * plane.amplitude.square()).sum();
   }
   if (!(p.norm > 0.0)) throw InvalidArgument("retrieval: every plane has zero weight or no light");
+  if (p.plane_work.size() != planes.size()) {
+    p.plane_work.assign(planes.size(), ComplexArray<T>(grid_.ny, grid_.nx));
+    p.plane_cost.assign(planes.size(), 0.0);
+  }
 }
 
 template <typename T>
@@ -204,12 +211,15 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
   // The pupil field is zero outside the pupil's rows.
   if (p.pupil_band) p.pupil_band->Forward(p.spectrum.data());
   else p.fft.Forward(p.spectrum.data());
-  p.back.setZero();
-  p.back_focal.setZero();
   const T unitary = static_cast<T>(1.0 / std::sqrt(double(p.n)));
-  double cost = 0.0;
-  ComplexArray<T>& u = p.work;
-  for (size_t i = 0; i < p.planes.size(); ++i) {
+  // The planes are independent given FFT(U): one per thread, each in its own
+  // buffer, leaving there plane i's cost and the transform of its dL/du*.
+  // They are summed below in plane order, as one thread did, so the result
+  // does not depend on the number of threads.
+  const int planes = static_cast<int>(p.planes.size());
+#pragma omp parallel for schedule(static, 1) if (planes > 1 && p.n >= 4096)
+  for (int i = 0; i < planes; ++i) {
+    ComplexArray<T>& u = p.plane_work[i];
     const bool focal = p.planes[i].focal;
     if (focal) {
       u = pupil * unitary;
@@ -220,15 +230,24 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
       p.fft.InverseUnscaled(u.data());
     }
     // Cost, and dL/du* = w (|u| - a) u / |u| in place.
-    cost += internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
+    p.plane_cost[i] = internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
     if (gradient == nullptr) continue;
-    if (focal) {
-      p.fft.CentredInverseUnscaled(u.data());
-      p.back_focal += u * unitary;
-    } else {
-      p.fft.Forward(u.data());
-      internal::AddSeparableProduct(p.back.data(), u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(),
-                                    grid_.ny, grid_.nx);
+    if (focal) p.fft.CentredInverseUnscaled(u.data());
+    else p.fft.Forward(u.data());
+  }
+  double cost = 0.0;
+  for (int i = 0; i < planes; ++i) cost += p.plane_cost[i];
+  if (gradient != nullptr) {
+    p.back.setZero();
+    p.back_focal.setZero();
+    for (int i = 0; i < planes; ++i) {
+      const ComplexArray<T>& u = p.plane_work[i];
+      if (p.planes[i].focal) {
+        p.back_focal += u * unitary;
+      } else {
+        internal::AddSeparableProduct(p.back.data(), u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(),
+                                      grid_.ny, grid_.nx);
+      }
     }
   }
   if (gradient != nullptr) {
