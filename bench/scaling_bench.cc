@@ -4,8 +4,10 @@
 // One physical problem sampled ever finer: a 2 mm beam (disk pupil) on a
 // 4.096 mm grid of N x N samples (pitch 4.096 mm / N), N = 128 .. MAX_N, at
 // 633 nm, with planes at the paper's z_eff = 0.15, 0.2625, 0.45, 0.825 m.
-// The pupil phase is a fixed 0.35 waves RMS mix of Z4..Z11 (the same at
-// every N); the planes are the solver's own forward model of it
+// The pupil phase is a fixed 0.2 waves RMS mix of Z4..Z11 (the same at
+// every N; at 0.35 waves the retrieval from flat stalls at 0.18 waves for
+// N <= 256, run out or not: its coarse bands are fractions of the grid's
+// Nyquist, so coarser grids start from fewer cycles across the pupil); the planes are the solver's own forward model of it
 // (MultiPlaneRetrieval::ForwardToPlane), so every N poses the same problem
 // and the retrieval's error is its own, not a model mismatch.
 // Timed per N, double precision, timed (FFTW_MEASURE) plans, 1 thread:
@@ -14,7 +16,8 @@
 //  * gs iteration: MultiPlaneRetrieval "gs", 20 iterations, tolerance 0,
 //    marginal cost (t(20) - t(1)) / 19;
 //  * retrieval: the default coarse-to-fine L-BFGS from flat with its
-//    convergence rule, whole, with its evaluations and residual.
+//    convergence rule, whole, with its evaluations and residual; for
+//    N <= 512 also with the stages run out (no rule), the old default.
 // Then the exponent p of t ~ (N^2 log2 N)^p fitted by least squares over N
 // (p = 1: the FFT's own growth), and at N = 1024 the gs iteration with 1
 // and 2 FFTW threads. Plans come from the process's FFT wisdom store (the
@@ -44,6 +47,7 @@ using Clock = std::chrono::steady_clock;
 constexpr double kWavelength = 633e-9;          // m
 constexpr double kExtent = 4.096e-3;            // m, the grid's side at every N
 constexpr double kBeamRadius = 1e-3;            // m
+constexpr double kWavesRms = 0.2;               // the pupil phase, waves RMS
 constexpr double kZ[] = {0.15, 0.2625, 0.45, 0.825};  // m
 
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
@@ -58,13 +62,13 @@ Problem MakeProblem(int n) {
   Problem p;
   p.grid = Grid::Square(n, kExtent / n);
   p.pupil = CircularAperture(p.grid, kBeamRadius);
-  // rad: Z4..Z11 with fixed weights, 0.35 waves RMS in all.
+  // rad: Z4..Z11 with fixed weights, kWavesRms in all.
   const double weights[] = {0.6, -0.4, 0.3, 0.35, -0.25, 0.2, -0.15, 0.1};
   double norm = 0.0;
   for (double w : weights) norm += w * w;
   p.phase = RealArray<double>::Zero(n, n);
   for (int k = 0; k < 8; ++k) {
-    p.phase += ZernikeOnGrid(4 + k, p.grid, kBeamRadius) * (weights[k] / std::sqrt(norm) * 0.35 * 2 * M_PI);
+    p.phase += ZernikeOnGrid(4 + k, p.grid, kBeamRadius) * (weights[k] / std::sqrt(norm) * kWavesRms * 2 * M_PI);
   }
   // The planes: the solver's forward model of the pupil field.
   for (double z : kZ) {
@@ -92,6 +96,8 @@ struct Row {
   int n = 0;
   double fft_s = 0, gs_s = 0, retrieval_s = 0, residual_waves = 0;
   int evaluations = 0;
+  double run_out_s = 0, run_out_residual_waves = 0;  // the stages run out (N <= 512)
+  int run_out_evaluations = 0;
 };
 
 double GsIteration(const Problem& p) {
@@ -148,6 +154,16 @@ Row Measure(int n) {
     row.evaluations = r.summary.iterations;
     row.residual_waves = ComparePhase(r.phase, p.phase, p.pupil, p.grid).rms_rad / (2 * M_PI);
   }
+  if (n <= 512) {  // the stages run out (no convergence rule): ~1000 evaluations
+    RetrievalOptions o;
+    o.stage_tolerance = o.final_stage_tolerance = 0.0;
+    const MultiPlaneRetrieval<double> retrieval(p.grid, kWavelength, p.planes, p.pupil, o);
+    const auto t = Clock::now();
+    const RetrievalResult r = retrieval.Run();
+    row.run_out_s = Since(t);
+    row.run_out_evaluations = r.summary.iterations;
+    row.run_out_residual_waves = ComparePhase(r.phase, p.phase, p.pupil, p.grid).rms_rad / (2 * M_PI);
+  }
   return row;
 }
 
@@ -172,13 +188,17 @@ int main(int argc, char** argv) {
   SetFftWisdomStore(DefaultFftWisdomStore());
   SetFftThreads(1);
   std::vector<Row> rows;
-  std::printf("| N | FFT pair (ms) | GS iteration (ms) | GS / FFT pair | retrieval (s) | evaluations | retrieval / FFT pair | residual (waves RMS) |\n");
-  std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+  std::printf("| N | FFT pair (ms) | GS iteration (ms) | GS / FFT pair | retrieval (s) | evaluations | retrieval / FFT pair | residual (waves RMS) | run out: s, evaluations, residual |\n");
+  std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |\n");
   for (int n = 128; n <= max_n; n *= 2) {
     const Row r = Measure(n);
     rows.push_back(r);
-    std::printf("| %d | %.3f | %.3f | %.2f | %.3f | %d | %.0f | %.5f |\n", r.n, 1e3 * r.fft_s, 1e3 * r.gs_s,
-                r.gs_s / r.fft_s, r.retrieval_s, r.evaluations, r.retrieval_s / r.fft_s, r.residual_waves);
+    const std::string run_out = r.run_out_evaluations == 0 ? std::string("-")
+        : std::to_string(r.run_out_s).substr(0, 5) + " s, " + std::to_string(r.run_out_evaluations) + ", " +
+              std::to_string(r.run_out_residual_waves).substr(0, 7);
+    std::printf("| %d | %.3f | %.3f | %.2f | %.3f | %d | %.0f | %.5f | %s |\n", r.n, 1e3 * r.fft_s, 1e3 * r.gs_s,
+                r.gs_s / r.fft_s, r.retrieval_s, r.evaluations, r.retrieval_s / r.fft_s, r.residual_waves,
+                run_out.c_str());
     std::fflush(stdout);
   }
   if (rows.size() >= 2) {
