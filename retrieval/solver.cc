@@ -28,6 +28,17 @@ void RetrievalOptions::Validate() const {
     throw InvalidArgument(Concat("retrieval.algorithm = \"", algorithm,
                                  "\": must be \"gs\" or \"lbfgs\""));
   }
+  if (misfit != "amplitude" && misfit != "likelihood") {
+    throw InvalidArgument(Concat("retrieval.misfit = \"", misfit, "\": must be \"amplitude\" or \"likelihood\""));
+  }
+  if (misfit == "likelihood" && algorithm != "lbfgs") {
+    throw InvalidArgument(Concat("retrieval.misfit = \"likelihood\": needs retrieval.algorithm = \"lbfgs\" (",
+                                 "\"", algorithm, "\" replaces amplitudes and minimises no likelihood)"));
+  }
+  if (misfit == "likelihood" && polish_gs_iterations > 0) {
+    throw InvalidArgument(Concat("retrieval polish_gs_iterations = ", polish_gs_iterations,
+                                 ": GS polishes the amplitude misfit; use 0 with retrieval.misfit = \"likelihood\""));
+  }
   if (iterations < 1) throw InvalidArgument(Concat("retrieval.iterations = ", iterations, ": must be >= 1"));
   if (!(tolerance >= 0.0) || !std::isfinite(tolerance)) {
     throw InvalidArgument(Concat("retrieval.tolerance = ", tolerance, ": must be finite and >= 0"));
@@ -65,7 +76,12 @@ struct MultiPlaneRetrieval<T>::Prepared {
   // Transforms for a pupil-plane field, which vanishes outside the pupil's
   // rows: set when the pupil leaves rows of the grid dark.
   std::optional<Fft2Band<T>> pupil_band;
-  double norm = 1.0;                 // sum_i sum w a^2
+  double norm = 1.0;                 // amplitude: sum_i sum w a^2; likelihood: sum_i c_i
+  // The likelihood misfit (solver.h): per plane the shifted counts
+  // max(n + s, 0) + floor, c_i, and s + floor.
+  bool likelihood = false;
+  std::vector<RealArray<T>> shifted;
+  std::vector<T> counts, shift;
   // Work buffers: a 256^2 array is 1 MB and the iteration must not allocate.
   mutable ComplexArray<T> field, spectrum, back, back_focal, work;
   Prepared(int ny, int nx, FftRigor rigor)
@@ -134,6 +150,10 @@ void MultiPlaneRetrieval<T>::SetMeasurements(const std::vector<Plane>& planes) {
   p.amplitude.clear();
   p.weight.clear();
   p.unit_weight.clear();
+  p.shifted.clear();
+  p.counts.clear();
+  p.shift.clear();
+  p.likelihood = options_.misfit == "likelihood";
   p.norm = 0.0;
   for (const Plane& plane : planes) {
     if (plane.amplitude.rows() != grid_.ny || plane.amplitude.cols() != grid_.nx ||
@@ -146,7 +166,28 @@ void MultiPlaneRetrieval<T>::SetMeasurements(const std::vector<Plane>& planes) {
     p.amplitude.push_back(plane.amplitude.template cast<T>());
     p.weight.push_back(plane.weight.template cast<T>());
     p.unit_weight.push_back((plane.weight == 1.0).all());
-    p.norm += (plane.weight * plane.amplitude.square()).sum();
+    if (!p.likelihood) {
+      p.norm += (plane.weight * plane.amplitude.square()).sum();
+      continue;
+    }
+    if (plane.electrons.rows() != grid_.ny || plane.electrons.cols() != grid_.nx || !plane.electrons.allFinite()) {
+      throw InvalidArgument(Concat("plane ", plane.name, ": no finite electron counts on the retrieval grid, which "
+                                   "retrieval.misfit = \"likelihood\" needs (planes from the sensor carry them)"));
+    }
+    if (!(plane.cell_variance >= 0.0) || !std::isfinite(plane.cell_variance)) {
+      throw InvalidArgument(Concat("plane ", plane.name, ": cell variance ", plane.cell_variance,
+                                   " e-^2: must be finite and >= 0"));
+    }
+    const double c = plane.electrons.sum();
+    if (!(c > 0.0)) {
+      throw InvalidArgument(Concat("plane ", plane.name, ": holds ", c, " electrons on the grid; the likelihood "
+                                   "needs light (check the exposure)"));
+    }
+    const double floor = 1e-6 * c / p.n;
+    p.counts.push_back(static_cast<T>(c));
+    p.shift.push_back(static_cast<T>(plane.cell_variance + floor));
+    p.shifted.push_back(((plane.electrons + plane.cell_variance).max(0.0) + floor).template cast<T>());
+    p.norm += c;
   }
   if (!(p.norm > 0.0)) throw InvalidArgument("retrieval: every plane has zero weight or no light");
 }
@@ -213,8 +254,10 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
       internal::MultiplySeparable(u.data(), p.h_y[i].data(), p.h_x[i].data(), grid_.ny, grid_.nx);
       p.fft.InverseUnscaled(u.data());
     }
-    // Cost, and dL/du* = w (|u| - a) u / |u| in place.
-    cost += internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
+    // Cost, and dL/du* in place: w (|u| - a) u / |u|, or the likelihood's.
+    cost += p.likelihood ? internal::LikelihoodGradient(u.data(), p.shifted[i].data(), p.weight[i].data(),
+                                                        p.counts[i], p.shift[i], u.size())
+                         : internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
     if (gradient == nullptr) continue;
     if (focal) {
       p.fft.CentredInverseUnscaled(u.data());
@@ -388,6 +431,7 @@ RetrievalResult MultiPlaneRetrieval<T>::RunLbfgs(const RealArray<double>& start)
   const auto clock = std::chrono::steady_clock::now();
   RetrievalSummary summary;
   summary.algorithm = "lbfgs";
+  summary.misfit = options_.misfit;
   RealArray<double> phase = start;
   const int ny = grid_.ny, nx = grid_.nx;
   const Fft2<double> fft(ny, nx, options_.fft_rigor);
@@ -523,6 +567,7 @@ RetrievalResult MultiPlaneRetrieval<T>::Run(const RealArray<double>& start_phase
   if (options_.algorithm == "gs") {
     RetrievalSummary summary;
     summary.algorithm = "gs";
+    summary.misfit = "amplitude";
     return RunGs(start_phase, options_.iterations, summary);
   }
   return RunLbfgs(flat ? RealArray<double>(RealArray<double>::Zero(grid_.ny, grid_.nx)) : start_phase);

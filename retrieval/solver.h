@@ -13,7 +13,27 @@
 //    differences and a dot-product test), coarse to fine in spatial
 //    frequency so large aberrations do not trap it; it returns an unwrapped
 //    phase directly. Optionally finished by GS iterations.
-// Cost: sum_i sum_x w (|u_i| - a_i)^2 / sum_i sum_x w a_i^2.
+// Two misfits (RetrievalOptions::misfit):
+//  * "amplitude": sum_i sum_x w (|u_i| - a_i)^2 / sum_i sum_x w a_i^2.
+//  * "likelihood": the detector's negative log-likelihood, for "lbfgs".
+//    Each cell of plane i holds n measured electrons (Plane::electrons) and
+//    expects mu = c_i |u_i|^2, c_i = sum_x n (u has unit power over the
+//    grid, as a_i^2 has). Its noise is the photo-electrons' Poisson noise
+//    plus a Gaussian of variance s (Plane::cell_variance: read noise,
+//    quantisation and dark shot noise), which the shifted-Poisson model
+//    n + s ~ Poisson(mu + s) matches in mean and variance (Snyder, Hammoud &
+//    White 1993, J. Opt. Soc. Am. A 10, 1014; the maximum-likelihood phase
+//    diversity of Paxman, Schulz & Fienup 1992 is its Poisson limit). Per
+//    cell, with n clipped at >= -s:
+//      L = w [(mu + s) - (n + s) - (n + s) log((mu + s) / (n + s))],
+//    the deviance / 2 (0 where mu = n), summed and divided by sum_i c_i, so
+//    the cost is per detected electron and L-BFGS's relative tolerance means
+//    the same at any flux; dL/du* = w c_i (1 - (n + s) / (mu + s)) u. A floor
+//    of 1e-6 of the plane's mean count per cell is added to s, so a
+//    noiseless detector's dark cells keep the logarithm finite. The weight
+//    w (the covered fraction of the cell) makes a partly covered cell's term
+//    exactly the shifted-Poisson likelihood of the part that is measured.
+//    Saturated and non-finite pixels have w = 0.
 #pragma once
 
 #include <memory>
@@ -28,8 +48,13 @@
 
 namespace nlcs {
 
+// The accepted values of RetrievalOptions::misfit.
+inline constexpr const char* kMisfitChoices[] = {"amplitude", "likelihood"};
+
 struct RetrievalOptions {
   std::string algorithm = "lbfgs";  // "gs" or "lbfgs"
+  // "amplitude" or "likelihood" (above); "likelihood" needs "lbfgs" and no GS polish.
+  std::string misfit = "amplitude";
   int iterations = 300;             // GS iterations, or L-BFGS evaluations per stage
   double tolerance = 1e-10;         // stop when the relative cost change per iteration is below
   // Spatial-frequency stages of "lbfgs" as fractions of the grid's Nyquist band.
@@ -50,6 +75,7 @@ struct RetrievalOptions {
 
 struct RetrievalSummary {
   std::string algorithm;
+  std::string misfit;       // RetrievalOptions::misfit ("amplitude" for GS)
   std::string termination;  // why it stopped (NLopt codes translated)
   int iterations = 0;
   double initial_cost = 0.0;

@@ -286,6 +286,7 @@ Plane StretchChannel(const MeasuredChannel& ch, const StretchPlan& plan) {
   // Unusable pixels carry no information: zero weight, and their cells'
   // flux comes from the cells' valid parts (below).
   RealArray<double> image = ch.electrons;
+  RealArray<double> signed_image;  // unusable pixels 0, negative ones kept; made only if any is negative
   std::vector<Eigen::Index> unusable;  // their indices; the valid-pixel map is made only if any
   double ring_sum = 0.0, all_sum = 0.0, on_grid_sum = 0.0;
   long long ring_count = 0, all_count = 0;
@@ -296,6 +297,7 @@ Plane StretchChannel(const MeasuredChannel& ch, const StretchPlan& plan) {
       const bool saturated = ch.saturation > 0 && v >= ch.saturation;
       if (!std::isfinite(v) || saturated) {
         image(r, c) = 0.0;
+        if (signed_image.size() > 0) signed_image(r, c) = 0.0;
         unusable.push_back(r * image.cols() + c);
         continue;
       }
@@ -305,7 +307,10 @@ Plane StretchChannel(const MeasuredChannel& ch, const StretchPlan& plan) {
       if (ring) ring_sum += v, ++ring_count;
       all_sum += v, ++all_count;
       on_grid_sum += v * on_grid(r, c);
-      if (v < 0) image(r, c) = 0.0;  // read noise below the bias: no flux, still a measurement
+      if (v < 0) {
+        if (signed_image.size() == 0) signed_image = image;  // pixels before (r, c) are final already
+        image(r, c) = 0.0;  // read noise below the bias: no flux, still a measurement
+      }
     }
   }
   if (ring_count > 0 && all_sum > 0.0) {
@@ -331,6 +336,14 @@ Plane StretchChannel(const MeasuredChannel& ch, const StretchPlan& plan) {
   // Flux over the area the valid pixels cover (at the ROI's edge and next to
   // unusable pixels only part of the cell), not spread over the whole cell.
   plane.amplitude *= CoveredAreaScale(plane.weight);
+  // Electrons per cell: e- / m^2 times the cell's area; with negative
+  // pixels kept (one more stretch) where there are any.
+  const double cell_area = target.dx * target.dy;
+  plane.electrons = signed_image.size() == 0
+                        ? RealArray<double>(plane.amplitude * cell_area)
+                        : RealArray<double>(plan.Resample(signed_image) * CoveredAreaScale(plane.weight) * cell_area);
+  plane.cell_variance =
+      ch.pixel_variance * cell_area / std::pow(std::abs(plan.geometry().scale) * plan.geometry().pixel_pitch, 2);
   // Cells outside the ROI hold no measurement; cells fully inside weigh 1.
   plane.weight = WeightFromCoverage(std::move(plane.weight));
   const double total = plane.amplitude.sum();

@@ -34,6 +34,11 @@ struct MeasuredChannel {
   // -rotation about the axis (as the simulator makes it); the stretch turns
   // it back.
   double rotation = 0.0;
+  // e-^2: the variance of one pixel's reading that is not the signal's own
+  // shot noise (read noise, quantisation, the removed dark signal's shot
+  // noise); the sensor sets it from the scene's detector. The likelihood
+  // misfit (retrieval/solver.h) takes it; 0 = a noiseless detector.
+  double pixel_variance = 0.0;
 };
 
 // A plane the reconstructor fits, on the common grid.
@@ -47,6 +52,15 @@ struct Plane {
   // information (saturated, dead, off the ROI), between at the ROI's edge and
   // next to unusable pixels.
   RealArray<double> weight;
+  // The measured electrons per cell, over the area valid pixels cover scaled
+  // to the whole cell as `amplitude` is, but with the pixels' read noise of
+  // either sign kept (unbiased, what a likelihood compares with the model);
+  // `amplitude`^2 is the same with negative pixels taken as 0, normalised.
+  RealArray<double> electrons;
+  // e-^2: the non-signal variance of one whole cell's count, the channel's
+  // pixel_variance times the detector pixels a cell spans
+  // (cell area / (|S| pixel pitch)^2, the same share as its photo-electrons).
+  double cell_variance = 0.0;
   int unusable_pixels = 0;       // saturated or non-finite pixels (zero weight), reported
   // Mean signal on the ROI's outer kEdgeRingPixels-wide ring over the ROI's
   // mean (usable pixels, dark removed): about 0 when the light stays inside

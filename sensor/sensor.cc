@@ -125,6 +125,7 @@ std::vector<MeasuredChannel> Sensor::Measure(const std::vector<RealArray<double>
     m.scale = ch.scale;
     m.fraunhofer_distance = ch.fraunhofer_distance;
     m.saturation = saturation_;
+    m.pixel_variance = pixel_variance;
     m.axis_x = ch.axis_x;
     m.axis_y = ch.axis_y;
     m.rotation = ch.rotation;

@@ -355,6 +355,36 @@ NLCS_SIMD_CLONES double MisfitGradient(std::complex<T>* v, const T* a, const T* 
   return misfit;
 }
 
+namespace {
+
+// x - log(1 + x), x > -1. Below |x| = 0.01 the two terms cancel to ~x^2/2
+// and their difference would keep only ~2 eps / |x| of its digits (1e-5 in
+// float at x = 1e-2), so it comes from the series there, whose first
+// omitted term, x^8/8, is below 3e-13 of the sum.
+template <typename T>
+T XMinusLog1p(T x) {
+  if (std::abs(x) < T(0.01)) {
+    return x * x * (T(1) / 2 - x * (T(1) / 3 - x * (T(1) / 4 - x * (T(1) / 5 - x * (T(1) / 6 - x / 7)))));
+  }
+  return x - std::log1p(x);
+}
+
+}  // namespace
+
+template <typename T>
+double LikelihoodGradient(std::complex<T>* v, const T* ns, const T* w, T c, T s, std::ptrdiff_t count) {
+  double misfit = 0.0;
+  for (std::ptrdiff_t k = 0; k < count; ++k) {
+    const T mu = c * std::norm(v[k]) + s;
+    // mu - ns - ns log(mu / ns) = ns (x - log1p(x)) with x = mu / ns - 1,
+    // which keeps its digits when mu is close to ns (a converged fit).
+    const T x = (mu - ns[k]) / ns[k];
+    misfit += static_cast<double>(w[k] * ns[k] * XMinusLog1p(x));
+    v[k] *= w[k] * c * ((mu - ns[k]) / mu);
+  }
+  return misfit;
+}
+
 template <typename T>
 double ReplaceAmplitude(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count) {
   double misfit = 0.0;
@@ -460,6 +490,10 @@ template double ReplaceAmplitude<float>(std::complex<float>*, const float*, cons
                                         std::ptrdiff_t);
 template double ReplaceAmplitude<double>(std::complex<double>*, const double*, const double*,
                                          std::ptrdiff_t);
+template double LikelihoodGradient<float>(std::complex<float>*, const float*, const float*, float, float,
+                                         std::ptrdiff_t);
+template double LikelihoodGradient<double>(std::complex<double>*, const double*, const double*, double, double,
+                                          std::ptrdiff_t);
 template double MisfitGradient<float>(std::complex<float>*, const float*, const float*, std::ptrdiff_t);
 template double MisfitGradient<double>(std::complex<double>*, const double*, const double*, std::ptrdiff_t);
 template void ReplacePupilAmplitude<float>(std::complex<float>*, const float*, std::ptrdiff_t);

@@ -33,6 +33,15 @@ void ReplacePupilAmplitude(std::complex<T>* v, const T* p, std::ptrdiff_t count)
 template <typename T>
 double MisfitGradient(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t count);
 
+// The likelihood misfit and its gradient field (retrieval/solver.h says
+// which model): with mu = c |v|^2 + s (expected counts plus the cell's
+// non-signal variance s > 0) and ns > 0 the shifted measured counts,
+// returns sum w [mu - ns - ns log(mu / ns)] (the deviance / 2, 0 at mu = ns)
+// and sets v <- w c (1 - ns / mu) v = dL/dv*. Plain scalar code: the float
+// arithmetic's x - log1p(x) for small x is taken from its series.
+template <typename T>
+double LikelihoodGradient(std::complex<T>* v, const T* ns, const T* w, T c, T s, std::ptrdiff_t count);
+
 // v[i][j] <- v[i][j] hy[i] hx[j] on ny rows of nx samples: a transfer
 // function that factors into y and x parts, as a Fresnel transfer function
 // exp(-i pi lambda z (fx^2 + fy^2)) does, costs 2 x nx + ny values in memory
