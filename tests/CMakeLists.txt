@@ -52,6 +52,10 @@ nlcs_add_test(imat_badinput_tests LABEL badinput SOURCES badinput/imat_input_tes
 nlcs_add_test(sensor_physics_tests LABEL physics SOURCES physics/sensor_test.cc
   LIBS nlcs::calib nlcs::sensor nlcs::sim COST 25)
 
+# The likelihood misfit: its gradient, the stretch's counts, a noisy retrieval (issue 22, item 1).
+nlcs_add_test(likelihood_tests LABEL physics SOURCES physics/likelihood_test.cc
+  LIBS nlcs::sensor nlcs::sim COST 20)
+
 # Closed loop (issue 7, item 1).
 nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim COST 40)
 # The real-time reconstructor (issue 7): its own program, because it counts
