@@ -303,11 +303,14 @@ ImatRecord MeasureInteractionMatrices(const PokeSource& pokes, const Scene& scen
   if (!scene.dm.enabled) throw InvalidArgument("scene '" + scene.name + "' has no [dm]: pokes need one");
   RetrievalOptions cold;
   cold.algorithm = scene.retrieval.algorithm;
+  cold.misfit = scene.retrieval.misfit;
   cold.iterations = scene.retrieval.iterations;
   RetrievalOptions warm = cold;
   if (options.poke_iterations > 0) warm.iterations = options.poke_iterations;
   warm.stages = options.poke_stages;
   if (!options.poke_algorithm.empty()) warm.algorithm = options.poke_algorithm;
+  // GS pokes replace amplitudes: they minimise no likelihood.
+  if (warm.algorithm == "gs") warm.misfit = "amplitude";
   PhaseSensor sensor(scene, cold, warm);
   const Grid& grid = sensor.grid();
   const DeformableMirror dm(scene.dm, grid, scene.relay.beam_diameter);

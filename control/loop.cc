@@ -94,6 +94,7 @@ class RetrievalSensor : public LoopSensor {
   static RetrievalOptions Cold(const Scene& scene) {
     RetrievalOptions o;
     o.algorithm = scene.retrieval.algorithm;
+    o.misfit = scene.retrieval.misfit;
     o.iterations = scene.retrieval.iterations;
     return o;
   }

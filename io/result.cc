@@ -125,6 +125,7 @@ void WriteAll(const h5::File& f, const ResultRecord& r) {
   const h5::Group summary = entry.CreateGroup("summary", "NXcollection");
   summary.SetAttribute("warnings", r.warnings);
   summary.SetAttribute("algorithm", r.algorithm);
+  summary.SetAttribute("misfit", r.misfit);
   summary.SetAttribute("precision", r.precision);
   summary.SetAttribute("termination", r.termination);
   summary.SetAttribute("iterations", r.iterations);
@@ -154,7 +155,8 @@ void WriteResult(const OutputTarget& target, const ResultRecord& record) {
 }
 
 nlohmann::json ResultSummaryJson(const ResultRecord& r) {
-  nlohmann::json o = {{"algorithm", r.algorithm},   {"precision", r.precision},
+  nlohmann::json o = {{"algorithm", r.algorithm},   {"misfit", r.misfit},
+                      {"precision", r.precision},
                       {"unwrap", r.unwrap},         {"termination", r.termination},
                       {"iterations", r.iterations}, {"final_cost", r.final_cost},
                       {"seconds", r.seconds}};
@@ -273,6 +275,8 @@ ResultRecord ReadResult(const std::string& path, bool images) {
   const h5::Group summary = entry.OpenGroup("summary");
   r.warnings = summary.StringsAttribute("warnings");
   r.algorithm = summary.StringAttribute("algorithm");
+  // Results written before the likelihood misfit existed minimised the amplitude.
+  r.misfit = summary.HasAttribute("misfit") ? summary.StringAttribute("misfit") : "amplitude";
   r.precision = summary.StringAttribute("precision");
   r.termination = summary.StringAttribute("termination");
   r.iterations = static_cast<int>(summary.IntAttribute("iterations"));

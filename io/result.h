@@ -49,6 +49,7 @@ struct ResultRecord {
   std::string precision = "double";    // the solver's arithmetic: "double" or "float"
   // Solver summary.
   std::string algorithm, termination;
+  std::string misfit = "amplitude";  // what the solver minimised: "amplitude" or "likelihood"
   int iterations = 0;
   double initial_cost = 0.0, final_cost = 0.0, seconds = 0.0;
   std::vector<double> cost_history;

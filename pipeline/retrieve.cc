@@ -87,6 +87,7 @@ struct ChannelFrames {
 PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& scene) {
   PhaseSensorOptions o;
   o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
+  o.cold.misfit = request.misfit.value_or(scene.retrieval.misfit);
   o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
   o.cold.progress = request.progress;
   o.warm = o.cold;
@@ -295,6 +296,7 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
   for (double& c : z) c /= kTwoPi;
   r.zernike_waves = z;
   r.algorithm = result.summary.algorithm;
+  r.misfit = result.summary.misfit;
   r.termination = result.summary.termination;
   r.iterations = result.summary.iterations;
   r.initial_cost = result.summary.initial_cost;

@@ -23,6 +23,7 @@ struct RetrieveRequest {
   std::vector<std::string> overrides;     // --set on the scene
   int frame = 0;
   std::optional<std::string> algorithm;   // overrides retrieval.algorithm
+  std::optional<std::string> misfit;      // overrides retrieval.misfit
   std::optional<int> iterations;          // overrides retrieval.iterations
   std::string png_dir;                    // empty = no pictures
   // FITS images of the result (RetrieveFitsFiles) go here; empty = none.

@@ -104,6 +104,7 @@ RetrieveRequest MakeRequest(const py::object& algorithm, const py::object& itera
 py::dict Summary(const ResultRecord& r) {
   py::dict s;
   s["algorithm"] = r.algorithm;
+  s["misfit"] = r.misfit;
   s["iterations"] = r.iterations;
   s["initial_cost"] = r.initial_cost;
   s["final_cost"] = r.final_cost;

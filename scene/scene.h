@@ -194,6 +194,7 @@ struct RetrievalConfig {
   int grid = 256;
   std::optional<double> pitch;  // m; none = the detector pixel pitch
   std::string algorithm = "lbfgs";  // or "gs"
+  std::string misfit = "amplitude";  // or "likelihood" (retrieval/solver.h; lbfgs only)
   int iterations = 300;
 
   bool operator==(const RetrievalConfig&) const = default;

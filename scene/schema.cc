@@ -1170,9 +1170,17 @@ const std::vector<KeySpec>& Table() {
        .doc_table = "retrieval",
        .type = V::kChoice,
        .choices = {"lbfgs", "gs"},
-       .doc = "`lbfgs`: coarse-to-fine L-BFGS on the amplitude misfit; `gs`: multi-plane "
+       .doc = "`lbfgs`: coarse-to-fine L-BFGS on `misfit`; `gs`: multi-plane "
               "Gerchberg-Saxton",
        .field = NLCS_FIELD(retrieval.algorithm)},
+      {.key = "retrieval.misfit",
+       .doc_table = "retrieval",
+       .type = V::kChoice,
+       .choices = {"amplitude", "likelihood"},
+       .doc = "what `lbfgs` minimises: `amplitude`, the squared amplitude difference, every pixel alike; "
+              "`likelihood`, the detector's negative log-likelihood (photon shot noise plus read, "
+              "quantisation and dark noise, shifted-Poisson; needs `algorithm = \"lbfgs\"`)",
+       .field = NLCS_FIELD(retrieval.misfit)},
       {.key = "retrieval.iterations",
        .doc_table = "retrieval",
        .type = V::kInteger,

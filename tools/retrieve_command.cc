@@ -36,8 +36,8 @@ void PrintWarnings(const ResultRecord& r) {
 }
 
 void PrintReport(const ResultRecord& r, const std::string& path) {
-  std::printf("retrieved frame %d of %s with %s: %d iterations, %.3g s, cost %.3g -> %.3g (%s)\n",
-              r.frame, r.input_path.c_str(), r.algorithm.c_str(), r.iterations, r.seconds,
+  std::printf("retrieved frame %d of %s with %s (%s misfit): %d iterations, %.3g s, cost %.3g -> %.3g (%s)\n",
+              r.frame, r.input_path.c_str(), r.algorithm.c_str(), r.misfit.c_str(), r.iterations, r.seconds,
               r.initial_cost, r.final_cost, r.termination.c_str());
   if (r.residual) {
     std::printf("residual against truth: %.4f waves RMS (%.4f without tip/tilt)\n",
@@ -53,6 +53,9 @@ void PrintReport(const ResultRecord& r, const std::string& path) {
 // --unwrap and --precision: checked before any work (nlcs run simulates first).
 void AddSolverChoices(po::options_description& options, RetrieveRequest* request) {
   options.add_options()
+      ("misfit", po::value<std::string>()->notifier([request](const std::string& v) { request->misfit = v; }),
+       "what L-BFGS minimises: \"amplitude\" (squared amplitude difference) or \"likelihood\" (the "
+       "detector's Poisson + read-noise likelihood; retrieval/solver.h) (default: the scene's retrieval.misfit)")
       ("unwrap", po::value(&request->unwrap)->default_value(request->unwrap),
        "unwrapper of a GS phase: \"reliability\" (Herraez 2002) or \"least-squares\" "
        "(Ghiglia & Romero 1994)")
@@ -70,6 +73,7 @@ void CheckSolverChoices(const RetrieveRequest& request) {
     throw po::error(std::string(option) + " '" + value + "': must be " + list);
   };
   check("--unwrap", request.unwrap, kUnwrapChoices);
+  if (request.misfit) check("--misfit", *request.misfit, kMisfitChoices);
   check("--precision", request.precision, kPrecisionChoices);
 }
 

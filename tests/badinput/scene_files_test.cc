@@ -92,6 +92,9 @@ TEST_CASE("command-line overrides: bad assignments, unknown keys, bad values") {
   CHECK(message("lens.focal_length=\"-5 mm\"") ==
         "--set lens.focal_length=\"-5 mm\": lens.focal_length = \"-5 mm\": must be in [1e-06, "
         "1000] m");
+  CHECK(message("retrieval.misfit=\"poisson\"") ==
+        "--set retrieval.misfit=\"poisson\": retrieval.misfit = \"poisson\": must be one of \"amplitude\", "
+        "\"likelihood\"");
   CHECK(message("lens=3") == "--set lens=3: 'lens' is a section; set one of its keys, e.g. "
                              "lens.focal_length");
 }

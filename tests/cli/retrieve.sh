@@ -74,6 +74,21 @@ assert abs(l["zernike_noll"][7] - r["zernike_noll"][7]) < 0.01 * abs(r["zernike_
 print("precision/unwrap ok: GS residual double", d["residual_rms_waves"], "float", f["residual_rms_waves"])
 PYEOF
 
+# --misfit likelihood (and retrieval.misfit through --set) reaches the solver and is recorded.
+"$NLCS" retrieve lab.h5 -o likelihood.h5 --iterations 20 --misfit likelihood --json > likelihood.json
+"$NLCS" retrieve lab.h5 -o likelihood-set.h5 --iterations 20 --set retrieval.misfit='"likelihood"' \
+  | grep -q "with lbfgs (likelihood misfit)"
+$PY - <<'PYEOF'
+import json, h5py
+j = json.load(open("likelihood.json"))
+assert j["misfit"] == "likelihood", j
+assert json.load(open("result.json"))["misfit"] == "amplitude"
+for name in ("likelihood.h5", "likelihood-set.h5"):
+    assert h5py.File(name, "r")["entry/summary"].attrs["misfit"] == "likelihood", name
+assert h5py.File("result.h5", "r")["entry/summary"].attrs["misfit"] == "amplitude"
+print("misfit ok: likelihood residual", j["residual_rms_waves"])
+PYEOF
+
 # A bad choice: exit 2, one line naming the option and the choices, nothing written.
 expect_usage() {  # expect_usage TEXT args...
   local text=$1
@@ -87,6 +102,7 @@ expect_usage() {  # expect_usage TEXT args...
 expect_usage "--unwrap 'bogus': must be 'reliability' or 'least-squares'" \
   retrieve lab.h5 -o bad.h5 --unwrap bogus
 expect_usage "--precision 'half': must be 'double' or 'float'" retrieve lab.h5 -o bad.h5 --precision half
+expect_usage "--misfit 'poisson': must be 'amplitude' or 'likelihood'" retrieve lab.h5 -o bad.h5 --misfit poisson
 [ ! -e bad.h5 ] || { echo "a refused retrieve left bad.h5"; exit 1; }
 expect_usage "--precision 'single': must be 'double' or 'float'" \
   run "$SRC/scenes/lab-f500.toml" -o run-bad --precision single
