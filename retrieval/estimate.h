@@ -12,7 +12,8 @@ namespace nlcs {
 // Peak memory of one retrieval on a grid x grid common grid with
 // `num_planes` planes in `precision` ("double" or "float"), and of what a
 // retrieve does around it: the stretched planes (double), the solver's
-// prepared planes and five work fields (in `precision`), L-BFGS's history
+// prepared planes (with the likelihood misfit's counts) and five work
+// fields (in `precision`), L-BFGS's history
 // (`algorithm` "lbfgs": ten pairs of double vectors), and the result's
 // phases, mask, unwrapping and pictures. Drivers name retrieval.grid.
 ResourceEstimate EstimateRetrieval(int grid, int num_planes, std::string_view algorithm,
