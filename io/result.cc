@@ -49,7 +49,8 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r) {
   g.SetAttribute("axes", std::vector<std::string>{".", "y", "x"});  // [plane, y, x] stacks
   g.SetAttribute("wavelength_m", r.wavelength);
   const size_t n = r.solver_planes.size(), cells = static_cast<size_t>(r.grid.nx) * r.grid.ny;
-  std::vector<double> amplitude(n * cells), weight(n * cells), z_eff(n), scale(n), focal_distance(n);
+  std::vector<double> amplitude(n * cells), weight(n * cells), electrons(n * cells), z_eff(n), scale(n),
+      focal_distance(n), cell_variance(n);
   std::vector<std::int64_t> focal(n);
   std::vector<std::string> names(n);
   for (size_t p = 0; p < n; ++p) {
@@ -58,7 +59,11 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r) {
                    plane.weight.rows() == r.grid.ny && plane.weight.cols() == r.grid.nx,
                "solver plane ", plane.name, " is ", plane.amplitude.cols(), " x ", plane.amplitude.rows(),
                ", the grid ", r.grid.nx, " x ", r.grid.ny);
+    NLCS_CHECK(plane.electrons.rows() == r.grid.ny && plane.electrons.cols() == r.grid.nx, "solver plane ",
+               plane.name, " has electrons of ", plane.electrons.cols(), " x ", plane.electrons.rows());
     std::copy(plane.amplitude.data(), plane.amplitude.data() + cells, amplitude.begin() + p * cells);
+    std::copy(plane.electrons.data(), plane.electrons.data() + cells, electrons.begin() + p * cells);
+    cell_variance[p] = plane.cell_variance;
     std::copy(plane.weight.data(), plane.weight.data() + cells, weight.begin() + p * cells);
     names[p] = plane.name;
     focal[p] = plane.focal ? 1 : 0;
@@ -68,11 +73,13 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r) {
   }
   g.SetAttribute("names", names);
   const h5::Dims stack = {n, static_cast<std::uint64_t>(r.grid.ny), static_cast<std::uint64_t>(r.grid.nx)};
-  for (const auto& [name, data, what] :
-       {std::tuple{"amplitude", &amplitude, "sqrt of the stretched intensity, unit power (sum of squares 1) per plane"},
-        std::tuple{"weight", &weight, "fraction of each cell that valid pixels cover (0..1)"}}) {
+  for (const auto& [name, data, what, units] :
+       {std::tuple{"amplitude", &amplitude, "sqrt of the stretched intensity, unit power (sum of squares 1) per plane",
+                   "1"},
+        std::tuple{"weight", &weight, "fraction of each cell that valid pixels cover (0..1)", "1"},
+        std::tuple{"electrons", &electrons, "electrons per cell, read noise of either sign kept", "e-"}}) {
     const h5::Dataset d = g.Write(name, data->data(), stack);
-    d.SetAttribute("units", "1");
+    d.SetAttribute("units", units);
     d.SetAttribute("pitch_m", r.grid.dx);
     d.SetAttribute("plane", "z_eff");
     d.SetAttribute("long_name", what);
@@ -83,6 +90,7 @@ void WriteSolverInput(const h5::Group& entry, const ResultRecord& r) {
   g.Write("scale", scale.data(), {n}, false).SetAttribute("units", "1");
   g.Write("focal_distance", focal_distance.data(), {n}, false).SetAttribute("units", "m");
   g.Write("focal", focal.data(), {n}, false).SetAttribute("units", "1");
+  g.Write("cell_variance", cell_variance.data(), {n}, false).SetAttribute("units", "e-^2");
   NLCS_CHECK(r.pupil_amplitude.rows() == r.grid.ny && r.pupil_amplitude.cols() == r.grid.nx,
              "pupil amplitude of ", r.pupil_amplitude.cols(), " x ", r.pupil_amplitude.rows(), " on ",
              r.grid.Describe());
@@ -221,9 +229,20 @@ void ReadSolverInput(const h5::Group& g, const std::string& path, bool images, R
     plane.scale = scale[p];
     plane.focal_distance = focal_distance[p];
   }
+  // Files written before the likelihood misfit hold no counts.
+  const bool counts = g.Has("electrons") && g.Has("cell_variance");
+  if (counts) {
+    const std::vector<double> v = ReadVector(g, "cell_variance");
+    if (v.size() != n) {
+      throw IoError(Concat(path, ":/entry/solver_input/cell_variance: ", v.size(), " value(s) for ", n,
+                           " plane(s); the file is damaged: make it again"));
+    }
+    for (size_t p = 0; p < n; ++p) r->solver_planes[p].cell_variance = v[p];
+  }
   if (!images) return;
   const size_t cells = static_cast<size_t>(r->grid.nx) * r->grid.ny;
-  for (const char* name : {"amplitude", "weight"}) {
+  for (const char* name : {"amplitude", "weight", "electrons"}) {
+    if (name[0] == 'e' && !counts) continue;
     const h5::Dataset d = g.OpenDataset(name);
     d.StringAttribute("units");
     const double pitch = d.DoubleAttribute("pitch_m");
@@ -233,10 +252,11 @@ void ReadSolverInput(const h5::Group& g, const std::string& path, bool images, R
                            "; the file is damaged: make it again"));
     }
     const std::vector<double> v = d.Read<double>(&expect);
-    CheckFinite(v, r->grid.nx, d.Where(), name, "1");
+    CheckFinite(v, r->grid.nx, d.Where(), name, name[0] == 'e' ? "e-" : "1");
     for (size_t p = 0; p < n; ++p) {
       RealArray<double> a = Eigen::Map<const RealArray<double>>(v.data() + p * cells, r->grid.ny, r->grid.nx);
-      (name[0] == 'a' ? r->solver_planes[p].amplitude : r->solver_planes[p].weight) = std::move(a);
+      SolverPlane& plane = r->solver_planes[p];
+      (name[0] == 'a' ? plane.amplitude : name[0] == 'w' ? plane.weight : plane.electrons) = std::move(a);
     }
   }
   r->pupil_amplitude = ReadImage(g, "pupil_amplitude", &r->grid);

@@ -30,6 +30,10 @@ struct SolverPlane {
   double focal_distance = 0.0; // m: B, at focus only (else 0)
   RealArray<double> amplitude; // sqrt of intensity on the grid, unit power (sum of squares 1)
   RealArray<double> weight;    // 0..1: the fraction of each cell valid pixels cover
+  // e- per cell, read noise of either sign kept (Plane::electrons): what the
+  // likelihood misfit compares with; empty in files written before it.
+  RealArray<double> electrons;
+  double cell_variance = 0.0;  // e-^2: each cell's non-signal variance (Plane::cell_variance)
 };
 
 struct ResultRecord {

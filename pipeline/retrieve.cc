@@ -315,7 +315,8 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
   for (size_t c = 0; c < planes.size(); ++c) {
     const Plane& p = planes[c];
     r.solver_planes.push_back({p.name, p.focal, p.focal ? 0.0 : p.z_eff, channels[c].scale.value_or(0.0),
-                               p.focal ? p.focal_distance : 0.0, p.amplitude, p.weight});
+                               p.focal ? p.focal_distance : 0.0, p.amplitude, p.weight, p.electrons,
+                               p.cell_variance});
   }
   r.pupil_amplitude = sensor.pupil();
   r.warnings = std::move(warnings);

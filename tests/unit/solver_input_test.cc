@@ -58,6 +58,9 @@ TEST_CASE("the result's solver input is the sensor's stretch of the dataset, and
     CHECK(s.scale == *sensor.channels()[c].scale);
     CHECK((s.amplitude == planes[c].amplitude).all());
     CHECK((s.weight == planes[c].weight).all());
+    CHECK((s.electrons == planes[c].electrons).all());
+    CHECK(s.cell_variance == planes[c].cell_variance);
+    CHECK(s.cell_variance > 0.0);  // the lab scene's camera has read noise
   }
 
   // The rerun from the file alone: the same solver, options and planes.
@@ -101,6 +104,8 @@ TEST_CASE("the result's solver input is the sensor's stretch of the dataset, and
   REQUIRE(brief.solver_planes.size() == planes.size());
   CHECK(brief.solver_planes[0].z_eff == planes[0].z_eff);
   CHECK(brief.solver_planes[0].amplitude.size() == 0);
+  CHECK(brief.solver_planes[0].electrons.size() == 0);
+  CHECK(brief.solver_planes[0].cell_variance == planes[0].cell_variance);
   CHECK(brief.pupil_amplitude.size() == 0);
 }
 
