@@ -286,13 +286,18 @@ void DefineRuns(py::module_& m) {
               d["focal_distance"] = p.focal_distance;
               d["amplitude"] = OnGrid(View(p.amplitude, self), r.grid, "1", "z_eff");
               d["weight"] = OnGrid(View(p.weight, self), r.grid, "1", "z_eff");
+              if (p.electrons.size() > 0) {
+                d["electrons"] = OnGrid(View(p.electrons, self), r.grid, "e-", "z_eff");
+                d["cell_variance"] = p.cell_variance;
+              }
               planes.append(std::move(d));
             }
             return planes; },
                              "What the solver saw, per channel (scene order): dicts of name, focal, z_eff (m, 0 at "
                              "focus), scale (S, 0 at focus), focal_distance (m, at focus), amplitude (the plane "
-                             "stretched onto the grid, sqrt of intensity, unit power) and weight (0..1); empty for "
-                             "a result file written before they were stored.")
+                             "stretched onto the grid, sqrt of intensity, unit power), weight (0..1) and, where the "
+                             "file has them, electrons (e- per cell, read noise of either sign kept) and "
+                             "cell_variance (e-^2); empty for a result file written before they were stored.")
       .def_property_readonly("pupil_amplitude", [](py::object self) -> py::object {
             const auto& r = self.cast<const ResultRecord&>();
             if (r.pupil_amplitude.size() == 0) return py::none();
