@@ -29,3 +29,7 @@ add_executable(bench_acquire acquire_bench.cc)
 find_package(OpenMP REQUIRED)
 target_link_libraries(bench_acquire PRIVATE nlcs::hw_simulated OpenMP::OpenMP_CXX)
 target_compile_definitions(bench_acquire PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The L-BFGS evaluation with the likelihood misfit against the amplitude one (a plain timed program).
+add_executable(bench_misfit misfit_bench.cc)
+target_link_libraries(bench_misfit PRIVATE nlcs::retrieval)

@@ -357,32 +357,76 @@ NLCS_SIMD_CLONES double MisfitGradient(std::complex<T>* v, const T* a, const T* 
 
 namespace {
 
-// x - log(1 + x), x > -1. Below |x| = 0.01 the two terms cancel to ~x^2/2
-// and their difference would keep only ~2 eps / |x| of its digits (1e-5 in
-// float at x = 1e-2), so it comes from the series there, whose first
-// omitted term, x^8/8, is below 3e-13 of the sum.
+// log(y) for normal y > 0, branch-free so that the likelihood's loop
+// vectorises (std::log does not, without -ffast-math): y = 2^e m with m in
+// [sqrt(1/2), sqrt(2)), log m = 2 atanh(t) = 2 t (1 + t^2/3 + t^4/5 + ...),
+// t = (m - 1) / (m + 1), |t| <= 0.172, so t^2 <= 0.0295 and the series'
+// first omitted term is below 3e-17 of the sum (double, 11 terms) or 4e-9
+// (float, 6). The exponent comes out of the bits by the 2^52 (2^23) trick,
+// which needs no integer-to-float conversion.
 template <typename T>
-T XMinusLog1p(T x) {
-  if (std::abs(x) < T(0.01)) {
-    return x * x * (T(1) / 2 - x * (T(1) / 3 - x * (T(1) / 4 - x * (T(1) / 5 - x * (T(1) / 6 - x / 7)))));
+[[gnu::always_inline]] inline T Log(T y) {
+  using Bits = std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>;
+  constexpr int kMantissaBits = sizeof(T) == 4 ? 23 : 52;
+  constexpr Bits kMantissa = (Bits(1) << kMantissaBits) - 1;
+  constexpr Bits kOne = std::bit_cast<Bits>(T(1));
+  constexpr Bits kShifter = std::bit_cast<Bits>(T(Bits(1) << kMantissaBits));  // 2^52 (2^23)
+  constexpr T kBias = T(sizeof(T) == 4 ? 127 : 1023);
+  const Bits b = std::bit_cast<Bits>(y);
+  T e = std::bit_cast<T>(Bits((b >> kMantissaBits) | kShifter)) - T(Bits(1) << kMantissaBits) - kBias;
+  T m = std::bit_cast<T>(Bits((b & kMantissa) | kOne));
+  const bool high = m > T(1.4142135623730951);
+  m = high ? T(0.5) * m : m;
+  e = high ? e + T(1) : e;
+  const T t = (m - T(1)) / (m + T(1)), t2 = t * t;
+  T series;
+  if constexpr (sizeof(T) == 4) {
+    series = T(1) + t2 * (T(1) / 3 + t2 * (T(1) / 5 + t2 * (T(1) / 7 + t2 * (T(1) / 9 + t2 * (T(1) / 11)))));
+  } else {
+    series = 1 / 21.0;
+    for (int k = 9; k >= 0; --k) series = 1.0 / (2 * k + 1) + t2 * series;
   }
-  return x - std::log1p(x);
+  return e * T(0.6931471805599453) + T(2) * t * series;
+}
+
+// Inlined into each clone of LikelihoodGradient.
+template <typename T>
+[[gnu::always_inline]] inline double LikelihoodLoop(std::complex<T>* v, const T* ns, const T* w, T c, T s,
+                                                    std::ptrdiff_t count) {
+  T* x = reinterpret_cast<T*>(v);
+  double misfit = 0.0;
+  for (std::ptrdiff_t begin = 0; begin < count; begin += kChunk) {
+    const std::ptrdiff_t end = std::min(count, begin + kChunk);
+    T part = 0;
+#pragma omp simd reduction(+ : part)
+    for (std::ptrdiff_t k = begin; k < end; ++k) {
+      const T re = x[2 * k], im = x[2 * k + 1];
+      const T mu = c * (re * re + im * im) + s;
+      const T inv = T(1) / ns[k];
+      // mu - ns - ns log(mu / ns) = ns (d - log(1 + d)), d = mu / ns - 1:
+      // below |d| = 0.01 the two terms cancel to ~d^2/2 and their difference
+      // would keep only ~2 eps / |d| of its digits, so it comes from the
+      // series there (first omitted term d^8/8: < 3e-13 of the sum).
+      const T d = (mu - ns[k]) * inv;
+      const T series =
+          d * d * (T(1) / 2 - d * (T(1) / 3 - d * (T(1) / 4 - d * (T(1) / 5 - d * (T(1) / 6 - d / 7)))));
+      const T direct = d - Log(mu * inv);
+      part += w[k] * ns[k] * (std::abs(d) < T(0.01) ? series : direct);
+      const T f = w[k] * c * ((mu - ns[k]) / mu);
+      x[2 * k] = re * f;
+      x[2 * k + 1] = im * f;
+    }
+    misfit += static_cast<double>(part);
+  }
+  return misfit;
 }
 
 }  // namespace
 
 template <typename T>
-double LikelihoodGradient(std::complex<T>* v, const T* ns, const T* w, T c, T s, std::ptrdiff_t count) {
-  double misfit = 0.0;
-  for (std::ptrdiff_t k = 0; k < count; ++k) {
-    const T mu = c * std::norm(v[k]) + s;
-    // mu - ns - ns log(mu / ns) = ns (x - log1p(x)) with x = mu / ns - 1,
-    // which keeps its digits when mu is close to ns (a converged fit).
-    const T x = (mu - ns[k]) / ns[k];
-    misfit += static_cast<double>(w[k] * ns[k] * XMinusLog1p(x));
-    v[k] *= w[k] * c * ((mu - ns[k]) / mu);
-  }
-  return misfit;
+NLCS_SIMD_CLONES double LikelihoodGradient(std::complex<T>* v, const T* ns, const T* w, T c, T s,
+                                           std::ptrdiff_t count) {
+  return LikelihoodLoop(v, ns, w, c, s, count);
 }
 
 template <typename T>

@@ -37,8 +37,9 @@ double MisfitGradient(std::complex<T>* v, const T* a, const T* w, std::ptrdiff_t
 // which model): with mu = c |v|^2 + s (expected counts plus the cell's
 // non-signal variance s > 0) and ns > 0 the shifted measured counts,
 // returns sum w [mu - ns - ns log(mu / ns)] (the deviance / 2, 0 at mu = ns)
-// and sets v <- w c (1 - ns / mu) v = dL/dv*. Plain scalar code: the float
-// arithmetic's x - log1p(x) for small x is taken from its series.
+// and sets v <- w c (1 - ns / mu) v = dL/dv*. Branch-free (a logarithm of
+// its own, gs_kernels.cc) so that it vectorises; near mu = ns the term
+// comes from its series, which keeps its digits.
 template <typename T>
 double LikelihoodGradient(std::complex<T>* v, const T* ns, const T* w, T c, T s, std::ptrdiff_t count);
 

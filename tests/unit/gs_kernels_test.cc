@@ -279,3 +279,58 @@ TEST_CASE("PupilRowBand: the rows holding the pupil, or none when that is every 
   pupil(0, 2) = pupil(15, 11) = 1e-300;  // any non-zero sample counts: the band would be every row
   CHECK_FALSE(internal::PupilRowBand<double>(pupil, FftRigor::kEstimate).has_value());
 }
+
+namespace {
+
+// LikelihoodGradient against the per-sample formula in long double with
+// std::log: counts from far below to far above the model (d = mu / ns - 1
+// from -0.999 to 1e3, and |d| < 0.01 where the series takes over), on
+// both sides of the series' switch, and fractional and zero weights.
+template <typename T>
+void CheckLikelihoodKernel(double tolerance) {
+  std::mt19937_64 rng(22);
+  std::uniform_real_distribution<double> u01;
+  const std::ptrdiff_t count = 3000;  // more than one chunk
+  std::vector<std::complex<T>> v(count), expected(count);
+  std::vector<T> ns(count), w(count);
+  const T c = T(5e4), s = T(3.5);
+  long double sum = 0;
+  for (std::ptrdiff_t k = 0; k < count; ++k) {
+    v[k] = std::complex<T>(T(u01(rng) * 0.02), T(u01(rng) * 0.02));
+    const long double mu = (long double)c * std::norm(std::complex<long double>(v[k])) + s;
+    // ns = mu / (1 + d) with log10(1 + d) spread over [-3, 3], a tenth very close to mu.
+    const double d = k % 10 == 0 ? (u01(rng) - 0.5) * 0.03 : std::pow(10.0, 6.0 * u01(rng) - 3.0) - 1.0;
+    ns[k] = T(mu / (1.0L + d));
+    w[k] = k % 7 == 0 ? T(0) : k % 3 == 0 ? T(u01(rng)) : T(1);
+    const long double n = ns[k];
+    sum += w[k] * (mu - n - n * std::log(mu / n));
+    expected[k] = std::complex<T>(std::complex<long double>(v[k]) * ((long double)w[k] * c * (1.0L - n / mu)));
+  }
+  const std::vector<std::complex<T>> v0 = v;
+  const double misfit = internal::LikelihoodGradient(v.data(), ns.data(), w.data(), c, s, count);
+  CHECK(misfit == doctest::Approx(double(sum)).epsilon(tolerance));
+  // The gradient against its value plus its scale w c |v|: near mu = ns
+  // the factor 1 - ns / mu is a difference of nearly equal numbers, which no
+  // arithmetic resolves better than T's rounding of mu.
+  double worst = 0.0;
+  for (std::ptrdiff_t k = 0; k < count; ++k) {
+    const double scale = std::max(std::abs(std::complex<double>(expected[k])) +
+                                      double(w[k]) * double(c) * std::abs(std::complex<double>(v0[k])),
+                                  1e-30);
+    worst = std::max(worst, std::abs(std::complex<double>(v[k]) - std::complex<double>(expected[k])) / scale);
+  }
+  MESSAGE(std::string(sizeof(T) == 4 ? "float" : "double"), ": misfit ", std::abs(misfit / double(sum) - 1.0),
+          " relative, gradient ", worst);
+  CHECK(worst < tolerance);
+}
+
+}  // namespace
+
+TEST_CASE("likelihood kernel matches the per-sample formula (long double, std::log), float and double") {
+  // Double: the own logarithm's series is exact to ~3e-17 and each sample
+  // rounds a few times (~1e-16 each; measured 4e-16); 1e-13 is the check.
+  // Float: ~6e-8 per operation, a few per sample, and partial sums over
+  // chunks of 1024 in float (measured 2e-7); 2e-6 is the check.
+  CheckLikelihoodKernel<double>(1e-13);
+  CheckLikelihoodKernel<float>(2e-6);
+}
