@@ -33,3 +33,7 @@ target_compile_definitions(bench_acquire PRIVATE NLCS_SOURCE_DIR="${PROJECT_SOUR
 # How the retrieval's cost grows with N, and a second FFTW thread at 1024^2 (a plain timed program).
 add_executable(bench_scaling scaling_bench.cc)
 target_link_libraries(bench_scaling PRIVATE nlcs::retrieval)
+
+# The L-BFGS evaluation with the likelihood misfit against the amplitude one (a plain timed program).
+add_executable(bench_misfit misfit_bench.cc)
+target_link_libraries(bench_misfit PRIVATE nlcs::retrieval)

@@ -310,6 +310,8 @@ ImatRecord MeasureInteractionMatrices(const PokeSource& pokes, const Scene& scen
   // where a convergence rule happened to stop.
   warm.stage_tolerance = warm.final_stage_tolerance = 0.0;
   if (!options.poke_algorithm.empty()) warm.algorithm = options.poke_algorithm;
+  // GS pokes replace amplitudes: they minimise no likelihood.
+  if (warm.algorithm == "gs") warm.misfit = "amplitude";
   PhaseSensor sensor(scene, cold, warm);
   const Grid& grid = sensor.grid();
   const DeformableMirror dm(scene.dm, grid, scene.relay.beam_diameter);

@@ -88,6 +88,7 @@ PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& sc
   PhaseSensorOptions o;
   o.cold = SceneRetrievalOptions(scene);
   o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
+  o.cold.misfit = request.misfit.value_or(scene.retrieval.misfit);
   o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
   o.cold.progress = request.progress;
   o.warm = o.cold;
@@ -296,6 +297,7 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
   for (double& c : z) c /= kTwoPi;
   r.zernike_waves = z;
   r.algorithm = result.summary.algorithm;
+  r.misfit = result.summary.misfit;
   r.termination = result.summary.termination;
   r.iterations = result.summary.iterations;
   r.initial_cost = result.summary.initial_cost;
@@ -314,7 +316,8 @@ ResultRecord RetrieveImages(const RetrieveRequest& request, PhaseSensor& sensor,
   for (size_t c = 0; c < planes.size(); ++c) {
     const Plane& p = planes[c];
     r.solver_planes.push_back({p.name, p.focal, p.focal ? 0.0 : p.z_eff, channels[c].scale.value_or(0.0),
-                               p.focal ? p.focal_distance : 0.0, p.amplitude, p.weight});
+                               p.focal ? p.focal_distance : 0.0, p.amplitude, p.weight, p.electrons,
+                               p.cell_variance});
   }
   r.pupil_amplitude = sensor.pupil();
   r.warnings = std::move(warnings);

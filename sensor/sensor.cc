@@ -125,6 +125,7 @@ std::vector<MeasuredChannel> Sensor::Measure(const std::vector<RealArray<double>
     m.scale = ch.scale;
     m.fraunhofer_distance = ch.fraunhofer_distance;
     m.saturation = saturation_;
+    m.pixel_variance = pixel_variance;
     m.axis_x = ch.axis_x;
     m.axis_y = ch.axis_y;
     m.rotation = ch.rotation;
@@ -239,6 +240,7 @@ void CheckChoice(const char* field, const std::string& value, const auto& choice
 RetrievalOptions SceneRetrievalOptions(const Scene& scene) {
   RetrievalOptions o;
   o.algorithm = scene.retrieval.algorithm;
+  o.misfit = scene.retrieval.misfit;
   o.iterations = scene.retrieval.iterations;
   o.stage_tolerance = scene.retrieval.stage_tolerance;
   o.final_stage_tolerance = scene.retrieval.final_stage_tolerance;
