@@ -88,7 +88,9 @@ PhaseSensorOptions SensorOptions(const RetrieveRequest& request, const Scene& sc
   PhaseSensorOptions o;
   o.cold = SceneRetrievalOptions(scene);
   o.cold.algorithm = request.algorithm.value_or(scene.retrieval.algorithm);
-  o.cold.misfit = request.misfit.value_or(scene.retrieval.misfit);
+  // The scene's misfit is L-BFGS's (GS replaces amplitudes); an explicit
+  // --misfit likelihood with GS is refused (RetrievalOptions::Validate).
+  o.cold.misfit = request.misfit.value_or(o.cold.algorithm == "gs" ? "amplitude" : scene.retrieval.misfit);
   o.cold.iterations = request.iterations.value_or(scene.retrieval.iterations);
   o.cold.progress = request.progress;
   o.warm = o.cold;

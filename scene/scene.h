@@ -194,7 +194,7 @@ struct RetrievalConfig {
   int grid = 256;
   std::optional<double> pitch;  // m; none = the detector pixel pitch
   std::string algorithm = "lbfgs";  // or "gs"
-  std::string misfit = "amplitude";  // or "likelihood" (retrieval/solver.h; lbfgs only)
+  std::string misfit = "likelihood";  // or "amplitude" (retrieval/solver.h); L-BFGS's: GS replaces amplitudes
   int iterations = 300;
   double stage_tolerance = 0.1;         // RetrievalOptions::stage_tolerance
   double final_stage_tolerance = 1e-3;  // RetrievalOptions::final_stage_tolerance

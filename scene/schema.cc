@@ -1177,9 +1177,10 @@ const std::vector<KeySpec>& Table() {
        .doc_table = "retrieval",
        .type = V::kChoice,
        .choices = {"amplitude", "likelihood"},
-       .doc = "what `lbfgs` minimises: `amplitude`, the squared amplitude difference, every pixel alike; "
-              "`likelihood`, the detector's negative log-likelihood (photon shot noise plus read, "
-              "quantisation and dark noise, shifted-Poisson; needs `algorithm = \"lbfgs\"`)",
+       .doc = "what `lbfgs` minimises: `likelihood`, the detector's negative log-likelihood (photon "
+              "shot noise plus read, quantisation and dark noise, shifted-Poisson); `amplitude`, the "
+              "squared amplitude difference, every pixel alike. `gs` replaces amplitudes (the "
+              "amplitude misfit) and refuses `likelihood` given in the file",
        .field = NLCS_FIELD(retrieval.misfit)},
       {.key = "retrieval.iterations",
        .doc_table = "retrieval",

@@ -240,7 +240,8 @@ void CheckChoice(const char* field, const std::string& value, const auto& choice
 RetrievalOptions SceneRetrievalOptions(const Scene& scene) {
   RetrievalOptions o;
   o.algorithm = scene.retrieval.algorithm;
-  o.misfit = scene.retrieval.misfit;
+  // GS replaces amplitudes: the scene's misfit is L-BFGS's.
+  o.misfit = o.algorithm == "gs" ? "amplitude" : scene.retrieval.misfit;
   o.iterations = scene.retrieval.iterations;
   o.stage_tolerance = scene.retrieval.stage_tolerance;
   o.final_stage_tolerance = scene.retrieval.final_stage_tolerance;

@@ -172,7 +172,8 @@ inline constexpr const char* kPrecisionChoices[] = {"double", "float"};
 inline constexpr const char* kUnwrapChoices[] = {"reliability", "least-squares"};
 
 // A cold retrieval as the scene's [retrieval] table sets it (algorithm,
-// iterations, stage tolerances); the rest at RetrievalOptions' defaults.
+// misfit, iterations, stage tolerances; GS always on the amplitude misfit);
+// the rest at RetrievalOptions' defaults.
 RetrievalOptions SceneRetrievalOptions(const Scene& scene);
 
 // How PhaseSensor turns planes into a pupil phase.
