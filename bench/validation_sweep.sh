@@ -15,7 +15,7 @@ echo "| seed | algorithm | residual (waves RMS) | without tip/tilt | iterations 
 echo "| --- | --- | --- | --- | --- | --- | --- |"
 for seed in ${SEEDS:-1 2 3 4 5 6 7 8 9 10}; do
   for algorithm in lbfgs gs; do
-    "$NLCS" run "$SCENE" -o "$WORK/s$seed" --noiseless --algorithm "$algorithm" \
+    "$NLCS" run "$SCENE" -o "$WORK/s$seed" --force --noiseless --algorithm "$algorithm" \
       --set turbulence.seed=$seed --json > "$WORK/r.json"
     printf "| %s | %s | %.4f | %.4f | %s | %.1f | %s |\n" "$seed" "$algorithm" \
       "$(field "$WORK/r.json" residual_rms_waves)" "$(field "$WORK/r.json" residual_rms_waves_no_tilt)" \
@@ -26,7 +26,7 @@ echo
 echo "| photons per frame | residual (waves RMS) | without tip/tilt |"
 echo "| --- | --- | --- |"
 for photons in 1e5 1e6 1e7 1e8 1e9; do
-  "$NLCS" run "$SCENE" -o "$WORK/f" --set source.photons_per_frame=$photons \
+  "$NLCS" run "$SCENE" -o "$WORK/f" --force --set source.photons_per_frame=$photons \
     --set turbulence.seed=1 --json > "$WORK/r.json"
   printf "| %s | %.4f | %.4f |\n" "$photons" "$(field "$WORK/r.json" residual_rms_waves)" \
     "$(field "$WORK/r.json" residual_rms_waves_no_tilt)"

@@ -2,9 +2,7 @@
 add_library(nlcs_retrieval estimate.cc metrics.cc realtime.cc solver.cc stretch.cc internal/band_basis.cc internal/gs_kernels.cc)
 add_library(nlcs::retrieval ALIAS nlcs_retrieval)
 find_package(Threads REQUIRED)
-# OpenMP runs an L-BFGS evaluation's planes on both cores (solver.cc).
-find_package(OpenMP REQUIRED)
-target_link_libraries(nlcs_retrieval PUBLIC nlcs::optics Threads::Threads PRIVATE NLopt::nlopt OpenMP::OpenMP_CXX)
+target_link_libraries(nlcs_retrieval PUBLIC nlcs::optics Threads::Threads PRIVATE NLopt::nlopt)
 # The GS kernels are `omp simd` loops with a sqrt: GCC vectorises them only with
 # -fopenmp-simd (no OpenMP runtime), without errno from sqrt and with selects
 # allowed to compare without trapping (no nlcs code uses FP traps).

@@ -253,12 +253,13 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
   if (p.pupil_band) p.pupil_band->Forward(p.spectrum.data());
   else p.fft.Forward(p.spectrum.data());
   const T unitary = static_cast<T>(1.0 / std::sqrt(double(p.n)));
-  // The planes are independent given FFT(U): one per thread, each in its own
-  // buffer, leaving there plane i's cost and the transform of its dL/du*.
-  // They are summed below in plane order, as one thread did, so the result
-  // does not depend on the number of threads.
+  // The planes are independent given FFT(U): each in its own buffer, which
+  // is left holding plane i's cost and the transform of its dL/du*, summed
+  // below in plane order. They run in turn: on both cores (OpenMP) they
+  // gained 1.17x on the paper's scene, but libgomp does not survive a
+  // fork(), and a child forked after any parallel region (a test's memory
+  // probe, a Python multiprocessing worker) hung in its first one.
   const int planes = static_cast<int>(p.planes.size());
-#pragma omp parallel for schedule(static, 1) if (planes > 1 && p.n >= 4096)
   for (int i = 0; i < planes; ++i) {
     ComplexArray<T>& u = p.plane_work[i];
     const bool focal = p.planes[i].focal;

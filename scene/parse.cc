@@ -224,12 +224,6 @@ void CheckFlux(const SceneDocument& doc, const Scene& s, const SensorLayout& lay
 // The retrieval grid (free-space frame = relay pupil) holds the beam with
 // room to diffract, and samples it.
 void CheckRetrieval(const SceneDocument& doc, const Scene& s) {
-  // The default misfit is L-BFGS's (GS replaces amplitudes); only one the file asks for is refused.
-  if (doc.leaves.count("retrieval.misfit") && s.retrieval.misfit == "likelihood" && s.retrieval.algorithm != "lbfgs") {
-    Fail(Locate(doc, "retrieval.misfit"),
-         Concat("retrieval.misfit = \"likelihood\" needs retrieval.algorithm = \"lbfgs\", not \"",
-                s.retrieval.algorithm, "\" (GS replaces amplitudes and minimises no likelihood)"));
-  }
   const double pitch = s.retrieval.pitch.value_or(s.detector.pixel_pitch);
   const double extent = s.retrieval.grid * pitch;
   const std::string key =

@@ -1179,8 +1179,9 @@ const std::vector<KeySpec>& Table() {
        .choices = {"amplitude", "likelihood"},
        .doc = "what `lbfgs` minimises: `likelihood`, the detector's negative log-likelihood (photon "
               "shot noise plus read, quantisation and dark noise, shifted-Poisson); `amplitude`, the "
-              "squared amplitude difference, every pixel alike. `gs` replaces amplitudes (the "
-              "amplitude misfit) and refuses `likelihood` given in the file",
+              "squared amplitude difference, every pixel alike. `gs` replaces amplitudes: it uses "
+              "the amplitude misfit whatever this says (`--misfit likelihood --algorithm gs` is "
+              "refused)",
        .field = NLCS_FIELD(retrieval.misfit)},
       {.key = "retrieval.iterations",
        .doc_table = "retrieval",

@@ -74,19 +74,20 @@ assert abs(l["zernike_noll"][7] - r["zernike_noll"][7]) < 0.01 * abs(r["zernike_
 print("precision/unwrap ok: GS residual double", d["residual_rms_waves"], "float", f["residual_rms_waves"])
 PYEOF
 
-# --misfit likelihood (and retrieval.misfit through --set) reaches the solver and is recorded.
-"$NLCS" retrieve lab.h5 -o likelihood.h5 --iterations 20 --misfit likelihood --json > likelihood.json
-"$NLCS" retrieve lab.h5 -o likelihood-set.h5 --iterations 20 --set retrieval.misfit='"likelihood"' \
-  | grep -q "with lbfgs (likelihood misfit)"
+# The default misfit is the likelihood (result.json); --misfit amplitude (and
+# retrieval.misfit through --set) reaches the solver and is recorded.
+"$NLCS" retrieve lab.h5 -o amplitude.h5 --iterations 20 --misfit amplitude --json > amplitude.json
+"$NLCS" retrieve lab.h5 -o amplitude-set.h5 --iterations 20 --set retrieval.misfit='"amplitude"' \
+  | grep -q "with lbfgs (amplitude misfit)"
 $PY - <<'PYEOF'
 import json, h5py
-j = json.load(open("likelihood.json"))
-assert j["misfit"] == "likelihood", j
-assert json.load(open("result.json"))["misfit"] == "amplitude"
-for name in ("likelihood.h5", "likelihood-set.h5"):
-    assert h5py.File(name, "r")["entry/summary"].attrs["misfit"] == "likelihood", name
-assert h5py.File("result.h5", "r")["entry/summary"].attrs["misfit"] == "amplitude"
-print("misfit ok: likelihood residual", j["residual_rms_waves"])
+j = json.load(open("amplitude.json"))
+assert j["misfit"] == "amplitude", j
+assert json.load(open("result.json"))["misfit"] == "likelihood"
+for name in ("amplitude.h5", "amplitude-set.h5"):
+    assert h5py.File(name, "r")["entry/summary"].attrs["misfit"] == "amplitude", name
+assert h5py.File("result.h5", "r")["entry/summary"].attrs["misfit"] == "likelihood"
+print("misfit ok: amplitude residual", j["residual_rms_waves"])
 PYEOF
 
 # A bad choice: exit 2, one line naming the option and the choices, nothing written.
