@@ -61,6 +61,26 @@ void RetrievalOptions::Validate() const {
   }
 }
 
+LikelihoodConstants LikelihoodConstantsOf(const Plane& plane, int rows, int cols) {
+  if (plane.electrons.rows() != rows || plane.electrons.cols() != cols || !plane.electrons.allFinite()) {
+    throw InvalidArgument(Concat("plane ", plane.name, ": no finite electron counts on the retrieval grid, which "
+                                 "retrieval.misfit = \"likelihood\" needs (planes from the sensor carry them)"));
+  }
+  if (!(plane.cell_variance >= 0.0) || !std::isfinite(plane.cell_variance)) {
+    throw InvalidArgument(Concat("plane ", plane.name, ": cell variance ", plane.cell_variance,
+                                 " e-^2: must be finite and >= 0"));
+  }
+  LikelihoodConstants k;
+  k.counts = plane.electrons.sum();
+  if (!(k.counts > 0.0)) {
+    throw InvalidArgument(Concat("plane ", plane.name, ": holds ", k.counts, " electrons on the grid; the likelihood "
+                                 "needs light (check the exposure)"));
+  }
+  k.floor = 1e-6 * k.counts / (double(rows) * cols);
+  k.shift = plane.cell_variance + k.floor;
+  return k;
+}
+
 // ---------------------------------------------------------------- prepared
 
 template <typename T>
@@ -179,24 +199,11 @@ void MultiPlaneRetrieval<T>::SetMeasurements(const std::vector<Plane>& planes) {
       p.norm += (plane.weight * plane.amplitude.square()).sum();
       continue;
     }
-    if (plane.electrons.rows() != grid_.ny || plane.electrons.cols() != grid_.nx || !plane.electrons.allFinite()) {
-      throw InvalidArgument(Concat("plane ", plane.name, ": no finite electron counts on the retrieval grid, which "
-                                   "retrieval.misfit = \"likelihood\" needs (planes from the sensor carry them)"));
-    }
-    if (!(plane.cell_variance >= 0.0) || !std::isfinite(plane.cell_variance)) {
-      throw InvalidArgument(Concat("plane ", plane.name, ": cell variance ", plane.cell_variance,
-                                   " e-^2: must be finite and >= 0"));
-    }
-    const double c = plane.electrons.sum();
-    if (!(c > 0.0)) {
-      throw InvalidArgument(Concat("plane ", plane.name, ": holds ", c, " electrons on the grid; the likelihood "
-                                   "needs light (check the exposure)"));
-    }
-    const double floor = 1e-6 * c / p.n;
-    p.counts.push_back(static_cast<T>(c));
-    p.shift.push_back(static_cast<T>(plane.cell_variance + floor));
-    p.shifted.push_back(((plane.electrons + plane.cell_variance).max(0.0) + floor).template cast<T>());
-    p.norm += c;
+    const LikelihoodConstants k = LikelihoodConstantsOf(plane, grid_.ny, grid_.nx);
+    p.counts.push_back(static_cast<T>(k.counts));
+    p.shift.push_back(static_cast<T>(k.shift));
+    p.shifted.push_back(((plane.electrons + plane.cell_variance).max(0.0) + k.floor).template cast<T>());
+    p.norm += k.counts;
   }
   if (!(p.norm > 0.0)) throw InvalidArgument("retrieval: every plane has zero weight or no light");
   if (p.plane_work.size() != planes.size()) {

@@ -100,6 +100,19 @@ struct RetrievalResult {
   RetrievalSummary summary;
 };
 
+// The likelihood misfit's constants of one plane (the model above): c, the
+// electrons it holds on the grid (the sum of Plane::electrons); the floor,
+// 1e-6 of its mean count per cell; and s, Plane::cell_variance plus the
+// floor. Throws InvalidArgument naming the plane for electrons that are not
+// finite or not on a rows x cols grid, a negative or non-finite cell
+// variance, or no light (c <= 0).
+struct LikelihoodConstants {
+  double counts = 0.0;  // c (e-)
+  double floor = 0.0;   // e-^2
+  double shift = 0.0;   // s (e-^2)
+};
+LikelihoodConstants LikelihoodConstantsOf(const Plane& plane, int rows, int cols);
+
 // Everything that does not change between frames is prepared once here:
 // transfer functions, FFT plans, the pupil amplitude.
 template <typename T>
