@@ -1,5 +1,5 @@
 # retrieval: stretch by S onto one grid, multi-plane GS and L-BFGS, metrics. Depends on optics.
-add_library(nlcs_retrieval estimate.cc metrics.cc realtime.cc solver.cc stretch.cc internal/band_basis.cc internal/gs_kernels.cc)
+add_library(nlcs_retrieval bound.cc estimate.cc metrics.cc realtime.cc solver.cc stretch.cc internal/band_basis.cc internal/gs_kernels.cc)
 add_library(nlcs::retrieval ALIAS nlcs_retrieval)
 find_package(Threads REQUIRED)
 # OpenMP runs an L-BFGS evaluation's planes on both cores (solver.cc).

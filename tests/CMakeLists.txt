@@ -56,6 +56,10 @@ nlcs_add_test(sensor_physics_tests LABEL physics SOURCES physics/sensor_test.cc
 nlcs_add_test(likelihood_tests LABEL physics SOURCES physics/likelihood_test.cc
   LIBS nlcs::sensor nlcs::sim COST 20)
 
+# The Cramer-Rao bound of the likelihood's forward model (issue 22, item 2).
+nlcs_add_test(bound_tests LABEL physics SOURCES physics/bound_test.cc LIBS nlcs::pipeline COST 10)
+nlcs_add_test(bound_badinput_tests LABEL badinput SOURCES badinput/bound_input_test.cc LIBS nlcs::pipeline)
+
 # Closed loop (issue 7, item 1).
 nlcs_add_test(loop_tests LABEL physics SOURCES physics/loop_test.cc LIBS nlcs::control nlcs::calib nlcs::sim COST 40)
 # The real-time reconstructor (issue 7): its own program, because it counts
@@ -139,6 +143,11 @@ add_test(NAME cli:overwrite
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/overwrite.sh $<TARGET_FILE:nlcs>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-overwrite)
 set_tests_properties(cli:info cli:overwrite PROPERTIES LABELS cli)
+# The Cramer-Rao bound of the paper's scene (issue 22, item 2).
+add_test(NAME cli:bound
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bound.sh $<TARGET_FILE:nlcs>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-bound)
+set_tests_properties(cli:bound PROPERTIES LABELS cli)
 # The HTML report in headless Chromium (issue 19, item 5); exit 77 = skipped without chromium.
 add_test(NAME cli:report
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/report.sh $<TARGET_FILE:nlcs>
