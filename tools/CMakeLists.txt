@@ -9,7 +9,7 @@ add_custom_target(nlcs_version_header
   BYPRODUCTS ${NLCS_VERSION_HEADER}
   COMMENT "Looking up the git commit for tools/version.h"
   VERBATIM)
-add_executable(nlcs nlcs_main.cc acquire_command.cc arguments.cc channels_command.cc design_command.cc imat_command.cc info_command.cc
+add_executable(nlcs nlcs_main.cc acquire_command.cc arguments.cc bound_command.cc channels_command.cc design_command.cc imat_command.cc info_command.cc
   report_command.cc retrieve_command.cc simulate_command.cc calibrate_command.cc loop_command.cc sweep_command.cc)
 target_include_directories(nlcs PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 add_dependencies(nlcs nlcs_version_header)

@@ -24,5 +24,6 @@ int RunImat(const std::vector<std::string>& args);
 int RunCalibrate(const std::vector<std::string>& args);
 int RunLoop(const std::vector<std::string>& args);
 int RunSweep(const std::vector<std::string>& args);
+int RunBound(const std::vector<std::string>& args);
 
 }  // namespace nlcs::cli

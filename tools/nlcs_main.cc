@@ -37,6 +37,8 @@ constexpr Subcommand kSubcommands[] = {
     {"info", "check an nlcs dataset against its schema and summarise it", nlcs::cli::RunInfo},
     {"retrieve", "pupil wavefront from a dataset: stretch by S, multi-plane retrieval, unwrap, "
                  "Zernike", nlcs::cli::RunRetrieve},
+    {"bound", "the Cramer-Rao bound on the retrieved wavefront's Zernike modes at the scene's photon "
+              "budget: per mode and the residual RMS, waves", nlcs::cli::RunBound},
     {"report", "one self-contained HTML page for a run folder or result file: scene, channels, "
                "pictures, Zernike chart, residual, solver summary, warnings, provenance",
      nlcs::cli::RunReport},
