@@ -1,7 +1,8 @@
 // The Cramer-Rao bound (retrieval/bound.h, issue 22 item 2): its Fisher
 // matrix against central differences of the model's expected counts, its
 // exact 1/sqrt(photons) scaling with Poisson noise alone, symmetry and
-// positive definiteness, the flux nuisances' cost, and the paper's scene.
+// positive definiteness, the flux nuisances' cost, the paper's scene, and
+// the likelihood retrieval's scatter against it.
 #include <doctest/doctest.h>
 
 #include <Eigen/Eigenvalues>
@@ -11,11 +12,15 @@
 #include <random>
 
 #include "optics/aperture.h"
+#include "optics/resample.h"
 #include "optics/zernike.h"
 #include "pipeline/bound.h"
 #include "retrieval/bound.h"
+#include "retrieval/metrics.h"
 #include "retrieval/solver.h"
 #include "scene/parse.h"
+#include "sensor/sensor.h"
+#include "sim/system.h"
 
 using namespace nlcs;
 
@@ -187,4 +192,63 @@ TEST_CASE("Cramer-Rao bound of the paper's scene: its planes hold the scene's li
   CHECK(b.bound.rms_rad > 0.0);
   CHECK(b.bound.rms_rad < b.truth_rms_rad);
   CHECK(b.bound.rms_rad_no_tilt < b.bound.rms_rad);
+}
+
+
+namespace {
+
+// The likelihood retrieval's per-mode scatter over noisy frames of the
+// reduced paper scene against the bound: the standard deviation over
+// `seeds` noise seeds of each of Noll modes 2..36 of the residual, around
+// its mean over the seeds (the retrieval's bias, the same in every frame,
+// is no part of a variance), as sqrt(sum of variances / sum of bounds^2).
+double ScatterOverBound(double photons, int seeds) {
+  const Scene scene = LoadScene(Source("scenes/paper-sim-f300.toml"),
+                                {"simulation.pupil_samples = 128", "retrieval.grid = 128",
+                                 "retrieval.pitch = \"32 um\"",
+                                 Concat("source.photons_per_frame = ", photons)});
+  const SceneBound b = SceneZernikeBound(scene, 36);
+  const SystemSimulator sim(scene, 1);
+  const RealArray<double> truth = sim.PupilPhase(0);
+  const std::vector<RealArray<double>> expected = sim.ChannelElectrons(truth);
+  PhaseSensorOptions options;
+  options.cold.misfit = "likelihood";
+  options.cold.iterations = scene.retrieval.iterations;
+  PhaseSensor sensor(scene, options);
+  Image truth_image(sim.pupil_grid());
+  truth_image.data = truth;
+  const RealArray<double> on_grid = SampleScaled(truth_image, sensor.grid(), 1.0);
+  std::vector<std::vector<double>> coefficients;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    std::mt19937_64 noise(500 + seed);
+    const SensorPhase p = sensor.Retrieve(sensor.Stretch(sim.ExposeChannels(expected, noise)));
+    const PhaseResidual r = ComparePhase(p.raw, on_grid, sensor.mask(), sensor.grid());
+    coefficients.push_back(
+        ZernikeCoefficients(r.residual, sensor.mask(), sensor.grid(), 0.5 * scene.relay.beam_diameter, 36));
+  }
+  double variance = 0.0, bound = 0.0;
+  for (int j = 1; j < 36; ++j) {
+    double mean = 0.0, square = 0.0;
+    for (const auto& c : coefficients) mean += c[j] / seeds;
+    for (const auto& c : coefficients) square += (c[j] - mean) * (c[j] - mean) / (seeds - 1);
+    variance += square;
+    bound += b.bound.sigma_rad[j - 1] * b.bound.sigma_rad[j - 1];
+  }
+  MESSAGE(photons, " photons: scatter of modes 2..36 ", std::sqrt(variance) / (2 * std::numbers::pi),
+          " waves, bound ", std::sqrt(bound) / (2 * std::numbers::pi), " waves");
+  return std::sqrt(variance / bound);
+}
+
+}  // namespace
+
+TEST_CASE("Cramer-Rao bound: the likelihood retrieval's per-mode scatter is within 2x of it") {
+  // Measured, seeds 501-506: 1.40 at 1e6 photons, 1.48 at 1e7, 1.43 at 1e8.
+  // The check runs 1e7. Below 1 would break the bound (the estimator is
+  // near unbiased for these modes at this flux); 0.8 leaves room for the
+  // estimate's own scatter (35 modes x 5 degrees of freedom: ~5 % on the
+  // ratio, 4 sigma). 2 is the issue's factor.
+  const double ratio = ScatterOverBound(1e7, 6);
+  MESSAGE("scatter / bound = ", ratio);
+  CHECK(ratio >= 0.8);
+  CHECK(ratio <= 2.0);
 }
