@@ -250,7 +250,7 @@ print("calibrate study: f error", [r["focal_length_error_m"] for r in rows], "m,
 PY
 
 # 8. MPI: two ranks, the same rows; rank 1 killed mid-study, then resumed.
-if ! ldd "$NLCS" | grep -q libmpi; then
+if ! ldd "$NLCS" | grep libmpi > /dev/null; then  # not -q: under pipefail its early exit fails ldd (SIGPIPE)
   echo "nlcs is built without MPI: the MPI part is skipped"
   exit 77
 fi
