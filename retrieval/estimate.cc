@@ -12,9 +12,9 @@ ResourceEstimate EstimateRetrieval(int grid, int num_planes, std::string_view al
   // Per sample: the stretched planes (amplitude, weight and electrons,
   // double) and the solver's copies in `real` (amplitude and weight, and the
   // shifted counts for the likelihood misfit: the larger of the two kept);
-  // five complex work fields and one per plane (CostAndGradient's); the FFT plans' buffers.
+  // five complex work fields; the FFT plans' buffers.
   double per_sample =
-      planes * 3.0 * 8.0 + planes * 3.0 * real + (5.0 + planes) * 2.0 * real + 2.0 * 2.0 * real;
+      planes * 3.0 * 8.0 + planes * 3.0 * real + 5.0 * 2.0 * real + 2.0 * 2.0 * real;
   // L-BFGS over the pupil phase: ten (s, y) pairs, x, gradient, in double.
   if (algorithm == "lbfgs") per_sample += (2.0 * 10.0 + 4.0) * 8.0;
   // The result: wrapped, unwrapped, amplitude, mask, truth and residual

@@ -110,9 +110,6 @@ struct MultiPlaneRetrieval<T>::Prepared {
   std::vector<T> counts, shift;
   // Work buffers: a 256^2 array is 1 MB and the iteration must not allocate.
   mutable ComplexArray<T> field, spectrum, back, back_focal, work;
-  // One field per plane for CostAndGradient, whose planes run in parallel.
-  mutable std::vector<ComplexArray<T>> plane_work;
-  mutable std::vector<double> plane_cost;
   Prepared(int ny, int nx, FftRigor rigor)
       : fft(ny, nx, rigor), field(ny, nx), spectrum(ny, nx), back(ny, nx), back_focal(ny, nx), work(ny, nx) {}
 };
@@ -206,10 +203,6 @@ void MultiPlaneRetrieval<T>::SetMeasurements(const std::vector<Plane>& planes) {
     p.norm += k.counts;
   }
   if (!(p.norm > 0.0)) throw InvalidArgument("retrieval: every plane has zero weight or no light");
-  if (p.plane_work.size() != planes.size()) {
-    p.plane_work.assign(planes.size(), ComplexArray<T>(grid_.ny, grid_.nx));
-    p.plane_cost.assign(planes.size(), 0.0);
-  }
 }
 
 template <typename T>
@@ -260,15 +253,11 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
   if (p.pupil_band) p.pupil_band->Forward(p.spectrum.data());
   else p.fft.Forward(p.spectrum.data());
   const T unitary = static_cast<T>(1.0 / std::sqrt(double(p.n)));
-  // The planes are independent given FFT(U): each in its own buffer, which
-  // is left holding plane i's cost and the transform of its dL/du*, summed
-  // below in plane order. They run in turn: on both cores (OpenMP) they
-  // gained 1.17x on the paper's scene, but libgomp does not survive a
-  // fork(), and a child forked after any parallel region (a test's memory
-  // probe, a Python multiprocessing worker) hung in its first one.
-  const int planes = static_cast<int>(p.planes.size());
-  for (int i = 0; i < planes; ++i) {
-    ComplexArray<T>& u = p.plane_work[i];
+  p.back.setZero();
+  p.back_focal.setZero();
+  double cost = 0.0;
+  ComplexArray<T>& u = p.work;
+  for (size_t i = 0; i < p.planes.size(); ++i) {
     const bool focal = p.planes[i].focal;
     if (focal) {
       u = pupil * unitary;
@@ -279,27 +268,17 @@ double MultiPlaneRetrieval<T>::CostAndGradient(const RealArray<double>& phase,
       p.fft.InverseUnscaled(u.data());
     }
     // Cost, and dL/du* in place: w (|u| - a) u / |u|, or the likelihood's.
-    p.plane_cost[i] = p.likelihood ? internal::LikelihoodGradient(u.data(), p.shifted[i].data(), p.weight[i].data(),
-                                                                  p.counts[i], p.shift[i], u.size())
-                                   : internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(),
-                                                              u.size());
+    cost += p.likelihood ? internal::LikelihoodGradient(u.data(), p.shifted[i].data(), p.weight[i].data(),
+                                                        p.counts[i], p.shift[i], u.size())
+                         : internal::MisfitGradient(u.data(), p.amplitude[i].data(), p.weight[i].data(), u.size());
     if (gradient == nullptr) continue;
-    if (focal) p.fft.CentredInverseUnscaled(u.data());
-    else p.fft.Forward(u.data());
-  }
-  double cost = 0.0;
-  for (int i = 0; i < planes; ++i) cost += p.plane_cost[i];
-  if (gradient != nullptr) {
-    p.back.setZero();
-    p.back_focal.setZero();
-    for (int i = 0; i < planes; ++i) {
-      const ComplexArray<T>& u = p.plane_work[i];
-      if (p.planes[i].focal) {
-        p.back_focal += u * unitary;
-      } else {
-        internal::AddSeparableProduct(p.back.data(), u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(),
-                                      grid_.ny, grid_.nx);
-      }
+    if (focal) {
+      p.fft.CentredInverseUnscaled(u.data());
+      p.back_focal += u * unitary;
+    } else {
+      p.fft.Forward(u.data());
+      internal::AddSeparableProduct(p.back.data(), u.data(), p.h_y_conj[i].data(), p.h_x_conj[i].data(),
+                                    grid_.ny, grid_.nx);
     }
   }
   if (gradient != nullptr) {
